@@ -111,8 +111,22 @@ def poincare_period(response: Response, *, tolerance: float = 1e-3, max_period: 
     (each state scaled by its peak-to-peak range over the dense kept window, equality
     within `tolerance`), or 0 if there is none. Works under `jit`/`vmap`."""
     scale = jnp.max(response.ys, -2) - jnp.min(response.ys, -2)
+    return period_of_samples(
+        response.poincare_ys, scale, tolerance=tolerance, max_period=max_period
+    )
+
+
+def period_of_samples(
+    samples: Float[Array, "*batch sample state"],
+    scale: Float[Array, "*batch state"],
+    *,
+    tolerance: float = 1e-3,
+    max_period: int = 32,
+) -> Array:
+    """`poincare_period` of Poincare `samples`, each state scaled by `scale` (its
+    peak-to-peak range over the kept window)."""
     scale = jnp.where(scale > 0, scale, 1.0)
-    points = response.poincare_ys / scale[..., None, :]
+    points = samples / scale[..., None, :]
     n_points = points.shape[-2]
     if max_period >= n_points:
         raise ValueError(f"need more than {max_period} Poincare samples, got {n_points}")

@@ -330,8 +330,8 @@ class HelicalPairDynamics(eqx.Module):
             backlash=self.backlash / LENGTH_SCALE,
             width=width,
             error_mean=self.error_mean / LENGTH_SCALE,
-            error_amplitudes=amplitudes / LENGTH_SCALE,
-            error_phases=phases,
+            error_cos=amplitudes * jnp.sin(phases) / LENGTH_SCALE,
+            error_sin=amplitudes * jnp.cos(phases) / LENGTH_SCALE,
             gated=self.mesh_damping == "contact",
         )
 
@@ -361,48 +361,65 @@ class NondimensionalSystem(eqx.Module):
     backlash: Scalar
     width: Scalar | None
     error_mean: Scalar
-    error_amplitudes: Array
-    error_phases: Array
+    error_cos: Array  # e(tau) = error_mean + sum_k error_cos_k cos(k theta) + error_sin_k sin(k theta)
+    error_sin: Array
     gated: bool = eqx.field(static=True)
 
+    def _angle(self, tau: ArrayLike) -> Array:
+        """Mesh angle `theta = 2 pi f_m t` at `tau`."""
+        return 2 * jnp.pi * self.mesh_rate * jnp.asarray(tau)
+
     def relative_stiffness(self, tau: ArrayLike) -> Array:
-        """`k(t) / k_m` at nondimensional times `tau` (any shape)."""
-        k = jnp.arange(1, self.stiffness_cos.shape[-1] + 1, dtype=self.stiffness_cos.dtype)
-        angle = 2 * jnp.pi * self.mesh_rate * jnp.asarray(tau)[..., None] * k
-        return 1 + jnp.sum(
-            self.stiffness_cos * jnp.cos(angle) + self.stiffness_sin * jnp.sin(angle), -1
-        )
+        """`k(t) / k_m` at nondimensional times `tau`.
+
+        Coefficient arrays have the harmonic axis first; any further axes (lanes of a batch)
+        broadcast against `tau`, so one system gives the shape of `tau` and a batch with
+        coefficients `(harmonic, lane)` takes `tau (lane,)`."""
+        theta = self._angle(tau)
+        return 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, jnp.cos(theta), jnp.sin(theta))
 
     def error(self, tau: ArrayLike) -> tuple[Array, Array]:
-        """Nondimensional mesh error and its `tau`-rate."""
-        order = jnp.arange(1, self.error_amplitudes.shape[-1] + 1, dtype=self.error_phases.dtype)
-        rate = 2 * jnp.pi * self.mesh_rate * order
-        angle = rate * jnp.asarray(tau)[..., None] + self.error_phases
-        e = self.error_mean + jnp.sum(self.error_amplitudes * jnp.sin(angle), -1)
-        de = jnp.sum(self.error_amplitudes * rate * jnp.cos(angle), -1)
+        """Nondimensional mesh error and its `tau`-rate (axes as in `relative_stiffness`)."""
+        theta = self._angle(tau)
+        return self._error(jnp.cos(theta), jnp.sin(theta))
+
+    def _error(self, x: Array, y: Array) -> tuple[Array, Array]:
+        order = jnp.arange(1, self.error_cos.shape[0] + 1, dtype=x.dtype)
+        order = jnp.reshape(order, order.shape + (1,) * (jnp.ndim(self.error_cos) - 1))
+        rate = 2 * jnp.pi * order * jnp.expand_dims(self.mesh_rate, 0)
+        e = self.error_mean + _fourier_sum(self.error_cos, self.error_sin, x, y)
+        de = _fourier_sum(rate * self.error_sin, -rate * self.error_cos, x, y)
         return e, de
 
-    def mesh(self, tau: ArrayLike, u: Float[Array, 10]) -> tuple[Array, Array]:
-        """Nondimensional mesh deflection `delta / L` and mesh force `F / (k_m L)` at one
-        time (`vmap` it over many)."""
-        q, dq = u[..., :5], u[..., 5:]
-        e, de = self.error(tau)
-        delta = q @ self.mesh_direction - e
-        ddelta = dq @ self.mesh_direction - de
+    def mesh(self, tau: ArrayLike, u: Float[Array, "10 *lane"]) -> tuple[Array, Array]:
+        """Nondimensional mesh deflection `delta / L` and mesh force `F / (k_m L)`: at one
+        time for one system (`vmap` it over many), or for a batch laid out state-major
+        (`u (10, lane)`, parameters with a trailing lane axis, `tau (lane,)`)."""
+        q, dq = u[:5], u[5:]
+        g = self.mesh_direction
+        theta = self._angle(tau)
+        x, y = jnp.cos(theta), jnp.sin(theta)
+        e, de = self._error(x, y)
+        delta = jnp.sum(q * g, 0) - e
+        ddelta = jnp.sum(dq * g, 0) - de
         damping = self.mesh_damping * ddelta
         if self.gated:
             damping = damping * contact_gate(delta, self.backlash, self.width)
-        elastic = self.relative_stiffness(tau) * dead_zone(delta, self.backlash, self.width)
+        kappa = 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, x, y)
+        elastic = kappa * dead_zone(delta, self.backlash, self.width)
         return delta, damping + elastic
 
-    def __call__(self, tau, u: Float[Array, 10], args=None) -> Float[Array, 10]:
-        q, dq = u[:5], u[5:]
+    def __call__(self, tau, u: Float[Array, "10 *lane"], args=None) -> Float[Array, "10 *lane"]:
         _, force = self.mesh(tau, u)
+        # Stored once per lane: without the barrier XLA fuses the force into every element
+        # of the (5, lane) acceleration below and evaluates it five times over.
+        z = jax.lax.optimization_barrier(jnp.concatenate([u, force[None]]))
+        q, dq, force = z[:5], z[5:10], z[10]
         ddq = (
             self.load
             - self.bearing_stiffness * q
             - self.bearing_damping * dq
-            - self.mesh_coupling * force
+            - self.mesh_coupling * force[None]
         )
         return jnp.concatenate([dq, ddq])
 
@@ -418,3 +435,14 @@ class NondimensionalSystem(eqx.Module):
         ones = jnp.ones(5, y.dtype)
         scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
         return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (N_STATES,))
+
+
+def _fourier_sum(a: Array, b: Array, x: Array, y: Array) -> Array:
+    """`sum_k a_k cos(k theta) + b_k sin(k theta)` (`k = 1..H`, harmonic axis of `a`, `b`
+    first) from `x = cos(theta)`, `y = sin(theta)`: Horner's rule for `Re sum_k (a_k - i b_k)
+    z^k` in `z = x + i y`, so no further trigonometric functions are evaluated."""
+    re = jnp.zeros_like(x)
+    im = jnp.zeros_like(x)
+    for k in range(a.shape[0] - 1, -1, -1):
+        re, im = re * x - im * y + a[k], re * y + im * x - b[k]
+    return re * x - im * y

@@ -20,6 +20,7 @@ sweeps resumable and lets several hosts share one sweep.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -36,13 +37,22 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._analysis import CHAOS_THRESHOLD, mesh_deflection_and_force, poincare_period, signal_stats
+from ._analysis import (
+    CHAOS_THRESHOLD,
+    SignalStats,
+    mesh_deflection_and_force,
+    period_of_samples,
+    poincare_period,
+    signal_stats,
+)
 from ._geometry import PAIR_FIELDS
 from ._model import N_STATES, STATE_NAMES, HelicalPairDynamics
+from ._queue import solve_queue, tableau_of
 from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT, simulate
 from ._tvms import mesh_stiffness_series
 
 
+Engine = Literal["queue", "diffrax"]
 Mode = Literal["independent", "continuation"]
 Direction = Literal["up", "down", "both"]
 
@@ -217,6 +227,8 @@ class _Numerics:
     max_steps: int
     solver: Any
     stepsize_controller: Any
+    engine: str = "queue"
+    lanes: int = 16
 
 
 TRACE_COUNT = [0]
@@ -269,9 +281,7 @@ def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
 def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart, y0, has_y0):
     """One sweep point: set the parameters, integrate from the carried state (or restart
     from `y0` / the static equilibrium), analyse. Returns `(outputs, final_state, ok)`."""
-    model = base
-    for k, p in enumerate(parameters):
-        model = p.set(model, values[k])
+    model = _with_values(base, parameters, values)
     initial = jnp.where(has_y0, y0, model.static_equilibrium())
     start = jnp.where(restart, initial, y_start)
     r = simulate(
@@ -307,37 +317,174 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
             system, system.to_nondimensional(r.final_state), tau_end, tau_period, numerics
         )
         per_period = jnp.where(lyap_ok, exponent * tau_period, jnp.nan)
+    else:
+        per_period = jnp.full_like(tau_period, jnp.nan)
+    out = _point_outputs(
+        numerics,
+        ok=ok,
+        sampled=sampled,
+        period=period,
+        per_period=per_period,
+        mesh_period=r.mesh_period,
+        dte=signal_stats(delta),
+        mesh_force=signal_stats(force),
+        status=r.result._value,
+        num_steps=r.num_steps,
+        final_state=r.final_state,
+    )
+    return out, r.final_state, ok
+
+
+def _point_outputs(
+    numerics, *, ok, sampled, period, per_period, mesh_period, dte, mesh_force, status, num_steps,
+    final_state,
+):
+    """The result variables of one sweep point (`ok` false: NaN and motion code 0)."""
+    if numerics.lyapunov_periods > 0:
         aperiodic = jnp.where(
             per_period > numerics.chaos_threshold, MOTION_CHAOTIC, MOTION_QUASI_PERIODIC
         )
     else:
-        per_period = jnp.full_like(tau_period, jnp.nan)
         aperiodic = jnp.asarray(MOTION_APERIODIC)
     motion = jnp.where(period > 0, MOTION_PERIODIC, aperiodic)
     motion = jnp.where(ok, motion, MOTION_FAILED).astype(jnp.int8)
-    dte, mf = signal_stats(delta), signal_stats(force)
-    nan = jnp.asarray(jnp.nan, delta.dtype)
+    nan = jnp.asarray(jnp.nan, dte.mean.dtype)
     out = {
         **{f"poincare_{k}": jnp.where(ok, v, nan) for k, v in sampled.items()},
         "motion": motion,
         "period": jnp.where(ok, period, 0).astype(jnp.int32),
-        "lyapunov": per_period / r.mesh_period,
+        "lyapunov": per_period / mesh_period,
         "lyapunov_per_period": per_period,
         "dte_mean": dte.mean,
         "dte_rms": dte.rms,
         "dte_peak": dte.peak,
-        "mesh_force_mean": mf.mean,
-        "mesh_force_rms": mf.rms,
-        "mesh_force_peak": mf.peak,
-        "status": r.result._value.astype(jnp.int32),
-        "num_steps": r.num_steps.astype(jnp.int64),
-        "final_state": r.final_state,
+        "mesh_force_mean": mesh_force.mean,
+        "mesh_force_rms": mesh_force.rms,
+        "mesh_force_peak": mesh_force.peak,
+        "status": jnp.asarray(status).astype(jnp.int32),
+        "num_steps": jnp.asarray(num_steps).astype(jnp.int64),
+        "final_state": final_state,
     }
-    for key in ("lyapunov", "lyapunov_per_period", "dte_mean", "dte_rms", "dte_peak"):
+    for key in (
+        "lyapunov", "lyapunov_per_period", "dte_mean", "dte_rms", "dte_peak",
+        "mesh_force_mean", "mesh_force_rms", "mesh_force_peak",
+    ):
         out[key] = jnp.where(ok, out[key], nan)
-    for key in ("mesh_force_mean", "mesh_force_rms", "mesh_force_peak"):
-        out[key] = jnp.where(ok, out[key], nan)
-    return out, r.final_state, ok
+    return out
+
+
+def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0, has_y0):
+    """`_solve_point` for a batch of points (`values (point, p)`, `y_start (point, 10)`,
+    `restart (point,)`) through the work-queue engine (`jaxgear._queue`): the same
+    integration, samples and analysis. Returns `(outputs, final_states, ok)`."""
+
+    def setup(v, ys, rs):
+        model = _with_values(base, parameters, v).checked()
+        system = model.nondimensional()
+        initial = jnp.where(has_y0, y0, model.static_equilibrium())
+        start = jnp.where(rs, initial, ys)
+        u0 = system.to_nondimensional(start)
+        return system, u0, system.time_scale * model.mesh_period, model.mesh_period
+
+    systems, u0, tau_period, mesh_period = jax.vmap(setup)(values, y_start, restart)
+    controller = numerics.stepsize_controller
+    options = dict(
+        tableau=tableau_of(numerics.solver),
+        rtol=float(controller.rtol),
+        atol=float(controller.atol),
+        lanes=numerics.lanes,
+    )
+    T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
+
+    def observe(p, tau, u):
+        delta, force = p.mesh(tau, u)
+        signals = jnp.concatenate([u, delta[None], force[None]])
+        return signals, signals
+
+    main = solve_queue(
+        lambda p, tau, u: p(tau, u),
+        systems,
+        u0,
+        jnp.zeros_like(tau_period),
+        tau_period,
+        transient=T,
+        kept=K,
+        samples_per_period=S,
+        observe=observe,
+        max_steps=numerics.max_steps,
+        **options,
+    )
+    ok = (main.status == 0) & jnp.all(jnp.isfinite(main.samples), (1, 2))
+    stats = main.stats  # (point, 12, 5): mean, mean square, max, min, max |x|
+    state_scale = jax.vmap(lambda s: s._state_scale(jnp.zeros(N_STATES)))(systems)
+    final_state = main.final * state_scale
+    length = systems.length_scale[:, None]
+    force_scale = systems.force_scale[:, None]
+    si = jnp.concatenate([state_scale, length, force_scale], 1)  # (point, 12)
+    samples = main.samples * si[:, None, :]
+    sampled = {}
+    for name in numerics.outputs:
+        index = {"dte": N_STATES, "mesh_force": N_STATES + 1}.get(name)
+        sampled[name] = samples[:, :, STATE_NAMES.index(name) if index is None else index]
+    period = period_of_samples(
+        main.samples[:, :, :N_STATES],
+        stats[:, :N_STATES, 2] - stats[:, :N_STATES, 3],
+        tolerance=numerics.period_tolerance,
+        max_period=numerics.max_period,
+    )
+
+    def signal(row, unit):
+        mean = stats[:, row, 0]
+        rms = jnp.sqrt(jnp.maximum(stats[:, row, 1] - mean**2, 0.0))
+        peak_to_peak = stats[:, row, 2] - stats[:, row, 3]
+        return SignalStats(mean * unit, rms * unit, stats[:, row, 4] * unit, peak_to_peak * unit)
+
+    if numerics.lyapunov_periods > 0:
+        n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
+        v0 = jnp.full_like(main.final, 1 / math.sqrt(N_STATES))
+
+        def augmented(p, tau, y):
+            f, df = jax.jvp(lambda z: p(tau, z), (y[:N_STATES],), (y[N_STATES:],))
+            return jnp.concatenate([f, df])
+
+        tangent = solve_queue(
+            augmented,
+            systems,
+            jnp.concatenate([main.final, v0], 1),
+            (T + K) * tau_period,
+            tau_period,
+            transient=0,
+            kept=n_lyap,
+            samples_per_period=1,
+            tangent=True,
+            max_steps=STEPS_PER_PERIOD_LIMIT * n_lyap,
+            **options,
+        )
+        growth = jnp.sum(tangent.samples[:, numerics.lyapunov_transient :], 1)
+        per_period = growth / numerics.lyapunov_periods
+        per_period = jnp.where(tangent.status == 0, per_period, jnp.nan)
+    else:
+        per_period = jnp.full_like(tau_period, jnp.nan)
+    out = jax.vmap(functools.partial(_point_outputs, numerics))(
+        ok=ok,
+        sampled=sampled,
+        period=period,
+        per_period=per_period,
+        mesh_period=mesh_period,
+        dte=signal(N_STATES, length[:, 0]),
+        mesh_force=signal(N_STATES + 1, force_scale[:, 0]),
+        status=main.status,
+        num_steps=main.steps,
+        final_state=final_state,
+    )
+    return out, final_state, ok
+
+
+def _with_values(model, parameters, values):
+    """`model` with the swept `parameters` set to `values (p,)`."""
+    for k, p in enumerate(parameters):
+        model = p.set(model, values[k])
+    return model
 
 
 def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has_y0):
@@ -345,12 +492,18 @@ def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has
     lanes)`, carried state `(lanes, 10)`. A lane restarts where told to and after a failed
     point (its state is not worth carrying)."""
 
-    def step(state, xs):
-        y, ok = state
-        v, rs = xs
+    if numerics.engine == "queue":
+        solve = lambda v, ys, rs: _solve_points_queue(
+            base, parameters, numerics, v, ys, rs, y0, has_y0
+        )
+    else:
         solve = jax.vmap(
             lambda vv, ys, rr: _solve_point(base, parameters, numerics, vv, ys, rr, y0, has_y0)
         )
+
+    def step(state, xs):
+        y, ok = state
+        v, rs = xs
         out, final, good = solve(v, y, rs | ~ok)
         return (final, good), out
 
@@ -403,14 +556,18 @@ def _round_up(n: int, m: int) -> int:
 
 
 def _independent_plan(n_points: int, chunk_size: int, n_devices: int) -> _Plan:
-    lanes = _round_up(max(1, min(chunk_size, n_points)), n_devices)
-    n_chunks = -(-n_points // lanes)
-    flat = np.arange(n_chunks * lanes)
+    """Chunks of equal size; within a chunk, device `d` (a contiguous block of lanes under
+    `shard_map`) takes points `d, d + n_devices, ...`, so each device gets a like share of
+    slow and fast points."""
+    n_chunks = -(-n_points // max(1, min(chunk_size, n_points)))
+    lanes = _round_up(-(-n_points // n_chunks), n_devices)
+    flat = np.arange(n_chunks * lanes).reshape(n_chunks, lanes // n_devices, n_devices)
+    flat = np.swapaxes(flat, 1, 2).reshape(n_chunks, 1, lanes)
     keep = flat < n_points
-    index = np.minimum(flat, n_points - 1).reshape(n_chunks, 1, lanes)
+    index = np.minimum(flat, n_points - 1)
     return _Plan(
         index=index,
-        keep=keep.reshape(n_chunks, 1, lanes),
+        keep=keep,
         restart=np.ones_like(index, dtype=bool),
         route=np.zeros(lanes, dtype=np.int64),
         continued=False,
@@ -576,7 +733,7 @@ def sweep(
     max_period: int = 32,
     period_tolerance: float = 1e-3,
     chaos_threshold: float = CHAOS_THRESHOLD,
-    chunk_size: int = 32,
+    chunk_size: int | None = None,
     chains: int | None = None,
     overlap: int = 3,
     chunk_steps: int = 4,
@@ -584,6 +741,8 @@ def sweep(
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     max_steps: int | None = None,
+    engine: Engine = "queue",
+    lanes: int = 16,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
     process_index: int | None = None,
@@ -615,12 +774,20 @@ def sweep(
       window; 0 skips it (aperiodic points are then code 4, "aperiodic").
     - `max_period`, `period_tolerance`: period detection (`poincare_period`).
     - `chaos_threshold`: exponent per mesh period above which aperiodic is chaotic.
-    - `chunk_size`: lanes per compiled chunk in independent mode (rounded up to a multiple
-      of the devices). `chains`, `overlap`, `chunk_steps`: continuation chains per
+    - `chunk_size`: points per compiled chunk in independent mode (default 256 with the
+      queue engine, 32 with diffrax; chunks are balanced and rounded up to a multiple of
+      the devices). A chunk is the unit of progress and of resuming. `chains`, `overlap`, `chunk_steps`: continuation chains per
       direction and row (default: about one per 8 points, at most 32), warm-up points
       before each chain's segment, and steps per chunk.
     - `devices`: local devices to shard each chunk over (default all; `jax.shard_map`).
-    - `solver`, `stepsize_controller`, `max_steps`: as in `simulate`.
+    - `solver`, `stepsize_controller`, `max_steps`: as in `simulate` (the queue engine
+      takes an explicit first-same-as-last Runge-Kutta solver and the `rtol`/`atol` of a
+      `PIDController`).
+    - `engine`: `"queue"` (default): each device steps a pool of `lanes` points at a time,
+      state-major, and a lane that finishes takes the next point, longest first
+      (`jaxgear._queue`); `"diffrax"`: `vmap` of `diffrax.diffeqsolve` over the chunk
+      (every lane steps until the slowest point finishes). Both give the same results to
+      the solver tolerance.
     - `store`: a `SweepStore` or a directory path: finished chunks are written there and
       found again when the same sweep is rerun (resume). A store holding another sweep is
       refused with `ValueError`.
@@ -675,8 +842,16 @@ def sweep(
         raise ValueError("need transient_periods >= 0, kept_periods >= 2, samples_per_period >= 1")
     if lyapunov_periods < 0 or lyapunov_transient < 0:
         raise ValueError("lyapunov_periods and lyapunov_transient must be >= 0")
-    if chunk_size < 1 or chunk_steps < 1 or overlap < 0:
-        raise ValueError("need chunk_size >= 1, chunk_steps >= 1 and overlap >= 0")
+    if engine not in ("queue", "diffrax"):
+        raise ValueError(f"engine must be 'queue' or 'diffrax', got {engine!r}")
+    if engine == "queue":
+        tableau_of(solver)  # refuses a solver the queue engine cannot run
+        if not isinstance(stepsize_controller, diffrax.PIDController):
+            raise ValueError("the queue engine takes a diffrax.PIDController (its rtol, atol)")
+    if chunk_size is None:
+        chunk_size = 256 if engine == "queue" else 32
+    if chunk_size < 1 or chunk_steps < 1 or overlap < 0 or lanes < 1:
+        raise ValueError("need chunk_size >= 1, chunk_steps >= 1, overlap >= 0 and lanes >= 1")
     max_period = max(1, min(max_period, kept_periods - 1))
     if max_steps is None:
         max_steps = STEPS_PER_PERIOD_LIMIT * (transient_periods + kept_periods)
@@ -719,6 +894,8 @@ def sweep(
         max_steps=int(max_steps),
         solver=solver,
         stepsize_controller=stepsize_controller,
+        engine=engine,
+        lanes=int(lanes),
     )
     has_y0 = y0 is not None
     y0_array = np.zeros(N_STATES) if y0 is None else np.asarray(y0, np.float64)
@@ -741,6 +918,7 @@ def sweep(
         "max_steps": numerics.max_steps,
         "solver": _describe(solver),
         "stepsize_controller": _describe(stepsize_controller),
+        "engine": engine,
         "plan_shape": list(plan.index.shape),
         "plan_hash": hashlib.sha256(plan.index.tobytes() + plan.keep.tobytes()).hexdigest(),
         "y0": y0_array.tolist() if has_y0 else None,

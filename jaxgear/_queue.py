@@ -1,0 +1,311 @@
+"""A work-queue Runge-Kutta engine for sweeps: many points through a fixed pool of lanes.
+
+`jax.vmap` of an adaptive `diffrax.diffeqsolve` is one `while_loop` over the whole batch:
+every lane keeps stepping (masked) until the slowest point finishes, and the state is laid
+out `(lane, state)`. Here a fixed pool of lanes steps together, state-major `(state, lane)`,
+and a lane that finishes takes the next point of a queue ordered longest first, so nearly
+every step does useful work (PERFORMANCE.md). The step is an explicit Runge-Kutta pair with
+diffrax's Butcher tableau (Dopri8 by default) and diffrax's integral step-size control
+(RMS norm of `err / (atol + rtol max(|y0|, |y1|))`, factor `0.9 r^(-1/order)` kept in
+`[1, 10]` after an accepted step and in `[0.2, 0.9]` after a rejected one).
+
+Each point integrates from `tau0` over `transient` mesh periods and then `kept` periods,
+with its steps clipped to land exactly on the `samples_per_period` sample times of the kept
+window (so nothing is interpolated). At every sample an `observe` function gives signals
+whose mean, mean square, maximum, minimum and largest magnitude are accumulated, and on the
+stroboscopic samples (once a period) values that are stored. With `tangent=True` the second
+half of the state is a tangent vector, renormalised at every stroboscopic sample, and the
+logarithm of its growth is stored (for Lyapunov exponents).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float, Int, PyTree
+
+
+STATUS_SUCCESSFUL = int(diffrax.RESULTS.successful._value)
+STATUS_MAX_STEPS = int(diffrax.RESULTS.max_steps_reached._value)
+STATUS_STEP_SIZE = int(diffrax.RESULTS.dt_min_reached._value)
+"""Status codes, the same as diffrax's `RESULTS` (0 successful)."""
+
+SAFETY, FACTOR_MIN, FACTOR_MAX = 0.9, 0.2, 10.0  # diffrax's PIDController defaults
+
+
+class Tableau(NamedTuple):
+    """An explicit Runge-Kutta pair, first-same-as-last: nodes `c (s,)`, matrix
+    `a (s, s)` (strictly lower), solution weights `b (s,)`, error weights `e (s,)`, and the
+    exponent order of the error estimate."""
+
+    c: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    e: np.ndarray
+    order: int
+
+
+def tableau_of(solver: diffrax.AbstractSolver) -> Tableau:
+    """The `Tableau` of a diffrax explicit Runge-Kutta solver with an error estimate and the
+    first-same-as-last property (`Dopri5`, `Dopri8`, `Tsit5`)."""
+    t = getattr(solver, "tableau", None)
+    if not isinstance(t, diffrax.ButcherTableau) or t.implicit or not t.fsal:
+        raise ValueError(
+            f"the queue engine needs an explicit first-same-as-last Runge-Kutta solver "
+            f"(Dopri5, Dopri8, Tsit5), got {type(solver).__name__}"
+        )
+    s = len(t.b_sol)
+    a = np.zeros((s, s))
+    for i, row in enumerate(t.a_lower):
+        a[i + 1, : i + 1] = row
+    c = np.concatenate([[0.0], np.asarray(t.c)])
+    return Tableau(c, a, np.asarray(t.b_sol), np.asarray(t.b_error), solver.error_order(None))
+
+
+class QueueResult(NamedTuple):
+    """Per point (leading axis): `final (point, n)` state at the end; `samples (point, kept,
+    m)` the stored values at the stroboscopic samples (or the log tangent growth, `(point,
+    kept)`, with `tangent=True`); `stats (point, k, 5)` the mean, mean square, maximum,
+    minimum and largest magnitude of each observed signal over the `kept *
+    samples_per_period + 1` samples; `steps (point,)` steps taken (rejected included);
+    `status (point,)` 0 successful, else a diffrax `RESULTS` code."""
+
+    final: Float[Array, "point n"]
+    samples: Float[Array, "point kept ..."]
+    stats: Float[Array, "point k 5"]
+    steps: Int[Array, " point"]
+    status: Int[Array, " point"]
+
+
+Field = Callable[[PyTree, Array, Array], Array]
+Observe = Callable[[PyTree, Array, Array], tuple[Array, Array]]
+
+
+def _lane_major(tree: PyTree) -> PyTree:
+    """Leading point axis -> trailing axis."""
+    return jax.tree_util.tree_map(lambda x: jnp.moveaxis(x, 0, -1), tree)
+
+
+def _take(tree: PyTree, index: Array) -> PyTree:
+    return jax.tree_util.tree_map(lambda x: x[..., index], tree)
+
+
+def _select(mask: Array, new: PyTree, old: PyTree) -> PyTree:
+    """`new` where the lane `mask (lane,)` is set, else `old` (lane axis trailing)."""
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(_lanewise(mask, a), a, b), new, old)
+
+
+def _lanewise(mask: Array, like: Array) -> Array:
+    return jnp.reshape(mask, (1,) * (jnp.ndim(like) - 1) + mask.shape)
+
+
+def solve_queue(
+    field: Field,
+    params: PyTree,
+    y0: Float[Array, "point n"],
+    tau0: Float[Array, " point"],
+    period: Float[Array, " point"],
+    *,
+    transient: int,
+    kept: int,
+    samples_per_period: int,
+    observe: Observe | None = None,
+    tangent: bool = False,
+    tableau: Tableau,
+    rtol: float,
+    atol: float,
+    lanes: int,
+    max_steps: int,
+) -> QueueResult:
+    """Integrate every point of a batch through a pool of `lanes` lanes.
+
+    **Arguments:**
+
+    - `field(params, tau, y) -> dy/dtau`: the vector field on a state-major batch, `y (n,
+      lane)`, `tau (lane,)`, parameter leaves with a trailing lane axis.
+    - `params`: the points' parameters, a PyTree with leading point axis.
+    - `y0 (point, n)`, `tau0 (point,)`, `period (point,)`: initial state, initial time and
+      mesh period of each point (nondimensional time).
+    - `transient`, `kept`, `samples_per_period`: mesh periods before the kept window, in
+      it, and samples a period in it.
+    - `observe(params, tau, y) -> (signals (k, lane), values (m, lane))`: what is
+      accumulated at every sample and stored on the stroboscopic ones.
+    - `tangent`: the state is `(u, v)` with `v` a tangent vector (see the module).
+    - `tableau`, `rtol`, `atol`: the Runge-Kutta pair and tolerances.
+    - `lanes`: the pool size; `max_steps`: steps a point may take before it fails.
+
+    **Returns:** a `QueueResult`.
+    """
+    n_points, n = y0.shape
+    dtype = y0.dtype
+    lanes = max(1, min(lanes, n_points))
+    s = len(tableau.b)
+    n_samples = kept * samples_per_period
+    table = _lane_major(params)
+    y0t = y0.T
+    duration = (transient + kept) * period
+    order = jnp.argsort(-duration).astype(jnp.int32)  # longest first
+    if observe is None:
+        observe = lambda p, t, y: (jnp.zeros((0,) + t.shape, dtype), jnp.zeros((0,) + t.shape, dtype))
+    probe_p = _take(table, jnp.zeros(lanes, jnp.int32))
+    probe_sig, probe_val = jax.eval_shape(
+        observe, probe_p, jnp.zeros(lanes, dtype), jnp.zeros((n, lanes), dtype)
+    )
+    n_sig, n_val = probe_sig.shape[0], probe_val.shape[0]
+    n_store = 1 if tangent else n_val
+    half = n // 2
+    big = jnp.asarray(jnp.inf, dtype)
+    stats0 = jnp.stack(
+        [jnp.zeros((n_sig, lanes), dtype)] * 2 + [jnp.full((n_sig, lanes), -big)]
+        + [jnp.full((n_sig, lanes), big)] + [jnp.zeros((n_sig, lanes), dtype)]
+    )  # (5, k, lane): sum, sum of squares, max, min, max |x|
+
+    def start(point, lane_p):
+        """Lane state for points `point (lane,)`."""
+        tau = tau0[point]
+        y = y0t[:, point]
+        return dict(
+            tau=tau,
+            h=period[point] / 64,
+            y=y,
+            k1=field(lane_p, tau, y),
+            j=jnp.zeros(lanes, jnp.int32),
+            steps=jnp.zeros(lanes, jnp.int32),
+            stats=stats0,
+        )
+
+    first = order[:lanes]
+    lane_p = _take(table, first)
+    carry = dict(
+        point=first,
+        next=jnp.asarray(lanes, jnp.int32),
+        p=lane_p,
+        lane=start(first, lane_p),
+        final=jnp.zeros((n_points + 1, n), dtype),
+        samples=jnp.zeros((n_store, n_points * kept + 1), dtype),
+        stats=jnp.zeros((n_points + 1, n_sig, 5), dtype),
+        steps=jnp.zeros(n_points + 1, jnp.int32),
+        status=jnp.zeros(n_points + 1, jnp.int32),
+    )
+    c, a, b, e = (jnp.asarray(x, dtype) for x in tableau[:4])
+
+    def step(carry):
+        point, lane, p = carry["point"], carry["lane"], carry["p"]
+        active = point >= 0
+        tau, h, y, k1, j = lane["tau"], lane["h"], lane["y"], lane["k1"], lane["j"]
+        per = period[jnp.maximum(point, 0)] / samples_per_period
+        start_tau = tau0[jnp.maximum(point, 0)]
+        target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
+        remaining = target - tau
+        clipped = h >= remaining
+        dt = jnp.where(clipped, remaining, h)
+        ks = [k1]
+        for i in range(1, s):
+            yi = y + dt[None] * sum(a[i, m] * ks[m] for m in range(i) if tableau.a[i, m] != 0)
+            ks.append(jax.lax.optimization_barrier(field(p, tau + c[i] * dt, yi)))
+        y1 = y + dt[None] * sum(b[m] * ks[m] for m in range(s) if tableau.b[m] != 0)
+        err = dt[None] * sum(e[m] * ks[m] for m in range(s) if tableau.e[m] != 0)
+        scale = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))
+        ratio = jnp.sqrt(jnp.mean((err / scale) ** 2, 0))
+        ratio = jnp.where(jnp.isfinite(ratio), ratio, big)
+        accept = ratio < 1
+        factor = jnp.clip(
+            SAFETY * ratio ** (-1.0 / tableau.order),
+            jnp.where(accept, 1.0, FACTOR_MIN),
+            jnp.where(accept, FACTOR_MAX, SAFETY),
+        )
+        h_new = dt * factor
+        h_new = jnp.where(clipped & accept, jnp.maximum(h_new, h), h_new)
+        tau1 = jnp.where(clipped, target, tau + dt)
+        hit = active & accept & clipped
+        tau = jnp.where(accept, tau1, tau)
+        y = jnp.where(accept[None], y1, y)
+        k1 = jnp.where(accept[None], ks[-1], k1)
+
+        stats = lane["stats"]
+        samples = carry["samples"]
+        stroboscopic = hit & (j % samples_per_period == 0)
+        column = jnp.maximum(point, 0) * kept + j // samples_per_period
+        if tangent:
+            growth = jnp.sqrt(jnp.sum(y[half:] ** 2, 0))
+            growth = jnp.where(growth > 0, growth, 1.0)
+            renorm = jnp.where(hit, growth, 1.0)
+            y = jnp.concatenate([y[:half], y[half:] / renorm[None]])
+            k1 = jnp.concatenate([k1[:half], k1[half:] / renorm[None]])
+            store = stroboscopic & (j > 0)
+            column = jnp.where(store, column - 1, n_points * kept)
+            samples = samples.at[:, column].set(jnp.log(growth)[None], mode="drop")
+        else:
+            signals, values = observe(p, tau, y)
+            upd = jnp.stack(
+                [
+                    stats[0] + signals,
+                    stats[1] + signals**2,
+                    jnp.maximum(stats[2], signals),
+                    jnp.minimum(stats[3], signals),
+                    jnp.maximum(stats[4], jnp.abs(signals)),
+                ]
+            )
+            stats = jnp.where(hit[None, None], upd, stats)
+            store = stroboscopic & (j < n_samples)
+            column = jnp.where(store, column, n_points * kept)
+            samples = samples.at[:, column].set(values, mode="drop")
+        j = j + hit.astype(jnp.int32)
+        steps = lane["steps"] + active.astype(jnp.int32)
+        done_ok = hit & (j > n_samples)
+        too_many = active & ~done_ok & (steps >= max_steps)
+        too_small = active & ~done_ok & (h_new <= 1e-13 * jnp.maximum(jnp.abs(tau), 1.0))
+        done = done_ok | too_many | too_small
+        status = jnp.where(
+            done_ok,
+            STATUS_SUCCESSFUL,
+            jnp.where(too_many, STATUS_MAX_STEPS, STATUS_STEP_SIZE),
+        )
+        lane = dict(tau=tau, h=h_new, y=y, k1=k1, j=j, steps=steps, stats=stats)
+        rest = {k: v for k, v in carry.items() if k != "samples"}
+        rest = jax.lax.cond(
+            jnp.any(done), _finish, lambda c, *_: c, dict(rest, lane=lane), done, status
+        )
+        return dict(rest, samples=samples)
+
+    def _finish(carry, done, status):
+        point, lane = carry["point"], carry["lane"]
+        where = jnp.where(done, point, n_points)
+        acc = carry["lane"]["stats"]
+        stats = jnp.concatenate([acc[:2] / (n_samples + 1), acc[2:]])  # (5, k, lane)
+        rank = jnp.cumsum(done, dtype=jnp.int32) - 1
+        slot = carry["next"] + rank
+        refill = done & (slot < n_points)
+        new_point = order[jnp.minimum(slot, n_points - 1)]
+        point1 = jnp.where(refill, new_point, jnp.where(done, -1, point))
+        p_new = _take(table, jnp.where(refill, new_point, 0))
+        p = _select(refill, p_new, carry["p"])
+        fresh = start(jnp.where(refill, new_point, 0), p)
+        lane = _select(refill, fresh, lane)
+        return dict(
+            carry,
+            point=point1,
+            next=carry["next"] + jnp.sum(done, dtype=jnp.int32),
+            p=p,
+            lane=lane,
+            final=carry["final"].at[where].set(carry["lane"]["y"].T, mode="drop"),
+            stats=carry["stats"].at[where].set(jnp.transpose(stats, (2, 1, 0)), mode="drop"),
+            steps=carry["steps"].at[where].set(carry["lane"]["steps"], mode="drop"),
+            status=carry["status"].at[where].set(status, mode="drop"),
+        )
+
+    out = jax.lax.while_loop(lambda c: jnp.any(c["point"] >= 0), step, carry)
+    samples = out["samples"][:, : n_points * kept].reshape(n_store, n_points, kept)
+    samples = samples[0] if tangent else jnp.moveaxis(samples, 0, -1)
+    return QueueResult(
+        final=out["final"][:n_points],
+        samples=samples,
+        stats=out["stats"][:n_points],
+        steps=out["steps"][:n_points],
+        status=out["status"][:n_points],
+    )

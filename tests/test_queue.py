@@ -1,0 +1,159 @@
+"""The work-queue Runge-Kutta engine against exact solutions of a forced linear oscillator,
+and the sweep's two engines against each other."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.linalg
+
+from jaxgear import sweep
+from jaxgear._queue import STATUS_MAX_STEPS, solve_queue, tableau_of
+
+from _dynamics_reference import preset_model
+
+
+OMEGA = np.array([0.6, 0.9, 1.3, 2.0, 3.1])  # forcing frequencies (natural frequency 1)
+ZETA = np.array([0.05, 0.1, 0.2, 0.3, 0.5])
+TABLEAU = tableau_of(diffrax.Dopri8())
+
+
+def _oscillator(params, tau, y):
+    """`x'' + 2 zeta x' + x = cos(omega tau)` on a state-major batch `y (2, lane)`."""
+    zeta, omega = params
+    x, v = y[0], y[1]
+    return jnp.stack([v, jnp.cos(omega * tau) - 2 * zeta * v - x])
+
+
+def _steady(omega, zeta):
+    """Amplitudes of the periodic solution `A cos(omega tau) + B sin(omega tau)`."""
+    d = (1 - omega**2) ** 2 + (2 * zeta * omega) ** 2
+    return (1 - omega**2) / d, 2 * zeta * omega / d
+
+
+def _observe(params, tau, y):
+    return y, y
+
+
+def _solve(lanes, **kw):
+    a, b = _steady(OMEGA, ZETA)
+    y0 = np.stack([a, b * OMEGA], 1)  # on the periodic orbit at tau = 0
+    options = dict(transient=3, kept=5, samples_per_period=4, observe=_observe)
+    options.update(kw)
+    return solve_queue(
+        _oscillator,
+        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
+        jnp.asarray(y0),
+        jnp.zeros(OMEGA.size),
+        jnp.asarray(2 * np.pi / OMEGA),
+        tableau=TABLEAU,
+        rtol=1e-11,
+        atol=1e-13,
+        lanes=lanes,
+        max_steps=100_000,
+        **options,
+    )
+
+
+def test_samples_and_statistics_match_the_exact_periodic_solution():
+    r = _solve(lanes=2)  # fewer lanes than points: lanes are refilled from the queue
+    assert np.all(np.asarray(r.status) == 0)
+    a, b = _steady(OMEGA, ZETA)
+    np.testing.assert_allclose(r.samples[:, :, 0], np.repeat(a[:, None], 5, 1), atol=1e-9)
+    np.testing.assert_allclose(r.samples[:, :, 1], np.repeat((b * OMEGA)[:, None], 5, 1), atol=1e-9)
+    # statistics over the 5 * 4 + 1 samples of the kept window
+    period = 2 * np.pi / OMEGA
+    taus = (3 + np.arange(21)[None, :] / 4) * period[:, None]
+    x = a[:, None] * np.cos(OMEGA[:, None] * taus) + b[:, None] * np.sin(OMEGA[:, None] * taus)
+    expected = np.stack([x.mean(1), (x**2).mean(1), x.max(1), x.min(1), np.abs(x).max(1)], 1)
+    np.testing.assert_allclose(r.stats[:, 0], expected, atol=1e-9)
+    np.testing.assert_allclose(r.final[:, 0], a, atol=1e-9)
+
+
+def test_lane_count_does_not_change_the_result():
+    one, many = _solve(lanes=1), _solve(lanes=OMEGA.size)
+    np.testing.assert_allclose(one.samples, many.samples, rtol=0, atol=1e-13)
+    np.testing.assert_array_equal(one.steps, many.steps)
+
+
+def test_tangent_growth_matches_the_monodromy_matrix():
+    """With `tangent=True`, the summed log growth over `n` periods is
+    `log |M^n v0|` for the monodromy matrix `M = expm(A P)`, whatever the renormalisation."""
+
+    def augmented(params, tau, y):
+        f, df = jax.jvp(lambda z: _oscillator(params, tau, z), (y[:2],), (y[2:],))
+        return jnp.concatenate([f, df])
+
+    a, b = _steady(OMEGA, ZETA)
+    v0 = np.array([1.0, 0.0])
+    y0 = np.concatenate([np.stack([a, b * OMEGA], 1), np.tile(v0, (OMEGA.size, 1))], 1)
+    r = solve_queue(
+        augmented,
+        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
+        jnp.asarray(y0),
+        jnp.zeros(OMEGA.size),
+        jnp.asarray(2 * np.pi / OMEGA),
+        transient=0,
+        kept=6,
+        samples_per_period=1,
+        tangent=True,
+        tableau=TABLEAU,
+        rtol=1e-11,
+        atol=1e-13,
+        lanes=3,
+        max_steps=100_000,
+    )
+    for i, (z, w) in enumerate(zip(ZETA, OMEGA)):
+        m = scipy.linalg.expm(np.array([[0.0, 1.0], [-1.0, -2 * z]]) * 2 * np.pi / w)
+        exact = [np.log(np.linalg.norm(np.linalg.matrix_power(m, n) @ v0)) for n in range(1, 7)]
+        np.testing.assert_allclose(np.cumsum(r.samples[i]), exact, atol=1e-8)
+
+
+def test_a_point_out_of_steps_is_flagged_and_the_others_finish():
+    a, b = _steady(OMEGA, ZETA)
+    y0 = np.stack([a, b * OMEGA], 1)
+    periods = np.array([1.0, 1.0, 1.0, 1.0, 400.0]) * 2 * np.pi / OMEGA  # last: very long
+    r = solve_queue(
+        _oscillator,
+        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
+        jnp.asarray(y0),
+        jnp.zeros(OMEGA.size),
+        jnp.asarray(periods),
+        transient=1,
+        kept=2,
+        samples_per_period=2,
+        observe=_observe,
+        tableau=TABLEAU,
+        rtol=1e-8,
+        atol=1e-10,
+        lanes=2,
+        max_steps=2_000,
+    )
+    status = np.asarray(r.status)
+    assert status[-1] == STATUS_MAX_STEPS and np.all(status[:-1] == 0)
+
+
+def test_tableau_refuses_solvers_without_an_embedded_pair():
+    with pytest.raises(ValueError, match="Euler"):
+        tableau_of(diffrax.Euler())
+    with pytest.raises(ValueError, match="Kvaerno5"):
+        tableau_of(diffrax.Kvaerno5())
+
+
+def test_the_two_sweep_engines_agree():
+    """Queue and diffrax engines on the preset: the same integration to the tolerance, so the
+    same Poincare samples on robust (periodic) points, the same exponents and statistics."""
+    model = preset_model()
+    speeds = np.array([3000.0, 4500.0, 6000.0])
+    kw = dict(transient_periods=150, kept_periods=40, max_period=8, outputs=("y1", "dte"))
+    q = sweep(model, "speed", speeds, engine="queue", lanes=2, **kw)
+    d = sweep(model, "speed", speeds, engine="diffrax", **kw)
+    np.testing.assert_array_equal(q.motion.values, d.motion.values)
+    np.testing.assert_array_equal(q.period.values, d.period.values)
+    np.testing.assert_allclose(q.poincare_y1.values, d.poincare_y1.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(q.poincare_dte.values, d.poincare_dte.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(q.lyapunov.values, d.lyapunov.values, rtol=1e-6)
+    for key in ("dte_rms", "dte_peak", "mesh_force_rms", "mesh_force_mean"):
+        np.testing.assert_allclose(q[key].values, d[key].values, rtol=1e-6, err_msg=key)
+    np.testing.assert_allclose(q.final_state.values, d.final_state.values, rtol=1e-6, atol=1e-12)
