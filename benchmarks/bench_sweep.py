@@ -5,9 +5,12 @@ numba Dormand-Prince loop, jaxgear), with agreement of their Poincare samples.
     python benchmarks/bench_sweep.py --quick    # a smaller version, about a minute
 
 numba is a benchmark-only dependency (`pip install numba`); without it that row is skipped.
-All three use rtol 1e-8, atol 1e-10 on the nondimensional state. SciPy and jaxgear use
-8th-order Dormand-Prince (DOP853 / diffrax Dopri8), numba 5(4) Dormand-Prince (whose
-tolerance-matched accuracy is similar here; both are checked against a tighter run).
+All three use rtol 1e-8, atol 1e-10 on the nondimensional state and 8th-order
+Dormand-Prince: SciPy DOP853, and diffrax's Dopri8 tableau with diffrax's step control in both
+jaxgear (the work-queue engine) and numba (the same tableau and controller, and the same
+right-hand-side evaluation; Dormand-Prince 5(4) in numba is timed too). Like for like, every
+method integrates and takes the stroboscopic samples only; the full jaxgear sweep (16 samples
+a period, statistics, Lyapunov exponent) is timed in a further row.
 The last line is machine-readable:
 RESULT points=N scipy_s=... numba_s=... jaxgear_s=... speedup_vs_scipy=... ratio_vs_numba=...
 """
@@ -36,8 +39,11 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
+import diffrax
+
 import jaxgear as jg
 from jaxgear._dynamics_config import dynamics_from_config
+from jaxgear._queue import tableau_of
 from jaxgear._sweep import parse_parameter, sweep
 
 
@@ -62,9 +68,9 @@ def batched_system(model, speeds):
 def scipy_point(a, p, u0, period, n_transient, n_kept, rtol=RTOL, atol=ATOL):
     kc, ks, rate = a["kc"][p], a["ks"][p], a["rate"][p]
     kb, cb, mc, g, load = a["kb"][p], a["cb"][p], a["mc"][p], a["g"][p], a["load"][p]
-    xi2, b, w, e0, ea, ep = a["xi2"][p], a["b"][p], a["w"][p], a["e0"][p], a["ea"][p], a["ep"][p]
+    xi2, b, w, e0, ec, es = a["xi2"][p], a["b"][p], a["w"][p], a["e0"][p], a["ec"][p], a["es"][p]
     k = np.arange(1, kc.size + 1)
-    order = np.arange(1, ea.size + 1)
+    order = np.arange(1, ec.size + 1)
 
     def softplus(x):
         return np.logaddexp(0.0, x)
@@ -73,9 +79,9 @@ def scipy_point(a, p, u0, period, n_transient, n_kept, rtol=RTOL, atol=ATOL):
         angle = 2 * np.pi * rate * tau * k
         kappa = 1 + kc @ np.cos(angle) + ks @ np.sin(angle)
         r = 2 * np.pi * rate * order
-        ang = r * tau + ep
-        e = e0 + ea @ np.sin(ang)
-        de = (ea * r) @ np.cos(ang)
+        ang = r * tau
+        e = e0 + ec @ np.cos(ang) + es @ np.sin(ang)
+        de = (es * r) @ np.cos(ang) - (ec * r) @ np.sin(ang)
         delta = u[:5] @ g - e
         ddelta = u[5:] @ g - de
         f = w * (softplus((delta - b) / w) - softplus((-delta - b) / w))
@@ -94,9 +100,10 @@ def main(argv=None):
     parser.add_argument("--transient", type=int, default=None)
     parser.add_argument("--kept", type=int, default=None)
     parser.add_argument("--scipy-points", type=int, default=None, help="points timed with SciPy")
-    parser.add_argument("--chunk-size", type=int, default=32)
+    parser.add_argument("--chunk-size", type=int, default=None)
     parser.add_argument("--one-device", action="store_true", help="jaxgear on one XLA device")
     parser.add_argument("--scaling", default=None, help="comma-separated point counts")
+    parser.add_argument("--no-diffrax", action="store_true", help="skip the diffrax-engine row")
     args = parser.parse_args(argv)
     q = args.quick
     n = args.points or (16 if q else 200)
@@ -125,18 +132,34 @@ def main(argv=None):
         lyapunov_periods=0,
         chunk_size=args.chunk_size,
     )
-    t = time.perf_counter()
-    sweep(model, "speed", speeds[: args.chunk_size], **kw)
-    first = time.perf_counter() - t
-    t = time.perf_counter()
-    sweep(model, "speed", speeds[: args.chunk_size][::-1].copy(), **kw)
-    again = time.perf_counter() - t
-    compile_s = max(first - again, 0.0)
-    t = time.perf_counter()
-    ds = sweep(model, "speed", speeds, **kw)
-    jax_s = time.perf_counter() - t
+
+    def timed(name, **extra):
+        """Compile (the first call), then time the sweep; returns (seconds, dataset)."""
+        options = {**kw, **extra}
+        t = time.perf_counter()
+        sweep(model, "speed", speeds[:16], **options)
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        sweep(model, "speed", speeds[:16][::-1].copy(), **options)
+        compile_s = max(first - (time.perf_counter() - t), 0.0)
+        t = time.perf_counter()
+        ds = sweep(model, "speed", speeds, **options)
+        el = time.perf_counter() - t
+        rows.append((name, el, f"compile {compile_s:.1f} s; {float(ds.num_steps.mean()):.0f} steps/point"))
+        return el, ds
+
+    n_dev = len(jax.devices())
+    jax_s, ds = timed(f"jaxgear queue engine, {n_dev} device(s)")
     y_jax = ds["poincare_y1"].values
-    rows.append(("jaxgear (vmap diffrax Dopri8, all devices)", jax_s, f"compile {compile_s:.1f} s"))
+    if n_dev > 1:
+        timed("jaxgear queue engine, 1 device", devices=1)
+    if not args.no_diffrax:
+        timed(f"jaxgear diffrax engine (vmap of diffeqsolve), {n_dev} device(s)", engine="diffrax")
+    timed(
+        f"jaxgear full sweep (16 samples/period, statistics, Lyapunov 10+50), {n_dev} device(s)",
+        samples_per_period=16,
+        lyapunov_periods=50,
+    )
 
     # numba
     numba_s = numba1_s = float("nan")
@@ -144,12 +167,16 @@ def main(argv=None):
     if ref.numba is None:
         print("numba is not installed (pip install numba): skipping the compiled reference")
     else:
+        dopri8 = tableau_of(diffrax.Dopri8())
         t = time.perf_counter()
-        ref.poincare_samples(_take(system, 2), u0[:2], period[:2], 1, 2)
+        for tab in (dopri8, None):
+            ref.poincare_samples(_take(system, 2), u0[:2], period[:2], 1, 2, tableau=tab)
         numba_compile = time.perf_counter() - t
         for threads in (1, 2):
             t = time.perf_counter()
-            s, steps = ref.poincare_samples(system, u0, period, n_tr, n_kept, threads=threads)
+            s, steps = ref.poincare_samples(
+                system, u0, period, n_tr, n_kept, threads=threads, tableau=dopri8
+            )
             el = time.perf_counter() - t
             if threads == 1:
                 numba1_s = el
@@ -157,14 +184,25 @@ def main(argv=None):
                 numba_s = el
             rows.append(
                 (
-                    f"numba Dormand-Prince 5(4), {threads} thread(s)",
+                    f"numba Dopri8, {threads} thread(s)",
                     el,
                     f"compile {numba_compile:.1f} s; {steps.mean():.0f} steps/point",
                 )
             )
+        t = time.perf_counter()
+        _, steps5 = ref.poincare_samples(system, u0, period, n_tr, n_kept, threads=1)
+        rows.append(
+            (
+                "numba Dormand-Prince 5(4), 1 thread",
+                time.perf_counter() - t,
+                f"{steps5.mean():.0f} steps/point",
+            )
+        )
         y_numba = s[:, :, 0] * L
         t = time.perf_counter()
-        st, _ = ref.poincare_samples(system, u0, period, n_tr, n_kept, rtol=1e-10, atol=1e-12)
+        st, _ = ref.poincare_samples(
+            system, u0, period, n_tr, n_kept, rtol=1e-10, atol=1e-12, tableau=dopri8
+        )
         y_tight = st[:, :, 0] * L
         rows.append(
             ("numba, tight reference (rtol 1e-10)", time.perf_counter() - t, "for agreement")
@@ -220,6 +258,10 @@ def main(argv=None):
         print(f"  {m:7d} {el:8.2f} {1e3 * el / m:9.1f}")
 
     ratio = numba_s / jax_s
+    print(
+        f"\njaxgear ({n_dev} devices) against numba Dopri8: {numba1_s / jax_s:.2f}x one thread, "
+        f"{ratio:.2f}x two threads (numba time / jaxgear time)"
+    )
     print(
         f"\nRESULT points={n} scipy_s={scipy_s:.3f} numba_s={numba_s:.3f} jaxgear_s={jax_s:.3f} "
         f"speedup_vs_scipy={scipy_s / jax_s:.2f} ratio_vs_numba={ratio:.3f}"

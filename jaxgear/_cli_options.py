@@ -22,3 +22,22 @@ SetOption = Annotated[
         "pinion.bore_radius=9e-3); repeatable.",
     ),
 ]
+
+
+def use_all_cores() -> None:
+    """Before JAX starts its backend: on CPU, show every core to JAX as a device (so a sweep
+    is sharded over them), unless `XLA_FLAGS` already sets a device count; and keep compiled
+    programs in a persistent cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty
+    to disable), so that a rerun of the same command skips compilation."""
+    import os
+
+    import jax
+
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        count = os.cpu_count() or 1
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+    cache = os.environ.get("JAXGEAR_CACHE", os.path.expanduser("~/.cache/jaxgear/xla"))
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)

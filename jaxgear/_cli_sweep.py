@@ -19,8 +19,13 @@ from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption
+from ._cli_options import ConfigOption, PresetOption, SetOption, use_all_cores
 from ._config import config_from_options
+
+
+class EngineChoice(str, enum.Enum):
+    queue = "queue"
+    diffrax = "diffrax"
 
 
 class DirectionChoice(str, enum.Enum):
@@ -80,7 +85,16 @@ def sweep(
     outputs: Annotated[
         str, typer.Option(help="Poincare outputs, comma-separated (states, dte, mesh_force).")
     ] = "y1",
-    chunk_size: Annotated[int, typer.Option(min=1, help="Points per compiled chunk.")] = 32,
+    chunk_size: Annotated[
+        int | None, typer.Option(min=1, help="Points per compiled chunk (the unit of resuming).")
+    ] = None,
+    engine: Annotated[
+        EngineChoice, typer.Option(help="queue (work-queue lanes) or diffrax (vmap of diffeqsolve).")
+    ] = EngineChoice.queue,
+    lanes: Annotated[int, typer.Option(min=1, help="Queue engine: lanes per device.")] = 16,
+    devices: Annotated[
+        int | None, typer.Option(min=1, help="Devices to shard over (default all; on CPU, the cores).")
+    ] = None,
     chains: Annotated[
         int | None, typer.Option(min=1, help="Continuation chains per direction.")
     ] = None,
@@ -97,6 +111,7 @@ def sweep(
     bifurcation diagram. Resumes an interrupted run of the same command."""
     import jax
 
+    use_all_cores()
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
@@ -140,6 +155,9 @@ def sweep(
         lyapunov_periods=lyapunov_periods,
         chunk_size=chunk_size,
         chains=chains,
+        engine=engine.value,
+        lanes=lanes,
+        devices=devices,
         store=store,
         progress=not quiet,
         **options,

@@ -169,7 +169,7 @@ class HelicalPairDynamics(eqx.Module):
         """Build the model with the mesh stiffness of `pair` from the potential-energy TVMS
         (`mesh_stiffness_series(pair, n_harmonics, direction="normal")`); differentiable
         in the pair's fields. `parameters` are the other fields of this class."""
-        stiffness = mesh_stiffness_series(pair, n_harmonics=n_harmonics, direction="normal")
+        stiffness = _normal_stiffness_series(pair, n_harmonics)
         return cls(pair, stiffness, **parameters)
 
     # --- derived quantities (SI) ---
@@ -334,6 +334,13 @@ class HelicalPairDynamics(eqx.Module):
             error_sin=amplitudes * jnp.cos(phases) / LENGTH_SCALE,
             gated=self.mesh_damping == "contact",
         )
+
+
+@eqx.filter_jit
+def _normal_stiffness_series(pair: GearPair, n_harmonics: int) -> FourierSeries:
+    """`mesh_stiffness_series` in the normal direction, compiled (op by op it takes
+    seconds; compiled, milliseconds after the first call)."""
+    return mesh_stiffness_series(pair, n_harmonics=n_harmonics, direction="normal")
 
 
 class NondimensionalSystem(eqx.Module):

@@ -379,7 +379,7 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     integration, samples and analysis. Returns `(outputs, final_states, ok)`."""
 
     def setup(v, ys, rs):
-        model = _with_values(base, parameters, v).checked()
+        model = _with_values(base, parameters, v)
         system = model.nondimensional()
         initial = jnp.where(has_y0, y0, model.static_equilibrium())
         start = jnp.where(rs, initial, ys)
@@ -478,6 +478,18 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         final_state=final_state,
     )
     return out, final_state, ok
+
+
+def _check_values(model, parameter, values) -> None:
+    """Refuse swept values the model does not admit (the model's checks are bounds, so the
+    extremes of the range suffice), naming the parameter; checked here, on the host, so that
+    the compiled sweep holds no callbacks and its compilation can be cached."""
+    for value in {float(np.min(values)), float(np.max(values))}:
+        try:
+            parameter.set(model, jnp.asarray(value)).checked()
+        except Exception as error:  # eqx.error_if raises its own runtime error type
+            message = str(error).strip().splitlines()[0]
+            raise ValueError(f"{parameter.name} = {value:g}: {message}") from None
 
 
 def _with_values(model, parameters, values):
@@ -826,6 +838,8 @@ def sweep(
     for name, v in axes:
         if not np.all(np.isfinite(v)):
             raise ValueError(f"values of {name!r} must be finite")
+    for p, (name, v) in zip(parameters, axes):
+        _check_values(model, p, v)
     outputs = tuple(outputs)
     for name in outputs:
         if name not in STATE_NAMES and name not in DERIVED_OUTPUTS:

@@ -187,9 +187,10 @@ def test_preset_orbit_equals_long_simulation_poincare_point(preset_3000):
     long_run = simulate(preset_3000, transient_periods=800, kept_periods=1, samples_per_period=1)
     point = np.asarray(long_run.poincare_ys[0])
     state = np.asarray(response.state)
-    # Displacements to 1e-13 m (orbit amplitude ~1e-7 m), velocities to 1e-10 m/s.
+    # Displacements to 1e-13 m (orbit amplitude ~1e-7 m), velocities to 1e-9 m/s (2e-8 of the
+    # largest, the accuracy of an 800-period run at rtol 1e-8).
     np.testing.assert_allclose(state[:5], point[:5], rtol=0, atol=1e-13)
-    np.testing.assert_allclose(state[5:], point[5:], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(state[5:], point[5:], rtol=0, atol=1e-9)
     # The orbit is a fixed point of the period map: the sampled orbit closes.
     np.testing.assert_allclose(response.ys[0], state, rtol=0, atol=1e-14)
     # Multipliers inside the unit circle, the slowest as in the Lyapunov test (~0.93).
