@@ -134,17 +134,16 @@ def main(argv=None):
     )
 
     def timed(name, **extra):
-        """Compile (the first call), then time the sweep; returns (seconds, dataset)."""
+        """Compile (a first sweep of the same shape, the speeds in reverse order), then time
+        the sweep; returns (seconds, dataset)."""
         options = {**kw, **extra}
         t = time.perf_counter()
-        sweep(model, "speed", speeds[:16], **options)
+        sweep(model, "speed", speeds[::-1].copy(), **options)
         first = time.perf_counter() - t
-        t = time.perf_counter()
-        sweep(model, "speed", speeds[:16][::-1].copy(), **options)
-        compile_s = max(first - (time.perf_counter() - t), 0.0)
         t = time.perf_counter()
         ds = sweep(model, "speed", speeds, **options)
         el = time.perf_counter() - t
+        compile_s = max(first - el, 0.0)
         rows.append((name, el, f"compile {compile_s:.1f} s; {float(ds.num_steps.mean()):.0f} steps/point"))
         return el, ds
 
@@ -252,6 +251,7 @@ def main(argv=None):
     print(f"  {'points':>7s} {'s':>8s} {'ms/point':>9s}")
     for m in scaling:
         v = np.linspace(3000.0, 16000.0, m)
+        sweep(model, "speed", v[::-1].copy(), **kw)  # compiles this shape
         t = time.perf_counter()
         sweep(model, "speed", v, **kw)
         el = time.perf_counter() - t

@@ -18,10 +18,11 @@ from ._model import STATE_NAMES
 from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, Response
 
 
-MotionKind = Literal["period", "quasi-periodic", "chaotic"]
+MotionKind = Literal["period", "quasi-periodic", "chaotic", "unsettled"]
 CHAOS_THRESHOLD = 0.01
 """Largest Lyapunov exponent per mesh period above which an aperiodic motion is called
-chaotic (1 % growth of a perturbation per period); at or below it, quasi-periodic."""
+chaotic (1 % growth of a perturbation per period); below minus it, unsettled; between,
+quasi-periodic."""
 
 
 def _state_index(state: int | str) -> int:
@@ -257,7 +258,7 @@ def largest_lyapunov_exponent(
 
 
 class Motion(NamedTuple):
-    """A motion class: `kind` ("period", "quasi-periodic" or "chaotic"), `period` (n of
+    """A motion class: `kind` ("period", "quasi-periodic", "chaotic" or "unsettled"), `period` (n of
     period-n, else `None`) and the largest Lyapunov exponent (1/s, or `None`)."""
 
     kind: MotionKind
@@ -279,7 +280,10 @@ def classify_motion(
 ) -> Motion:
     """Classify the kept motion from its Poincare samples: period-n if the samples repeat
     with period `n <= max_period` (see `poincare_period`); otherwise chaotic if the largest
-    Lyapunov exponent exceeds `chaos_threshold` per mesh period, else quasi-periodic.
+    Lyapunov exponent exceeds `chaos_threshold` per mesh period, unsettled if it is below
+    `-chaos_threshold` (an attracting motion that has not yet repeated: still converging at
+    the end of the window, or of period above `max_period`), else quasi-periodic (an
+    exponent near zero, as on a torus).
 
     **Arguments:**
 
@@ -299,6 +303,8 @@ def classify_motion(
         return Motion("period", period, lyapunov)
     per_period = lyapunov * float(response.mesh_period)
     kind: MotionKind = "chaotic" if per_period > chaos_threshold else "quasi-periodic"
+    if per_period < -chaos_threshold:
+        kind = "unsettled"
     return Motion(kind, None, lyapunov)
 
 

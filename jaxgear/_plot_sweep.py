@@ -16,6 +16,7 @@ CATEGORIES = (
     ("chaotic", "#d62728"),
     ("aperiodic", "#8c564b"),
     ("failed", "#7f7f7f"),
+    ("unsettled", "#bcbd22"),
 )
 _SCALES = {"m": (1e6, "um"), "m/s": (1.0, "m/s"), "N": (1.0, "N"), "rad": (180 / np.pi, "deg")}
 
@@ -27,6 +28,7 @@ def motion_category(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
     cat = np.where(motion == 0, 6, cat)
     cat = np.where(motion == 2, 3, cat)
     cat = np.where(motion == 3, 4, cat)
+    cat = np.where(motion == 5, 7, cat)
     periodic = motion == 1
     cat = np.where(periodic & (period == 1), 0, cat)
     cat = np.where(periodic & (period == 2), 1, cat)

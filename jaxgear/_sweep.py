@@ -56,8 +56,15 @@ Engine = Literal["queue", "diffrax"]
 Mode = Literal["independent", "continuation"]
 Direction = Literal["up", "down", "both"]
 
-MOTION_FAILED, MOTION_PERIODIC, MOTION_QUASI_PERIODIC, MOTION_CHAOTIC, MOTION_APERIODIC = range(5)
-MOTION_NAMES = ("failed", "periodic", "quasi-periodic", "chaotic", "aperiodic")
+(
+    MOTION_FAILED,
+    MOTION_PERIODIC,
+    MOTION_QUASI_PERIODIC,
+    MOTION_CHAOTIC,
+    MOTION_APERIODIC,
+    MOTION_UNSETTLED,
+) = range(6)
+MOTION_NAMES = ("failed", "periodic", "quasi-periodic", "chaotic", "aperiodic", "unsettled")
 """Motion codes of the `motion` variable (CF `flag_values` / `flag_meanings`):
 0 the solver failed, 1 period-n (see `period`), 2 quasi-periodic (aperiodic, Lyapunov
 exponent at most `CHAOS_THRESHOLD` per mesh period), 3 chaotic, 4 aperiodic but not
@@ -342,7 +349,11 @@ def _point_outputs(
     """The result variables of one sweep point (`ok` false: NaN and motion code 0)."""
     if numerics.lyapunov_periods > 0:
         aperiodic = jnp.where(
-            per_period > numerics.chaos_threshold, MOTION_CHAOTIC, MOTION_QUASI_PERIODIC
+            per_period > numerics.chaos_threshold,
+            MOTION_CHAOTIC,
+            jnp.where(
+                per_period < -numerics.chaos_threshold, MOTION_UNSETTLED, MOTION_QUASI_PERIODIC
+            ),
         )
     else:
         aperiodic = jnp.asarray(MOTION_APERIODIC)

@@ -29,7 +29,7 @@
 # **Horizons.** Full: 400 transient and 200 kept mesh periods, as in the preset. With
 # `JAXGEAR_QUICK=1` (the test suite) 100 and 64, which is too short for the periodic
 # motions to settle at this speed (the slow part is the lightly damped gear-bearing mode,
-# about 300-650 periods): in quick mode some period-1 points show up as "quasi-periodic"
+# about 300-650 periods): in quick mode some period-1 points show up as "unsettled"
 # (a negative Lyapunov exponent with Poincare points not yet repeating) or as a long
 # period. The text describes the full-horizon results, which we measured.
 
@@ -159,7 +159,7 @@ def show(**values):
 # strongly nonlinear period-1 orbit: the dynamic deflection (DTE peak 22 um) is much
 # larger than the static 1.7 um, the teeth are in the gap for about 31 % of each period and
 # strike the back flank for about 19 %. In quick mode this point is not yet settled and is
-# labelled quasi-periodic (negative exponent).
+# labelled unsettled (negative exponent).
 #
 # Figs. 13 (e_r = 10 um) and 19 (xi_m = 0.05) are this same operating point.
 
@@ -223,7 +223,7 @@ show()
 # orbits (-83 1/s): a stable double-impact orbit, the teeth on the back flank about 33 % of
 # the time, DTE RMS 26 um and mesh-force peaks of 32 kN. It differs from the paper: a large
 # error drives the pair into hard two-sided impacts, which here lock into a subharmonic
-# rather than into chaos. In quick mode it is not yet settled (labelled quasi-periodic).
+# rather than into chaos. In quick mode it is not yet settled (labelled unsettled).
 
 # %%
 show(error_amplitude=4e-5)
@@ -256,7 +256,7 @@ show(mesh_damping_ratio=0.02)
 #
 # **Paper:** period-2. **Ours (full horizons):** period-1 (exponent -83 1/s): differs from
 # the paper, which sees a period-doubling here. In quick mode it is labelled
-# quasi-periodic (not yet settled).
+# unsettled.
 
 # %%
 show(mesh_damping_ratio=0.03)

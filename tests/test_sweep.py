@@ -402,3 +402,25 @@ def test_sharded_over_two_host_devices_equals_one_device(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "OK" in proc.stdout
     print(proc.stdout.strip())
+
+
+def test_motion_codes_from_period_and_exponent():
+    """Period-n first; otherwise the exponent per period decides: chaotic above the
+    threshold, unsettled below minus it, quasi-periodic between; failed points are 0."""
+    from types import SimpleNamespace
+
+    from jaxgear._analysis import SignalStats
+
+    numerics = SimpleNamespace(lyapunov_periods=50, chaos_threshold=0.01)
+    stats = SignalStats(*(jnp.zeros(()) for _ in range(4)))
+    codes = []
+    for ok, period, per_period in [
+        (True, 2, -0.08), (True, 0, 0.3), (True, 0, -0.05), (True, 0, 0.002), (False, 1, -0.1)
+    ]:
+        out = _sweep._point_outputs(
+            numerics, ok=jnp.asarray(ok), sampled={}, period=jnp.asarray(period),
+            per_period=jnp.asarray(per_period), mesh_period=jnp.asarray(1e-3), dte=stats,
+            mesh_force=stats, status=0, num_steps=0, final_state=jnp.zeros(10),
+        )
+        codes.append(_sweep.MOTION_NAMES[int(out["motion"])])
+    assert codes == ["periodic", "chaotic", "unsettled", "quasi-periodic", "failed"]
