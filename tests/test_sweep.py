@@ -149,7 +149,9 @@ def test_failed_points_are_flagged_not_raised(model):
 
 
 def test_continuation_carries_the_state(model):
-    values = np.linspace(8000.0, 11000.0, 3)
+    # Regular speeds: at 8,000-11,000 rpm these unsettled 10-period motions amplify the
+    # difference between clipped steps (queue engine) and interpolation (simulate) to 1e-8 m.
+    values = np.linspace(3000.0, 6000.0, 3)
     ds = sweep(
         model,
         "speed",
@@ -177,9 +179,13 @@ def test_continuation_carries_the_state(model):
             ds["poincare_y1"].values[0, i], np.asarray(r.poincare_ys[:, 0]), rtol=1e-4, atol=1e-9
         )
         y = r.final_state
-    # Batched and unbatched solves differ by roundoff, which the (not yet settled,
-    # near-chaotic) motion grows to about 1e-10 m over these horizons; carrying the
-    # state instead of restarting changes the samples by micrometres.
+        if i > 0:  # carrying the state, not restarting, is what makes them agree
+            restarted = simulate(
+                eqx_set(model, "speed", v), transient_periods=10, kept_periods=12,
+                samples_per_period=4,
+            )
+            gap = np.max(np.abs(ds["poincare_y1"].values[0, i] - restarted.poincare_ys[:, 0]))
+            assert gap > 3e-9  # three times the agreement tolerance
     # Down starts at the top from rest: its top point equals the up chain's top only by
     # chance, its bottom point started from the continued state, not the equilibrium.
     fresh = simulate(
