@@ -89,11 +89,13 @@ def sweep(
         int | None, typer.Option(min=1, help="Points per compiled chunk (the unit of resuming).")
     ] = None,
     engine: Annotated[
-        EngineChoice, typer.Option(help="queue (work-queue lanes) or diffrax (vmap of diffeqsolve).")
+        EngineChoice,
+        typer.Option(help="queue (work-queue lanes) or diffrax (vmap of diffeqsolve)."),
     ] = EngineChoice.queue,
     lanes: Annotated[int, typer.Option(min=1, help="Queue engine: lanes per device.")] = 16,
     devices: Annotated[
-        int | None, typer.Option(min=1, help="Devices to shard over (default all; on CPU, the cores).")
+        int | None,
+        typer.Option(min=1, help="Devices to shard over (default all; on CPU, the cores)."),
     ] = None,
     chains: Annotated[
         int | None, typer.Option(min=1, help="Continuation chains per direction.")

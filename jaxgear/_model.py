@@ -368,7 +368,8 @@ class NondimensionalSystem(eqx.Module):
     backlash: Scalar
     width: Scalar | None
     error_mean: Scalar
-    error_cos: Array  # e(tau) = error_mean + sum_k error_cos_k cos(k theta) + error_sin_k sin(k theta)
+    # e(tau) = error_mean + sum_k error_cos_k cos(k theta) + error_sin_k sin(k theta)
+    error_cos: Array
     error_sin: Array
     gated: bool = eqx.field(static=True)
 
@@ -383,7 +384,8 @@ class NondimensionalSystem(eqx.Module):
         broadcast against `tau`, so one system gives the shape of `tau` and a batch with
         coefficients `(harmonic, lane)` takes `tau (lane,)`."""
         theta = self._angle(tau)
-        return 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, jnp.cos(theta), jnp.sin(theta))
+        x, y = jnp.cos(theta), jnp.sin(theta)
+        return 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, x, y)
 
     def error(self, tau: ArrayLike) -> tuple[Array, Array]:
         """Nondimensional mesh error and its `tau`-rate (axes as in `relative_stiffness`)."""
@@ -398,7 +400,7 @@ class NondimensionalSystem(eqx.Module):
         de = _fourier_sum(rate * self.error_sin, -rate * self.error_cos, x, y)
         return e, de
 
-    def mesh(self, tau: ArrayLike, u: Float[Array, "10 *lane"]) -> tuple[Array, Array]:
+    def mesh(self, tau: ArrayLike, u: Float[Array, "10 ..."]) -> tuple[Array, Array]:
         """Nondimensional mesh deflection `delta / L` and mesh force `F / (k_m L)`: at one
         time for one system (`vmap` it over many), or for a batch laid out state-major
         (`u (10, lane)`, parameters with a trailing lane axis, `tau (lane,)`)."""
@@ -416,7 +418,7 @@ class NondimensionalSystem(eqx.Module):
         elastic = kappa * dead_zone(delta, self.backlash, self.width)
         return delta, damping + elastic
 
-    def __call__(self, tau, u: Float[Array, "10 *lane"], args=None) -> Float[Array, "10 *lane"]:
+    def __call__(self, tau, u: Float[Array, "10 ..."], args=None) -> Float[Array, "10 ..."]:
         _, force = self.mesh(tau, u)
         # Stored once per lane: without the barrier XLA fuses the force into every element
         # of the (5, lane) acceleration below and evaluates it five times over.

@@ -151,7 +151,11 @@ def solve_queue(
     duration = (transient + kept) * period
     order = jnp.argsort(-duration).astype(jnp.int32)  # longest first
     if observe is None:
-        observe = lambda p, t, y: (jnp.zeros((0,) + t.shape, dtype), jnp.zeros((0,) + t.shape, dtype))
+
+        def observe(p, t, y):
+            nothing = jnp.zeros((0,) + t.shape, dtype)
+            return nothing, nothing
+
     probe_p = _take(table, jnp.zeros(lanes, jnp.int32))
     probe_sig, probe_val = jax.eval_shape(
         observe, probe_p, jnp.zeros(lanes, dtype), jnp.zeros((n, lanes), dtype)
@@ -161,8 +165,10 @@ def solve_queue(
     half = n // 2
     big = jnp.asarray(jnp.inf, dtype)
     stats0 = jnp.stack(
-        [jnp.zeros((n_sig, lanes), dtype)] * 2 + [jnp.full((n_sig, lanes), -big)]
-        + [jnp.full((n_sig, lanes), big)] + [jnp.zeros((n_sig, lanes), dtype)]
+        [jnp.zeros((n_sig, lanes), dtype)] * 2
+        + [jnp.full((n_sig, lanes), -big)]
+        + [jnp.full((n_sig, lanes), big)]
+        + [jnp.zeros((n_sig, lanes), dtype)]
     )  # (5, k, lane): sum, sum of squares, max, min, max |x|
 
     def start(point, lane_p):

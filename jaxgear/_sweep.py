@@ -343,7 +343,17 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
 
 
 def _point_outputs(
-    numerics, *, ok, sampled, period, per_period, mesh_period, dte, mesh_force, status, num_steps,
+    numerics,
+    *,
+    ok,
+    sampled,
+    period,
+    per_period,
+    mesh_period,
+    dte,
+    mesh_force,
+    status,
+    num_steps,
     final_state,
 ):
     """The result variables of one sweep point (`ok` false: NaN and motion code 0)."""
@@ -377,8 +387,14 @@ def _point_outputs(
         "final_state": final_state,
     }
     for key in (
-        "lyapunov", "lyapunov_per_period", "dte_mean", "dte_rms", "dte_peak",
-        "mesh_force_mean", "mesh_force_rms", "mesh_force_peak",
+        "lyapunov",
+        "lyapunov_per_period",
+        "dte_mean",
+        "dte_rms",
+        "dte_peak",
+        "mesh_force_mean",
+        "mesh_force_rms",
+        "mesh_force_peak",
     ):
         out[key] = jnp.where(ok, out[key], nan)
     return out
@@ -799,7 +815,8 @@ def sweep(
     - `chaos_threshold`: exponent per mesh period above which aperiodic is chaotic.
     - `chunk_size`: points per compiled chunk in independent mode (default 256 with the
       queue engine, 32 with diffrax; chunks are balanced and rounded up to a multiple of
-      the devices). A chunk is the unit of progress and of resuming. `chains`, `overlap`, `chunk_steps`: continuation chains per
+      the devices). A chunk is the unit of progress and of resuming. `chains`, `overlap`,
+      `chunk_steps`: continuation chains per
       direction and row (default: about one per 8 points, at most 32), warm-up points
       before each chain's segment, and steps per chunk.
     - `devices`: local devices to shard each chunk over (default all; `jax.shard_map`).
@@ -849,7 +866,7 @@ def sweep(
     for name, v in axes:
         if not np.all(np.isfinite(v)):
             raise ValueError(f"values of {name!r} must be finite")
-    for p, (name, v) in zip(parameters, axes):
+    for p, (_, v) in zip(parameters, axes, strict=True):
         _check_values(model, p, v)
     outputs = tuple(outputs)
     for name in outputs:

@@ -67,11 +67,13 @@ def show(ds, title):
 # ## Fig. 5: speed 3,000-16,000 rpm
 #
 # **Paper:** period-1 at low speed; a jump near 9,470 rpm; period-doubling, quasi-periodic
-# and chaotic windows above it. **Ours (full run, 400 points):** period-1 from 3,000 rpm up
-# to the primary resonance of the 3.4 kHz mode, a jump at about 9,600-9,700 rpm into a
-# chaotic band (to about 10,500 rpm), period-1 again, then a period-doubling from about
-# 13,500 rpm and quasi-periodic/chaotic motion from about 14,800 rpm. The jump is 1-2 %
-# above the paper's, which the unstated inertias and torque move (MODEL.md section 5).
+# and chaotic windows above it. **Ours (full run: the README's 400-point job, queue
+# engine):** period-1 from 3,000 rpm to about 9,150 rpm; a narrow chaotic window at
+# 9,150-9,300 rpm (the jump region, about 2-3 % below the paper's 9,470 rpm); period-1 up
+# the resonance of the 3.6 kHz mode to 10,050 rpm; a chaotic band to about 10,700 rpm and a
+# few unsettled points; period-1 again to 14,100 rpm; then chaotic motion with period-3+
+# and unsettled windows to 16,000 rpm (336 periodic, 44 chaotic, 10 quasi-periodic and 10
+# unsettled points). The unstated inertias and torque move the jump (MODEL.md section 5).
 
 # %%
 speed = sweep(base, "speed", np.linspace(3000.0, 16000.0, N), **OPTIONS)
@@ -80,9 +82,9 @@ show(speed, "Fig. 5: speed sweep (independent, from the static equilibrium)")
 # %% [markdown]
 # ## Fig. 6: backlash at 3,000 rpm
 #
-# **Paper:** period-1 for every backlash. **Ours:** expected period-1 throughout; at 3,000
-# rpm the teeth do not separate, and then a shift of the relative coordinate absorbs the
-# backlash exactly (MODEL.md section 5).
+# **Paper:** period-1 for every backlash. **Ours (full run, 101 values 0-50 um):**
+# period-1 throughout, as in the paper; at 3,000 rpm the teeth do not separate, and then a
+# shift of the relative coordinate absorbs the backlash exactly (MODEL.md section 5).
 
 # %%
 b = np.linspace(0.0, 5e-5, N)
@@ -92,8 +94,10 @@ show(sweep(at(3000.0), "backlash", b, **OPTIONS), "Fig. 6: backlash at 3,000 rpm
 # ## Fig. 7: backlash at 10,000 rpm
 #
 # **Paper:** period-1 for small backlash, period-2 at about 30 um, quasi-periodic at 37 um,
-# chaos at 45 um. **Ours:** run without `JAXGEAR_QUICK` to see; the paper's sequence needs
-# back-flank impacts, which a 10 um error amplitude may not produce.
+# chaos at 45 um. **Ours (full run, 101 values 0-50 um):** period-1 up to 11 um, as in the
+# paper; then chaotic from 11.5 um with narrow unsettled and period-6 windows (15.5 um), and
+# chaotic to 50 um. The route differs: no period-2 or quasi-periodic stage, and chaos sets
+# in at about a third of the paper's backlash.
 
 # %%
 show(sweep(at(10000.0), "backlash", b, **OPTIONS), "Fig. 7: backlash at 10,000 rpm")
@@ -102,6 +106,11 @@ show(sweep(at(10000.0), "backlash", b, **OPTIONS), "Fig. 7: backlash at 10,000 r
 # ## Fig. 12: error amplitude at 10,000 rpm
 #
 # **Paper:** period-1 for small error, then period-doubling and chaos as it grows.
+# **Ours (full run, 79 values 1-40 um):** period-1 to 5.5 um; a chaotic window at 6-9 um
+# (not in the paper); period-1 again from 9.5 to 25 um; period-2 at 25.5-27.5 um, chaos at
+# 28-34 um, then period-4 and period-2 to 40 um. The period-doubling into chaos matches;
+# the early chaotic window and the return to period-2 at large error do not appear in the
+# paper.
 
 # %%
 e = np.linspace(1e-6, 4e-5, N)
@@ -111,6 +120,10 @@ show(sweep(at(10000.0), "error_amplitude", e, **OPTIONS), "Fig. 12: error amplit
 # ## Fig. 15: mesh damping ratio at 10,000 rpm
 #
 # **Paper:** chaotic or quasi-periodic for small damping, period-1 for large damping.
+# **Ours (full run, 96 values 0.01-0.2):** chaotic below 0.018 and period-1 from 0.132,
+# as in the paper; between them, period-1 at 0.018-0.062, a chaotic band at 0.064-0.106
+# (not in the paper), and a reverse period-doubling cascade as damping grows: period-4
+# (0.108-0.114), period-2 (0.116-0.13), period-1.
 
 # %%
 xi = np.linspace(0.01, 0.2, N)
@@ -123,7 +136,11 @@ show(
 #
 # Each point starts from the last state of its neighbour; many chains run at once, one per
 # segment of the range, each with a few warm-up points before its segment. Up and down
-# are drawn together: where they differ, two attractors coexist.
+# are drawn together: where they differ, two attractors coexist. **Ours (full run, 101
+# speeds 8,500-11,000 rpm):** the up sweep is chaotic at 9,150-9,250 rpm where the down
+# sweep stays on period-1: the hysteresis the paper's jump implies, 2-3 % below its
+# 9,470 rpm. Above 10,100 rpm both directions agree (chaotic band to about 10,680 rpm,
+# period-1 from 10,720 rpm, with a few unsettled and period-2/period-11 points).
 
 # %%
 hyst = sweep(
@@ -133,6 +150,13 @@ show(hyst, "continuation up (dots) and down (crosses)")
 
 # %% [markdown]
 # ## A 2-D map: speed x backlash (not in the paper)
+#
+# **Ours (full run, 40 x 40 points, 8,000-16,000 rpm x 0-50 um, 132 s on 2 cores):** 1,065
+# period-1/period-n points, 437 chaotic, 74 unsettled, 24 quasi-periodic. Between about
+# 9,200 and 10,800 rpm the motion is chaotic for backlash above about 10 um and periodic
+# below (the band narrows as the backlash shrinks), so the preset's b = 10 um sits on the
+# border at 10,000 rpm; from about 14,000 rpm chaotic and period-3+ regions interleave at
+# every backlash; from 10,900 to 14,000 rpm it is period-1 for every backlash.
 
 # %%
 M = 4 if QUICK else 40

@@ -44,7 +44,8 @@ WORKER = textwrap.dedent(
         progress=lambda done, total: computed.append(done), **{OPTIONS!r}
     )
     jg.save_sweep(ds, out)
-    print(f"process {{jax.process_index()}} of {{jax.process_count()}} computed {{len(computed)}} chunks")
+    index, count = jax.process_index(), jax.process_count()
+    print(f"process {{index}} of {{count}} computed {{len(computed)}} chunks")
     """
 )
 
@@ -70,7 +71,7 @@ def test_two_processes_share_a_sweep(tmp_path):
         for i in range(2)
     ]
     logs = [p.communicate(timeout=600) for p in procs]
-    for p, (out, err) in zip(procs, logs):
+    for p, (_, err) in zip(procs, logs, strict=True):
         assert p.returncode == 0, err[-3000:]
     # 4 chunks: each process computed 2 of them and read the other 2 from the store
     assert [log[0].strip().splitlines()[-1] for log in logs] == [

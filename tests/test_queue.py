@@ -7,11 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
+from _dynamics_reference import preset_model
 
 from jaxgear import sweep
 from jaxgear._queue import STATUS_MAX_STEPS, solve_queue, tableau_of
-
-from _dynamics_reference import preset_model
 
 
 OMEGA = np.array([0.6, 0.9, 1.3, 2.0, 3.1])  # forcing frequencies (natural frequency 1)
@@ -104,7 +103,7 @@ def test_tangent_growth_matches_the_monodromy_matrix():
         lanes=3,
         max_steps=100_000,
     )
-    for i, (z, w) in enumerate(zip(ZETA, OMEGA)):
+    for i, (z, w) in enumerate(zip(ZETA, OMEGA, strict=True)):
         m = scipy.linalg.expm(np.array([[0.0, 1.0], [-1.0, -2 * z]]) * 2 * np.pi / w)
         exact = [np.log(np.linalg.norm(np.linalg.matrix_power(m, n) @ v0)) for n in range(1, 7)]
         np.testing.assert_allclose(np.cumsum(r.samples[i]), exact, atol=1e-8)

@@ -181,7 +181,9 @@ def test_continuation_carries_the_state(model):
         y = r.final_state
         if i > 0:  # carrying the state, not restarting, is what makes them agree
             restarted = simulate(
-                eqx_set(model, "speed", v), transient_periods=10, kept_periods=12,
+                eqx_set(model, "speed", v),
+                transient_periods=10,
+                kept_periods=12,
                 samples_per_period=4,
             )
             gap = np.max(np.abs(ds["poincare_y1"].values[0, i] - restarted.poincare_ys[:, 0]))
@@ -421,12 +423,24 @@ def test_motion_codes_from_period_and_exponent():
     stats = SignalStats(*(jnp.zeros(()) for _ in range(4)))
     codes = []
     for ok, period, per_period in [
-        (True, 2, -0.08), (True, 0, 0.3), (True, 0, -0.05), (True, 0, 0.002), (False, 1, -0.1)
+        (True, 2, -0.08),
+        (True, 0, 0.3),
+        (True, 0, -0.05),
+        (True, 0, 0.002),
+        (False, 1, -0.1),
     ]:
         out = _sweep._point_outputs(
-            numerics, ok=jnp.asarray(ok), sampled={}, period=jnp.asarray(period),
-            per_period=jnp.asarray(per_period), mesh_period=jnp.asarray(1e-3), dte=stats,
-            mesh_force=stats, status=0, num_steps=0, final_state=jnp.zeros(10),
+            numerics,
+            ok=jnp.asarray(ok),
+            sampled={},
+            period=jnp.asarray(period),
+            per_period=jnp.asarray(per_period),
+            mesh_period=jnp.asarray(1e-3),
+            dte=stats,
+            mesh_force=stats,
+            status=0,
+            num_steps=0,
+            final_state=jnp.zeros(10),
         )
         codes.append(_sweep.MOTION_NAMES[int(out["motion"])])
     assert codes == ["periodic", "chaotic", "unsettled", "quasi-periodic", "failed"]
