@@ -141,3 +141,25 @@ def test_irregular_motion_is_flagged(space):
         check_regular(band)
     with pytest.raises(IrregularMotionError, match="start design"):
         optimize(space, jnp.asarray([10000.0, 10500.0]), steps=1, **options)
+
+
+@pytest.mark.slow  # ~2 min: compiles the optimisation step
+def test_cli_optimize_json(tmp_path):
+    """`jaxgear optimize --json` prints the documented keys, the history file holds every
+    step, and one step from a regular start lowers the objective."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+
+    args = [
+        "optimize", "--preset", "zhang2025", "--set", "mesh_damping_ratio=0.14",
+        "--speeds", "8000,11000", "--steps", "2", "--json", "--out", str(tmp_path / "h.json"),
+    ]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    record = json.loads(result.stdout.strip().splitlines()[-1])
+    assert {"initial", "optimum", "objective_initial", "objective_optimum", "steps"} <= set(record)
+    assert record["objective_optimum"] < record["objective_initial"]
+    assert len(json.loads((tmp_path / "h.json").read_text())["steps"]) == 3
