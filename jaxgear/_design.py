@@ -321,7 +321,8 @@ def optimize(
       at mid-range by about 2.5 % of its range per step).
     - `steps`: optimiser steps. `constraints`, `penalty_weight`: penalties.
     - `max_gradient_norm`: stop (status "diverging gradient") above this norm of the
-      latent gradient of the relative objective, or at a non-finite one: the sign of chaos in a transient objective.
+      latent gradient of the relative objective, or at a non-finite one: the sign of chaos
+      in a transient objective.
     - `warm_start`: start each step's orbit solves from the previous orbits (periodic).
     - `callback`: called as `callback(step, record)` after each evaluation, `record` a
       dict of floats (`objective`, `penalty`, `gradient_norm`, `values`, `seconds`):

@@ -384,7 +384,9 @@ class NondimensionalSystem(eqx.Module):
         broadcast against `tau`, so one system gives the shape of `tau` and a batch with
         coefficients `(harmonic, lane)` takes `tau (lane,)`."""
         theta = self._angle(tau)
-        x, y = jnp.cos(theta), jnp.sin(theta)
+        return self._relative_stiffness(jnp.cos(theta), jnp.sin(theta))
+
+    def _relative_stiffness(self, x: Array, y: Array) -> Array:
         return 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, x, y)
 
     def error(self, tau: ArrayLike) -> tuple[Array, Array]:
@@ -414,8 +416,7 @@ class NondimensionalSystem(eqx.Module):
         damping = self.mesh_damping * ddelta
         if self.gated:
             damping = damping * contact_gate(delta, self.backlash, self.width)
-        kappa = 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, x, y)
-        elastic = kappa * dead_zone(delta, self.backlash, self.width)
+        elastic = self._relative_stiffness(x, y) * dead_zone(delta, self.backlash, self.width)
         return delta, damping + elastic
 
     def __call__(self, tau, u: Float[Array, "10 ..."], args=None) -> Float[Array, "10 ..."]:

@@ -289,11 +289,9 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
     """One sweep point: set the parameters, integrate from the carried state (or restart
     from `y0` / the static equilibrium), analyse. Returns `(outputs, final_state, ok)`."""
     model = _with_values(base, parameters, values)
-    initial = jnp.where(has_y0, y0, model.static_equilibrium())
-    start = jnp.where(restart, initial, y_start)
     r = simulate(
         model,
-        start,
+        _start_state(model, y_start, restart, y0, has_y0),
         transient_periods=numerics.transient_periods,
         kept_periods=numerics.kept_periods,
         samples_per_period=numerics.samples_per_period,
@@ -408,9 +406,7 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     def setup(v, ys, rs):
         model = _with_values(base, parameters, v)
         system = model.nondimensional()
-        initial = jnp.where(has_y0, y0, model.static_equilibrium())
-        start = jnp.where(rs, initial, ys)
-        u0 = system.to_nondimensional(start)
+        u0 = system.to_nondimensional(_start_state(model, ys, rs, y0, has_y0))
         return system, u0, system.time_scale * model.mesh_period, model.mesh_period
 
     systems, u0, tau_period, mesh_period = jax.vmap(setup)(values, y_start, restart)
@@ -517,6 +513,13 @@ def _check_values(model, parameter, values) -> None:
         except Exception as error:  # eqx.error_if raises its own runtime error type
             message = str(error).strip().splitlines()[0]
             raise ValueError(f"{parameter.name} = {value:g}: {message}") from None
+
+
+def _start_state(model, y_start, restart, y0, has_y0):
+    """The SI state a point starts from: the carried `y_start`, or on a restart `y0` if
+    given, else the static equilibrium of `model`."""
+    initial = jnp.where(has_y0, y0, model.static_equilibrium())
+    return jnp.where(restart, initial, y_start)
 
 
 def _with_values(model, parameters, values):

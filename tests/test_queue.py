@@ -35,22 +35,33 @@ def _observe(params, tau, y):
     return y, y
 
 
-def _solve(lanes, **kw):
+def _on_orbit():
+    """States `(point, 2)` on the periodic orbit at tau = 0."""
     a, b = _steady(OMEGA, ZETA)
-    y0 = np.stack([a, b * OMEGA], 1)  # on the periodic orbit at tau = 0
-    options = dict(transient=3, kept=5, samples_per_period=4, observe=_observe)
-    options.update(kw)
-    return solve_queue(
-        _oscillator,
-        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
-        jnp.asarray(y0),
-        jnp.zeros(OMEGA.size),
-        jnp.asarray(2 * np.pi / OMEGA),
+    return np.stack([a, b * OMEGA], 1)
+
+
+def _solve(lanes, *, field=_oscillator, y0=None, periods=None, **kw):
+    """`solve_queue` on the oscillators (defaults: from the orbit, 3 + 5 periods, 4 samples
+    a period, rtol 1e-11); `kw` overrides the options."""
+    options = dict(
+        transient=3,
+        kept=5,
+        samples_per_period=4,
+        observe=_observe,
         tableau=TABLEAU,
         rtol=1e-11,
         atol=1e-13,
-        lanes=lanes,
         max_steps=100_000,
+    )
+    options.update(kw)
+    return solve_queue(
+        field,
+        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
+        jnp.asarray(_on_orbit() if y0 is None else y0),
+        jnp.zeros(OMEGA.size),
+        jnp.asarray(2 * np.pi / OMEGA if periods is None else periods),
+        lanes=lanes,
         **options,
     )
 
@@ -84,24 +95,17 @@ def test_tangent_growth_matches_the_monodromy_matrix():
         f, df = jax.jvp(lambda z: _oscillator(params, tau, z), (y[:2],), (y[2:],))
         return jnp.concatenate([f, df])
 
-    a, b = _steady(OMEGA, ZETA)
     v0 = np.array([1.0, 0.0])
-    y0 = np.concatenate([np.stack([a, b * OMEGA], 1), np.tile(v0, (OMEGA.size, 1))], 1)
-    r = solve_queue(
-        augmented,
-        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
-        jnp.asarray(y0),
-        jnp.zeros(OMEGA.size),
-        jnp.asarray(2 * np.pi / OMEGA),
+    y0 = np.concatenate([_on_orbit(), np.tile(v0, (OMEGA.size, 1))], 1)
+    r = _solve(
+        3,
+        field=augmented,
+        y0=y0,
         transient=0,
         kept=6,
         samples_per_period=1,
+        observe=None,
         tangent=True,
-        tableau=TABLEAU,
-        rtol=1e-11,
-        atol=1e-13,
-        lanes=3,
-        max_steps=100_000,
     )
     for i, (z, w) in enumerate(zip(ZETA, OMEGA, strict=True)):
         m = scipy.linalg.expm(np.array([[0.0, 1.0], [-1.0, -2 * z]]) * 2 * np.pi / w)
@@ -110,23 +114,15 @@ def test_tangent_growth_matches_the_monodromy_matrix():
 
 
 def test_a_point_out_of_steps_is_flagged_and_the_others_finish():
-    a, b = _steady(OMEGA, ZETA)
-    y0 = np.stack([a, b * OMEGA], 1)
     periods = np.array([1.0, 1.0, 1.0, 1.0, 400.0]) * 2 * np.pi / OMEGA  # last: very long
-    r = solve_queue(
-        _oscillator,
-        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
-        jnp.asarray(y0),
-        jnp.zeros(OMEGA.size),
-        jnp.asarray(periods),
+    r = _solve(
+        2,
+        periods=periods,
         transient=1,
         kept=2,
         samples_per_period=2,
-        observe=_observe,
-        tableau=TABLEAU,
         rtol=1e-8,
         atol=1e-10,
-        lanes=2,
         max_steps=2_000,
     )
     status = np.asarray(r.status)
