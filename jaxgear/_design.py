@@ -30,7 +30,6 @@ from ._custom_types import Scalar
 from ._geometry import PAIR_FIELDS
 from ._model import HelicalPairDynamics
 from ._objectives import BandResponse, IrregularMotionError, Measure, band_objective, band_response
-from ._tvms import mesh_stiffness_series
 
 
 """Fields of the `GearPair` that a design may vary by their bare name; gear fields are
@@ -120,13 +119,8 @@ class DesignSpace(eqx.Module):
             value = jnp.asarray(values[i], _getter(name)(model).dtype)
             model = eqx.tree_at(_getter(name), model, value)
         if any(_is_pair_field(n) for n in self.names):
-            stiffness = _mesh_stiffness(model.pair, self.n_harmonics)
-            model = eqx.tree_at(lambda m: m.stiffness, model, stiffness)
+            model = model.restiffened(self.n_harmonics)
         return model
-
-
-def _mesh_stiffness(pair, n_harmonics):
-    return mesh_stiffness_series(pair, n_harmonics=n_harmonics, direction="normal")
 
 
 # --- constraints -----------------------------------------------------------------------

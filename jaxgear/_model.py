@@ -172,6 +172,13 @@ class HelicalPairDynamics(eqx.Module):
         stiffness = _normal_stiffness_series(pair, n_harmonics)
         return cls(pair, stiffness, **parameters)
 
+    def restiffened(self, n_harmonics: int | None = None) -> HelicalPairDynamics:
+        """This model with its mesh stiffness recomputed from its pair (as `from_pair`;
+        by default with as many harmonics as now), after a pair or gear field changed."""
+        n = self.stiffness.n_harmonics if n_harmonics is None else n_harmonics
+        stiffness = _normal_stiffness_series(self.pair, n)
+        return eqx.tree_at(lambda m: m.stiffness, self, stiffness)
+
     # --- derived quantities (SI) ---
 
     @property

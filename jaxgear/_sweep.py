@@ -49,7 +49,6 @@ from ._geometry import PAIR_FIELDS
 from ._model import N_STATES, STATE_NAMES, HelicalPairDynamics
 from ._queue import solve_queue, tableau_of
 from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT, simulate
-from ._tvms import mesh_stiffness_series
 
 
 Engine = Literal["queue", "diffrax"]
@@ -162,11 +161,7 @@ class _Parameter:
         else:
             new = jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
         model = eqx.tree_at(where, model, new)
-        if self.restiffen:
-            n = model.stiffness.n_harmonics
-            stiffness = mesh_stiffness_series(model.pair, n_harmonics=n, direction="normal")
-            model = eqx.tree_at(lambda m: m.stiffness, model, stiffness)
-        return model
+        return model.restiffened() if self.restiffen else model
 
 
 def parse_parameter(model: HelicalPairDynamics, name: str) -> _Parameter:
