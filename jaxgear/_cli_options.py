@@ -26,18 +26,22 @@ SetOption = Annotated[
 
 def use_all_cores() -> None:
     """Before JAX starts its backend: on CPU, show every core to JAX as a device (so a sweep
-    is sharded over them), unless `XLA_FLAGS` already sets a device count; and keep compiled
-    programs in a persistent cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty
-    to disable), so that a rerun of the same command skips compilation."""
+    is sharded over them) and let XLA use 512-bit vectors where the CPU has them (the
+    sweep's right-hand side runs about 20 % faster on AVX-512 than at the default 256),
+    unless `XLA_FLAGS` already sets these; and keep compiled programs in a persistent
+    cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty to disable), so that a
+    rerun of the same command skips compilation."""
     import os
 
     import jax
 
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags:
-        count = os.cpu_count() or 1
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+        flags += f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    if "xla_cpu_prefer_vector_width" not in flags:
+        flags += " --xla_cpu_prefer_vector_width=512"
+    os.environ["XLA_FLAGS"] = flags.strip()
     cache = os.environ.get("JAXGEAR_CACHE", os.path.expanduser("~/.cache/jaxgear/xla"))
     if cache:
         jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)

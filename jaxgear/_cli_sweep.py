@@ -92,7 +92,7 @@ def sweep(
         EngineChoice,
         typer.Option(help="queue (work-queue lanes) or diffrax (vmap of diffeqsolve)."),
     ] = EngineChoice.queue,
-    lanes: Annotated[int, typer.Option(min=1, help="Queue engine: lanes per device.")] = 16,
+    lanes: Annotated[int, typer.Option(min=1, help="Queue engine: lanes per device.")] = 32,
     devices: Annotated[
         int | None,
         typer.Option(min=1, help="Devices to shard over (default all; on CPU, the cores)."),

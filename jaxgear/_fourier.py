@@ -1,8 +1,9 @@
 """Truncated Fourier series of a periodic function of mesh phase.
 
 The mesh stiffness enters the ODE right-hand side through this representation: a
-handful of harmonics evaluated with one `cos`/`sin` per harmonic, smooth (so adaptive
-solvers do not chatter) and differentiable in its coefficients.
+handful of harmonics, smooth (so adaptive solvers do not chatter) and differentiable in
+its coefficients. In the right-hand side the series is summed by Clenshaw's recurrence
+(`harmonic_sum`) from one `cos`/`sin` pair of the phase.
 """
 
 from __future__ import annotations
@@ -82,3 +83,19 @@ def fourier_fit(samples: Float[Array, "*batch sample"], n_harmonics: int) -> Fou
     phases = jnp.arange(n, dtype=samples.dtype) / n
     error = jnp.max(jnp.abs(series(phases) - samples), axis=-1)
     return FourierSeries(mean, cos, sin, error)
+
+
+def harmonic_sum(a: Array, b: Array, x: Array, y: Array) -> Array:
+    """`sum_k a_k cos(k theta) + b_k sin(k theta)`, `k = 1..H` (harmonic axis of `a`, `b`
+    first; further axes broadcast against `x`), from `x = cos(theta)`, `y = sin(theta)`.
+
+    Clenshaw's recurrence for the Chebyshev sums `sum a_k T_k(x)` and `sum b_k U_{k-1}(x)`
+    (`cos(k theta) = T_k(x)`, `sin(k theta) = y U_{k-1}(x)`): two multiply-adds a harmonic
+    and no further trigonometric functions."""
+    two_x = 2 * x
+    u1 = u2 = v1 = v2 = jnp.zeros_like(x)
+    for k in range(a.shape[0] - 1, -1, -1):
+        u1, u2 = a[k] + two_x * u1 - u2, u1
+        v1, v2 = b[k] + two_x * v1 - v2, v1
+    return x * u1 - u2 + y * v1
+

@@ -35,7 +35,8 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._custom_types import Scalar
-from ._fourier import FourierSeries
+from ._elementary import cos_sin_turns, log1p_near_one
+from ._fourier import FourierSeries, harmonic_sum
 from ._geometry import GearPair, pair_geometry
 from ._tvms import mesh_stiffness_series
 
@@ -74,9 +75,7 @@ def dead_zone(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None = N
     delta = jnp.asarray(delta)
     if width is None:
         return delta - jnp.clip(delta, -backlash, backlash)
-    return width * (
-        jax.nn.softplus((delta - backlash) / width) - jax.nn.softplus((-delta - backlash) / width)
-    )
+    return _smooth_dead_zone(delta, backlash, width)[0]
 
 
 def contact_gate(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None = None) -> Array:
@@ -86,7 +85,25 @@ def contact_gate(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None 
     delta = jnp.asarray(delta)
     if width is None:
         return (jnp.abs(delta) > backlash).astype(delta.dtype)
-    return jax.nn.sigmoid((delta - backlash) / width) + jax.nn.sigmoid((-delta - backlash) / width)
+    _, rising, falling = _smooth_dead_zone(delta, backlash, width)
+    return rising + falling
+
+
+def _smooth_dead_zone(delta: Array, backlash, width) -> tuple[Array, Array, Array]:
+    """`f_eps(delta)` of `dead_zone` and the sigmoids `s(a)`, `s(c)` of its two edges,
+    `a = (delta - b) / eps`, `c = (-delta - b) / eps` (so `f_eps' = s(a) + s(c)`), from
+    two exponentials and no logarithm function (XLA vectorises it)."""
+    a = (delta - backlash) / width
+    c = (-delta - backlash) / width
+    # softplus(x) = max(x, 0) + log(1 + exp(-|x|)), with both branches taken at x >= 0
+    # (so the derivative at x = 0 is right) and the two logarithms as one, by a
+    # vectorisable series (`u, v` in (0, 1], so its argument is in [-1/2, 1]).
+    a_up, c_up = a >= 0, c >= 0
+    u = jnp.exp(jnp.where(a_up, -a, a))
+    v = jnp.exp(jnp.where(c_up, -c, c))
+    logs = log1p_near_one((u - v) / (1 + v))
+    f = width * (jnp.where(a_up, a, 0) - jnp.where(c_up, c, 0) + logs)
+    return f, jnp.where(a_up, 1, u) / (1 + u), jnp.where(c_up, 1, v) / (1 + v)
 
 
 class HelicalPairDynamics(eqx.Module):
@@ -380,9 +397,9 @@ class NondimensionalSystem(eqx.Module):
     error_sin: Array
     gated: bool = eqx.field(static=True)
 
-    def _angle(self, tau: ArrayLike) -> Array:
-        """Mesh angle `theta = 2 pi f_m t` at `tau`."""
-        return 2 * jnp.pi * self.mesh_rate * jnp.asarray(tau)
+    def _cos_sin(self, tau: ArrayLike) -> tuple[Array, Array]:
+        """`cos(theta)`, `sin(theta)` of the mesh angle `theta = 2 pi f_m t` at `tau`."""
+        return cos_sin_turns(self.mesh_rate * jnp.asarray(tau))
 
     def relative_stiffness(self, tau: ArrayLike) -> Array:
         """`k(t) / k_m` at nondimensional times `tau`.
@@ -390,55 +407,85 @@ class NondimensionalSystem(eqx.Module):
         Coefficient arrays have the harmonic axis first; any further axes (lanes of a batch)
         broadcast against `tau`, so one system gives the shape of `tau` and a batch with
         coefficients `(harmonic, lane)` takes `tau (lane,)`."""
-        theta = self._angle(tau)
-        return self._relative_stiffness(jnp.cos(theta), jnp.sin(theta))
+        return self._relative_stiffness(*self._cos_sin(tau))
 
     def _relative_stiffness(self, x: Array, y: Array) -> Array:
-        return 1 + _fourier_sum(self.stiffness_cos, self.stiffness_sin, x, y)
+        return 1 + harmonic_sum(self.stiffness_cos, self.stiffness_sin, x, y)
 
     def error(self, tau: ArrayLike) -> tuple[Array, Array]:
         """Nondimensional mesh error and its `tau`-rate (axes as in `relative_stiffness`)."""
-        theta = self._angle(tau)
-        return self._error(jnp.cos(theta), jnp.sin(theta))
+        return self._error(*self._cos_sin(tau))
 
     def _error(self, x: Array, y: Array) -> tuple[Array, Array]:
         order = jnp.arange(1, self.error_cos.shape[0] + 1, dtype=x.dtype)
         order = jnp.reshape(order, order.shape + (1,) * (jnp.ndim(self.error_cos) - 1))
         rate = 2 * jnp.pi * order * jnp.expand_dims(self.mesh_rate, 0)
-        e = self.error_mean + _fourier_sum(self.error_cos, self.error_sin, x, y)
-        de = _fourier_sum(rate * self.error_sin, -rate * self.error_cos, x, y)
+        e = self.error_mean + harmonic_sum(self.error_cos, self.error_sin, x, y)
+        de = harmonic_sum(rate * self.error_sin, -rate * self.error_cos, x, y)
         return e, de
 
     def mesh(self, tau: ArrayLike, u: Float[Array, "10 ..."]) -> tuple[Array, Array]:
         """Nondimensional mesh deflection `delta / L` and mesh force `F / (k_m L)`: at one
         time for one system (`vmap` it over many), or for a batch laid out state-major
         (`u (10, lane)`, parameters with a trailing lane axis, `tau (lane,)`)."""
-        q, dq = u[:5], u[5:]
+        delta, force, _ = self._mesh(tau, u)
+        return delta, force
+
+    def _mesh(self, tau, u, v=None):
+        """`(delta, F, dF)`: deflection and force at `u`, and with a tangent `v` the
+        derivative of the force along it (else `None`)."""
         g = self.mesh_direction
-        theta = self._angle(tau)
-        x, y = jnp.cos(theta), jnp.sin(theta)
+        x, y = self._cos_sin(tau)
         e, de = self._error(x, y)
-        delta = jnp.sum(q * g, 0) - e
-        ddelta = jnp.sum(dq * g, 0) - de
+        # Row by row rather than `sum(q * g, 0)`: elementwise, so XLA fuses it with the
+        # force instead of materialising a reduction.
+        delta = sum(u[i] * g[i] for i in range(5)) - e
+        ddelta = sum(u[5 + i] * g[i] for i in range(5)) - de
+        # Stored once: otherwise XLA recomputes the phase polynomials in every fusion that
+        # needs them.
+        x, y, delta, ddelta = jax.lax.optimization_barrier(jnp.stack([x, y, delta, ddelta]))
+        if self.width is None:
+            f = dead_zone(delta, self.backlash)
+            gate = contact_gate(delta, self.backlash)
+            gate_slope = jnp.zeros_like(delta)
+        else:
+            f, rising, falling = _smooth_dead_zone(delta, self.backlash, self.width)
+            gate = rising + falling
+            gate_slope = (rising * (1 - rising) - falling * (1 - falling)) / self.width
+        kappa = self._relative_stiffness(x, y)
         damping = self.mesh_damping * ddelta
+        force = (damping * gate if self.gated else damping) + kappa * f
+        if v is None:
+            return delta, force, None
+        dv = sum(v[i] * g[i] for i in range(5))
+        ddv = sum(v[5 + i] * g[i] for i in range(5))
         if self.gated:
-            damping = damping * contact_gate(delta, self.backlash, self.width)
-        elastic = self._relative_stiffness(x, y) * dead_zone(delta, self.backlash, self.width)
-        return delta, damping + elastic
+            d_damping = self.mesh_damping * (ddv * gate + ddelta * gate_slope * dv)
+        else:
+            d_damping = self.mesh_damping * ddv
+        return delta, force, d_damping + kappa * gate * dv
 
     def __call__(self, tau, u: Float[Array, "10 ..."], args=None) -> Float[Array, "10 ..."]:
-        _, force = self.mesh(tau, u)
+        _, force, _ = self._mesh(tau, u)
+        return self._rates(u, force, self.load)
+
+    def linearised(
+        self, tau, u: Float[Array, "10 ..."], v: Float[Array, "10 ..."]
+    ) -> tuple[Array, Array]:
+        """`(du/dtau, J(u) v)`: the vector field and its Jacobian along a tangent `v`
+        (what `jax.jvp` of `__call__` gives, written out so that the mesh is evaluated
+        once; used for Lyapunov exponents). Shapes as in `mesh`."""
+        _, force, d_force = self._mesh(tau, u, v)
+        return self._rates(u, force, self.load), self._rates(v, d_force, 0)
+
+    def _rates(self, u, force, load):
         # Stored once per lane: without the barrier XLA fuses the force into every element
-        # of the (5, lane) acceleration below and evaluates it five times over.
+        # of the (5, lane) acceleration below and evaluates it five times over. (Barriers
+        # are dropped before fusion, but a concatenation whose parts are all used stays.)
         z = jax.lax.optimization_barrier(jnp.concatenate([u, force[None]]))
         q, dq, force = z[:5], z[5:10], z[10]
-        ddq = (
-            self.load
-            - self.bearing_stiffness * q
-            - self.bearing_damping * dq
-            - self.mesh_coupling * force[None]
-        )
-        return jnp.concatenate([dq, ddq])
+        ddq = load - self.bearing_stiffness * q - self.bearing_damping * dq
+        return jnp.concatenate([dq, ddq - self.mesh_coupling * force[None]])
 
     def to_nondimensional(self, y: Float[Array, "*time 10"]) -> Array:
         """SI state -> nondimensional state."""
@@ -453,13 +500,3 @@ class NondimensionalSystem(eqx.Module):
         scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
         return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (N_STATES,))
 
-
-def _fourier_sum(a: Array, b: Array, x: Array, y: Array) -> Array:
-    """`sum_k a_k cos(k theta) + b_k sin(k theta)` (`k = 1..H`, harmonic axis of `a`, `b`
-    first) from `x = cos(theta)`, `y = sin(theta)`: Horner's rule for `Re sum_k (a_k - i b_k)
-    z^k` in `z = x + i y`, so no further trigonometric functions are evaluated."""
-    re = jnp.zeros_like(x)
-    im = jnp.zeros_like(x)
-    for k in range(a.shape[0] - 1, -1, -1):
-        re, im = re * x - im * y + a[k], re * y + im * x - b[k]
-    return re * x - im * y

@@ -143,6 +143,9 @@ def solve_queue(
     """
     n_points, n = y0.shape
     dtype = y0.dtype
+    # Traced once and called at every stage (the jaxpr is reused; XLA inlines it), so a
+    # rerun with a warm compilation cache does not spend seconds re-tracing the stages.
+    field = jax.jit(field)
     lanes = max(1, min(lanes, n_points))
     s = len(tableau.b)
     n_samples = kept * samples_per_period

@@ -230,7 +230,7 @@ class _Numerics:
     solver: Any
     stepsize_controller: Any
     engine: str = "queue"
-    lanes: int = 16
+    lanes: int = 32
 
 
 TRACE_COUNT = [0]
@@ -462,8 +462,7 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         v0 = jnp.full_like(main.final, 1 / math.sqrt(N_STATES))
 
         def augmented(p, tau, y):
-            f, df = jax.jvp(lambda z: p(tau, z), (y[:N_STATES],), (y[N_STATES:],))
-            return jnp.concatenate([f, df])
+            return jnp.concatenate(p.linearised(tau, y[:N_STATES], y[N_STATES:]))
 
         tangent = solve_queue(
             augmented,
@@ -779,7 +778,7 @@ def sweep(
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     max_steps: int | None = None,
     engine: Engine = "queue",
-    lanes: int = 16,
+    lanes: int = 32,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
     process_index: int | None = None,

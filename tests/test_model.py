@@ -31,6 +31,46 @@ def test_dead_zone_exact_and_smooth():
     assert np.all(np.isfinite(jax.vmap(jax.grad(lambda d: dead_zone(d, b)))(delta)))
 
 
+def test_smooth_dead_zone_is_the_softplus_difference():
+    """The vectorised form (two exponentials, one series logarithm) against the softplus
+    statement, in value, slope and curvature, at the edges `delta = +-b` and for `b = 0`."""
+
+    def reference(d, b, eps):
+        return eps * (jax.nn.softplus((d - b) / eps) - jax.nn.softplus((-d - b) / eps))
+
+    eps = 1e-7
+    for b in (0.0, 1e-5, 5e-5):
+        d = jnp.concatenate([jnp.linspace(-3e-5 - b, 3e-5 + b, 20001), jnp.array([b, -b, 0.0])])
+        np.testing.assert_allclose(dead_zone(d, b, eps), reference(d, b, eps), rtol=0, atol=1e-20)
+        for order in (1, 2):
+            ours, ref = (lambda x, f=f: f(x, b, eps) for f in (dead_zone, reference))
+            for _ in range(order):
+                ours, ref = jax.grad(ours), jax.grad(ref)
+            scale = 1.0 if order == 1 else 1 / eps
+            np.testing.assert_allclose(
+                jax.vmap(ours)(d), jax.vmap(ref)(d), rtol=0, atol=1e-13 * scale
+            )
+
+
+@pytest.mark.parametrize("dead", ["smooth", "exact"])
+@pytest.mark.parametrize("damping", ["paper", "contact"])
+def test_linearised_is_the_jvp(dead, damping):
+    """`NondimensionalSystem.linearised` (written out for the Lyapunov pass) against
+    `jax.jvp` of the vector field, in contact, in the gap and near the edges."""
+    model = _model(dead_zone=dead, mesh_damping=damping)
+    system = model.nondimensional()
+    u0 = system.to_nondimensional(model.static_equilibrium())
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        u = u0 + rng.normal(size=10) * rng.choice([0.01, 3.0, 10.0])
+        v = rng.normal(size=10)
+        tau = rng.uniform(0, 100)
+        f, jv = system.linearised(tau, u, v)
+        f_ref, jv_ref = jax.jvp(lambda z: system(tau, z), (u,), (v,))
+        np.testing.assert_allclose(f, f_ref, rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(jv, jv_ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(jv_ref)))
+
+
 def test_vector_field_matches_numpy_statement():
     """The nondimensional vector field, mapped back to SI, is the numpy model."""
     cfg = preset_config()
