@@ -48,7 +48,6 @@ def _polynomial(coefficients, x):
     return out
 
 
-
 # 2 atanh(s) = 2 (s + s^3/3 + ...): on |s| <= 1/3 the first omitted term is below 2e-17.
 _ATANH_SERIES = tuple(1 / (2 * k + 1) for k in range(17))
 

@@ -59,7 +59,6 @@ class FourierSeries(eqx.Module):
         return jnp.sum(2 * jnp.pi * k * (s * jnp.cos(angles) - c * jnp.sin(angles)), -1)
 
 
-
 def fourier_fit(samples: Float[Array, "*batch sample"], n_harmonics: int) -> FourierSeries:
     """Fit the first `n_harmonics` of a periodic function sampled at `N` equispaced
     phases `0, 1/N, ..., (N-1)/N` (exact discrete Fourier coefficients).
@@ -98,4 +97,3 @@ def harmonic_sum(a: Array, b: Array, x: Array, y: Array) -> Array:
         u1, u2 = a[k] + two_x * u1 - u2, u1
         v1, v2 = b[k] + two_x * v1 - v2, v1
     return x * u1 - u2 + y * v1
-

@@ -499,4 +499,3 @@ class NondimensionalSystem(eqx.Module):
         ones = jnp.ones(5, y.dtype)
         scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
         return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (N_STATES,))
-

@@ -19,7 +19,9 @@ def test_cos_sin_turns_against_numpy():
     np.testing.assert_allclose(c, np.cos(2 * np.pi * r), rtol=0, atol=5e-16)
     np.testing.assert_allclose(s, np.sin(2 * np.pi * r), rtol=0, atol=5e-16)
     # exact at the quarter turns, and the derivative is 2 pi (-sin, cos)
-    np.testing.assert_array_equal(cos_sin_turns(jnp.array([0.0, 0.25, 0.5, 0.75]))[0], [1, 0, -1, 0])
+    quarter_turns = cos_sin_turns(jnp.array([0.0, 0.25, 0.5, 0.75]))
+    np.testing.assert_array_equal(quarter_turns[0], [1, 0, -1, 0])
+    np.testing.assert_array_equal(quarter_turns[1], [0, 1, 0, -1])
     grad = jax.vmap(jax.grad(lambda p: cos_sin_turns(p)[1]))(jnp.asarray(phase[:1000]))
     np.testing.assert_allclose(grad, 2 * np.pi * np.cos(2 * np.pi * r[:1000]), atol=5e-15)
 

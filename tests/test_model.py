@@ -43,7 +43,7 @@ def test_smooth_dead_zone_is_the_softplus_difference():
         d = jnp.concatenate([jnp.linspace(-3e-5 - b, 3e-5 + b, 20001), jnp.array([b, -b, 0.0])])
         np.testing.assert_allclose(dead_zone(d, b, eps), reference(d, b, eps), rtol=0, atol=1e-20)
         for order in (1, 2):
-            ours, ref = (lambda x, f=f: f(x, b, eps) for f in (dead_zone, reference))
+            ours, ref = (lambda x, f=f, b=b: f(x, b, eps) for f in (dead_zone, reference))
             for _ in range(order):
                 ours, ref = jax.grad(ours), jax.grad(ref)
             scale = 1.0 if order == 1 else 1 / eps
@@ -66,7 +66,7 @@ def test_linearised_is_the_jvp(dead, damping):
         v = rng.normal(size=10)
         tau = rng.uniform(0, 100)
         f, jv = system.linearised(tau, u, v)
-        f_ref, jv_ref = jax.jvp(lambda z: system(tau, z), (u,), (v,))
+        f_ref, jv_ref = jax.jvp(lambda z, tau=tau: system(tau, z), (u,), (v,))
         np.testing.assert_allclose(f, f_ref, rtol=1e-14, atol=1e-14)
         np.testing.assert_allclose(jv, jv_ref, rtol=1e-12, atol=1e-12 * np.max(np.abs(jv_ref)))
 
