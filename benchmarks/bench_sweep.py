@@ -23,13 +23,14 @@ import sys
 import time
 
 
-if "--one-device" not in sys.argv and "xla_force_host_platform_device_count" not in os.environ.get(
-    "XLA_FLAGS", ""
-):  # one XLA host device per core, so that jaxgear shards each chunk over both cores
-    os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "")
-        + f" --xla_force_host_platform_device_count={os.cpu_count()}"
-    )
+# As the CLI does (`jaxgear._cli_options.use_all_cores`): one XLA host device per core, so
+# that jaxgear shards each chunk over both cores, and 512-bit vectors where the CPU has them.
+flags = os.environ.get("XLA_FLAGS", "")
+if "--one-device" not in sys.argv and "xla_force_host_platform_device_count" not in flags:
+    flags += f" --xla_force_host_platform_device_count={os.cpu_count()}"
+if "xla_cpu_prefer_vector_width" not in flags:
+    flags += " --xla_cpu_prefer_vector_width=512"
+os.environ["XLA_FLAGS"] = flags.strip()
 
 import jax
 
