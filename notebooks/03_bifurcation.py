@@ -18,7 +18,7 @@
 # map (not in the paper).
 #
 # With `JAXGEAR_QUICK=1` (the test suite) every sweep is tiny and short, so the pictures
-# are not settled motions; unset it for the real figures (about 10 minutes on 2 cores).
+# are not settled motions; unset it for the real figures (a few minutes on 2 cores).
 # Initial condition: the static equilibrium of each point (independent sweeps) unless said.
 
 # %%
@@ -48,7 +48,7 @@ OPTIONS = (
         chunk_size=6,
     )
     if QUICK
-    else dict(transient_periods=400, kept_periods=200, chunk_size=32)
+    else dict(transient_periods=400, kept_periods=200)
 )
 base = dynamics_from_config(jg.load_config("zhang2025"))
 
@@ -72,8 +72,10 @@ def show(ds, title):
 # 9,150-9,300 rpm (the jump region, about 2-3 % below the paper's 9,470 rpm); period-1 up
 # the resonance of the 3.6 kHz mode to 10,050 rpm; a chaotic band to about 10,700 rpm and a
 # few unsettled points; period-1 again to 14,100 rpm; then chaotic motion with period-3+
-# and unsettled windows to 16,000 rpm (336 periodic, 44 chaotic, 10 quasi-periodic and 10
-# unsettled points). The unstated inertias and torque move the jump (MODEL.md section 5).
+# and unsettled windows to 16,000 rpm (336 periodic, 48 chaotic, 4 quasi-periodic and 12
+# unsettled points; the periodic points are stable to the last digit of arithmetic, the
+# labels of the aperiodic ones among chaotic, quasi-periodic and unsettled are not). The
+# unstated inertias and torque move the jump (MODEL.md section 5).
 
 # %%
 speed = sweep(base, "speed", np.linspace(3000.0, 16000.0, N), **OPTIONS)
@@ -95,9 +97,9 @@ show(sweep(at(3000.0), "backlash", b, **OPTIONS), "Fig. 6: backlash at 3,000 rpm
 #
 # **Paper:** period-1 for small backlash, period-2 at about 30 um, quasi-periodic at 37 um,
 # chaos at 45 um. **Ours (full run, 101 values 0-50 um):** period-1 up to 11 um, as in the
-# paper; then chaotic from 11.5 um with narrow unsettled and period-6 windows (15.5 um), and
-# chaotic to 50 um. The route differs: no period-2 or quasi-periodic stage, and chaos sets
-# in at about a third of the paper's backlash.
+# paper; then chaotic from 11.5 um with narrow period-8 (14 um) and period-6 (15.5 um)
+# windows, and chaotic to 50 um. The route differs: no period-2 or quasi-periodic stage, and
+# chaos sets in at about a third of the paper's backlash.
 
 # %%
 show(sweep(at(10000.0), "backlash", b, **OPTIONS), "Fig. 7: backlash at 10,000 rpm")
@@ -106,9 +108,9 @@ show(sweep(at(10000.0), "backlash", b, **OPTIONS), "Fig. 7: backlash at 10,000 r
 # ## Fig. 12: error amplitude at 10,000 rpm
 #
 # **Paper:** period-1 for small error, then period-doubling and chaos as it grows.
-# **Ours (full run, 79 values 1-40 um):** period-1 to 5.5 um; a chaotic window at 6-9 um
-# (not in the paper); period-1 again from 9.5 to 25 um; period-2 at 25.5-27.5 um, chaos at
-# 28-34 um, then period-4 and period-2 to 40 um. The period-doubling into chaos matches;
+# **Ours (full run, 79 values 1-40 um):** period-1 to 5.5 um (one unsettled point at 4 um);
+# a chaotic window at 6-9 um (not in the paper); period-1 again from 9.5 to 25 um; period-2
+# at 25.5-27.5 um, chaos at 28.5-35.5 um, then period-2 to 40 um. The period-doubling into chaos matches;
 # the early chaotic window and the return to period-2 at large error do not appear in the
 # paper.
 
@@ -137,9 +139,11 @@ show(
 # Each point starts from the last state of its neighbour; many chains run at once, one per
 # segment of the range, each with a few warm-up points before its segment. Up and down
 # are drawn together: where they differ, two attractors coexist. **Ours (full run, 101
-# speeds 8,500-11,000 rpm):** the up sweep is chaotic at 9,150-9,250 rpm where the down
-# sweep stays on period-1: the hysteresis the paper's jump implies, 2-3 % below its
-# 9,470 rpm. Above 10,100 rpm both directions agree (chaotic band to about 10,680 rpm,
+# speeds 8,500-11,000 rpm):** the up sweep is chaotic at 9,150-9,275 rpm; the down sweep
+# is period-2 at 9,125 rpm, chaotic at 9,150-9,200 rpm and period-1 from 9,225 rpm, so the
+# branches differ at 9,125 and 9,225-9,275 rpm: the hysteresis the paper's jump implies,
+# 2-3 % below its 9,470 rpm (how wide it is depends on the last digits of the arithmetic:
+# 9,150-9,250 rpm before the vector-field rewrite of 2026-12-15). Above 10,100 rpm both directions agree (chaotic band to about 10,680 rpm,
 # period-1 from 10,720 rpm, with a few unsettled and period-2/period-11 points).
 
 # %%
@@ -151,8 +155,8 @@ show(hyst, "continuation up (dots) and down (crosses)")
 # %% [markdown]
 # ## A 2-D map: speed x backlash (not in the paper)
 #
-# **Ours (full run, 40 x 40 points, 8,000-16,000 rpm x 0-50 um, 132 s on 2 cores):** 1,065
-# period-1/period-n points, 437 chaotic, 74 unsettled, 24 quasi-periodic. Between about
+# **Ours (full run, 40 x 40 points, 8,000-16,000 rpm x 0-50 um, 40 s on 2 cores):** 1,060
+# period-1/period-n points, 437 chaotic, 73 unsettled, 30 quasi-periodic. Between about
 # 9,200 and 10,800 rpm the motion is chaotic for backlash above about 10 um and periodic
 # below (the band narrows as the backlash shrinks), so the preset's b = 10 um sits on the
 # border at 10,000 rpm; from about 14,000 rpm chaotic and period-3+ regions interleave at
