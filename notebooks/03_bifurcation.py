@@ -156,7 +156,8 @@ show(hyst, "continuation up (dots) and down (crosses)")
 # ## A 2-D map: speed x backlash (not in the paper)
 #
 # **Ours (full run, 40 x 40 points, 8,000-16,000 rpm x 0-50 um, 40 s on 2 cores):** 1,060
-# period-1/period-n points, 437 chaotic, 73 unsettled, 30 quasi-periodic. Between about
+# period-1/period-n points, 437 chaotic, 73 unsettled, 30 quasi-periodic (the CLI run of
+# the same map: 1,060, 440, 72, 28; a few aperiodic labels depend on the chunk layout). Between about
 # 9,200 and 10,800 rpm the motion is chaotic for backlash above about 10 um and periodic
 # below (the band narrows as the backlash shrinks), so the preset's b = 10 um sits on the
 # border at 10,000 rpm; from about 14,000 rpm chaotic and period-3+ regions interleave at
