@@ -22,15 +22,13 @@ import os
 import sys
 import time
 
+from jaxgear._cli_options import cpu_xla_flags  # importing jaxgear starts no JAX backend
 
-# As the CLI does (`jaxgear._cli_options.use_all_cores`): one XLA host device per core, so
-# that jaxgear shards each chunk over both cores, and 512-bit vectors where the CPU has them.
-flags = os.environ.get("XLA_FLAGS", "")
-if "--one-device" not in sys.argv and "xla_force_host_platform_device_count" not in flags:
-    flags += f" --xla_force_host_platform_device_count={os.cpu_count()}"
-if "xla_cpu_prefer_vector_width" not in flags:
-    flags += " --xla_cpu_prefer_vector_width=512"
-os.environ["XLA_FLAGS"] = flags.strip()
+
+# As the CLI does: one XLA host device per core (unless --one-device), 512-bit vectors.
+os.environ["XLA_FLAGS"] = cpu_xla_flags(
+    os.environ.get("XLA_FLAGS", ""), one_device_per_core="--one-device" not in sys.argv
+)
 
 import jax
 

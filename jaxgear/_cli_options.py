@@ -24,23 +24,29 @@ SetOption = Annotated[
 ]
 
 
+def cpu_xla_flags(flags: str, *, one_device_per_core: bool = True) -> str:
+    """`flags` (an `XLA_FLAGS` value) with one XLA host device per core (so a sweep is
+    sharded over them) and 512-bit vectors where the CPU has them (the sweep's right-hand
+    side runs about 20 % faster on AVX-512 than at the default 256), each unless `flags`
+    already sets it."""
+    import os
+
+    if one_device_per_core and "xla_force_host_platform_device_count" not in flags:
+        flags += f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    if "xla_cpu_prefer_vector_width" not in flags:
+        flags += " --xla_cpu_prefer_vector_width=512"
+    return flags.strip()
+
+
 def use_all_cores() -> None:
-    """Before JAX starts its backend: on CPU, show every core to JAX as a device (so a sweep
-    is sharded over them) and let XLA use 512-bit vectors where the CPU has them (the
-    sweep's right-hand side runs about 20 % faster on AVX-512 than at the default 256),
-    unless `XLA_FLAGS` already sets these; and keep compiled programs in a persistent
-    cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty to disable), so that a
-    rerun of the same command skips compilation."""
+    """Before JAX starts its backend: set `XLA_FLAGS` by `cpu_xla_flags`; and keep compiled
+    programs in a persistent cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty
+    to disable), so that a rerun of the same command skips compilation."""
     import os
 
     import jax
 
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        flags += f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
-    if "xla_cpu_prefer_vector_width" not in flags:
-        flags += " --xla_cpu_prefer_vector_width=512"
-    os.environ["XLA_FLAGS"] = flags.strip()
+    os.environ["XLA_FLAGS"] = cpu_xla_flags(os.environ.get("XLA_FLAGS", ""))
     cache = os.environ.get("JAXGEAR_CACHE", os.path.expanduser("~/.cache/jaxgear/xla"))
     if cache:
         jax.config.update("jax_compilation_cache_dir", cache)
