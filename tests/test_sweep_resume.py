@@ -1,13 +1,15 @@
 """Resuming: a sweep killed (SIGKILL) after its first chunk reaches the store is rerun by the
 same command, and the result equals an uninterrupted run, with no chunk lost, recomputed
-or duplicated. Both an independent and a continuation sweep (whose chunks carry state)."""
+or duplicated. Both an independent and a continuation sweep (whose chunks carry state).
 
-import os
+The kill is deterministic: the child's progress callback, which the sweep calls once a chunk
+is on disk, sends SIGKILL to its own process after the first chunk. Nothing polls or waits
+on the clock, so the result does not depend on the machine's speed or load."""
+
 import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -20,7 +22,7 @@ from jaxgear._sweep_store import SweepStore
 ROOT = Path(__file__).parents[1]
 SCRIPT = textwrap.dedent(
     """
-    import sys
+    import os, signal, sys
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
@@ -28,23 +30,30 @@ SCRIPT = textwrap.dedent(
     from jaxgear._dynamics_config import dynamics_from_config
     from jaxgear._sweep import save_sweep, sweep
     store, out, mode = sys.argv[1], sys.argv[2], sys.argv[3]
+    kill_after_first = len(sys.argv) > 4 and sys.argv[4] == "kill-after-first-chunk"
     model = dynamics_from_config(jg.load_config("zhang2025"))
     kw = dict(transient_periods=10, kept_periods=12, samples_per_period=4, lyapunov_periods=2,
               lyapunov_transient=1, chunk_size=2, chains=1, chunk_steps=1, overlap=1)
     if mode == "continuation":
         kw.update(mode="continuation", direction="both")
     done = []
+
+    def progress(d, t):
+        done.append(d)
+        if kill_after_first:
+            os.kill(os.getpid(), signal.SIGKILL)  # a real kill, mid-way through the sweep
+
     ds = sweep(model, "speed", np.linspace(8000.0, 12000.0, 6), store=store,
-               progress=lambda d, t: done.append(d), **kw)
+               progress=progress, **kw)
     save_sweep(ds, out)
     print("computed", len(done))
     """
 )
 
 
-def _run(script, store, out, mode):
+def _run(script, store, out, mode, *extra):
     return subprocess.run(
-        [sys.executable, str(script), str(store), str(out), mode],
+        [sys.executable, str(script), str(store), str(out), mode, *extra],
         capture_output=True,
         text=True,
         timeout=600,
@@ -59,22 +68,12 @@ def test_killed_sweep_resumes_to_the_same_result(tmp_path, mode):
     script = tmp_path / "run.py"
     script.write_text(SCRIPT)
     store = SweepStore(tmp_path / "store")
-    proc = subprocess.Popen(
-        [sys.executable, str(script), str(store.path), str(tmp_path / "x.nc"), mode],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
-    deadline = time.monotonic() + 300
-    while not store.finished():
-        assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    killed = _run(script, store.path, tmp_path / "x.nc", mode, "kill-after-first-chunk")
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    assert not (tmp_path / "x.nc").exists()
     before = {k: store.chunk_path(k).stat().st_mtime_ns for k in store.finished()}
     n_chunks = 3 if mode == "independent" else 6
-    assert 0 < len(before) < n_chunks  # killed mid-way
+    assert list(before) == [0]  # killed mid-way, after exactly one chunk
     resumed = _run(script, store.path, tmp_path / "resumed.nc", mode)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     # the chunks found were not recomputed; exactly the missing ones were
