@@ -71,7 +71,10 @@ class SimulationError(RuntimeError):
 
 
 def describe_parameters(model: HelicalPairDynamics) -> str:
-    """The operating and model parameters of `model` as `name=value` text (SI)."""
+    """The operating and model parameters of `model` (a pair or a `GearTrain`) as
+    `name=value` text (SI)."""
+    if not isinstance(model, HelicalPairDynamics):
+        return model.describe()
     items = {
         "speed": model.speed,
         "torque": model.torque,
@@ -94,6 +97,20 @@ def describe_parameters(model: HelicalPairDynamics) -> str:
             text.append(f"{name}={np.array2string(value, precision=6, separator=',')}")
     text.append(f"dead_zone={model.dead_zone!r}, mesh_damping={model.mesh_damping!r}")
     return ", ".join(text)
+
+
+def landing_on_jumps(model, system, n_periods: int, controller):
+    """`controller` made to end its steps at the declared jumps and kinks of the mesh
+    stiffness over `n_periods` periods (a train whose stiffness models declare any, such
+    as the piecewise slice TVMS); unchanged otherwise. An adaptive step that straddles a
+    jump is rejected again and again until it is tiny, and loses accuracy."""
+    jumps = getattr(model, "stiffness_jump_times", None)
+    if jumps is None or not isinstance(controller, diffrax.AbstractAdaptiveStepSizeController):
+        return controller
+    times = jumps(system, n_periods)
+    if times is None or isinstance(controller, diffrax.ClipStepSizeController):
+        return controller
+    return diffrax.ClipStepSizeController(controller, jump_ts=times)
 
 
 def _is_traced(tree) -> bool:
@@ -192,6 +209,16 @@ def _check_result(response: Response) -> Response:
 
     model = response.model
     failed = jnp.logical_not(response.successful)
+    if not isinstance(model, HelicalPairDynamics):
+        jax.debug.callback(
+            lambda failed, text: print(f"jaxgear.simulate: solver failed at {text}")
+            if np.any(failed)
+            else None,
+            failed,
+            model.speed,
+        )
+        ys = eqx.error_if(response.ys, failed, "jaxgear.simulate: the solver failed (see above)")
+        return eqx.tree_at(lambda r: r.ys, response, ys)
     jax.debug.callback(
         report,
         failed,
@@ -237,7 +264,9 @@ def _simulate(
         dt0=period / 64,
         y0=u0,
         saveat=diffrax.SaveAt(ts=taus),
-        stepsize_controller=stepsize_controller,
+        stepsize_controller=landing_on_jumps(
+            model, system, transient_periods + kept_periods, stepsize_controller
+        ),
         max_steps=max_steps,
         adjoint=adjoint,
         throw=False,
