@@ -23,6 +23,9 @@ CHAOS_THRESHOLD = 0.01
 """Largest Lyapunov exponent per mesh period above which an aperiodic motion is called
 chaotic (1 % growth of a perturbation per period); below minus it, unsettled; between,
 quasi-periodic."""
+MAX_PERIOD = 32
+"""The longest period (in mesh periods) the motion classifier looks for by default; it
+needs more Poincare samples (kept periods) than that."""
 
 
 def _state_index(state: int | str) -> int:
@@ -107,7 +110,9 @@ def amplitude_spectrum(response: Response, signal: int | str | Array = "y1") -> 
     return Spectrum(frequency, frequency * response.mesh_period, amplitude)
 
 
-def poincare_period(response: Response, *, tolerance: float = 1e-3, max_period: int = 32) -> Array:
+def poincare_period(
+    response: Response, *, tolerance: float = 1e-3, max_period: int = MAX_PERIOD
+) -> Array:
     """The smallest `n <= max_period` with `P[k + n] = P[k]` for all Poincare samples `P`
     (each state scaled by its peak-to-peak range over the dense kept window, equality
     within `tolerance`), or 0 if there is none. Works under `jit`/`vmap`."""
@@ -122,7 +127,7 @@ def period_of_samples(
     scale: Float[Array, "*batch state"],
     *,
     tolerance: float = 1e-3,
-    max_period: int = 32,
+    max_period: int = MAX_PERIOD,
 ) -> Array:
     """`poincare_period` of Poincare `samples`, each state scaled by `scale` (its
     peak-to-peak range over the kept window)."""
@@ -275,7 +280,7 @@ def classify_motion(
     lyapunov: float | Array | None = None,
     *,
     tolerance: float = 1e-3,
-    max_period: int = 32,
+    max_period: int = MAX_PERIOD,
     chaos_threshold: float = CHAOS_THRESHOLD,
 ) -> Motion:
     """Classify the kept motion from its Poincare samples: period-n if the samples repeat

@@ -2,7 +2,9 @@
 
 A leaf of the package. It turns on float64 (`jax_enable_x64`) before any command runs;
 the library itself never does. Errors in the inputs (`ValueError` from a configuration,
-an override or the geometry) are printed as one line naming the input, with exit code 2.
+an override, the geometry or the model's value checks) are printed as one line naming the
+input, with exit code 2; warnings (an input the model accepts but that is outside what it
+is good at) as one line `warning: ...`.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import enum
 import functools
 import json
 import math
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -41,17 +44,27 @@ def _main() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    typer.echo(f"warning: {_one_line(message)}", err=True)
+
+
 def input_errors(command: F) -> F:
-    """Report a `ValueError` raised by `command` as `error: ...` on stderr, exit code 2."""
+    """Report a `ValueError` raised by `command` as `error: ...` on stderr, exit code 2, and
+    each warning as `warning: ...`, one line each."""
 
     @functools.wraps(command)
     def wrapped(*args, **kwargs):
-        try:
-            return command(*args, **kwargs)
-        except ValueError as error:
-            message = " ".join(str(error).split())
-            typer.echo(f"error: {message}", err=True)
-            raise typer.Exit(2) from None
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            try:
+                return command(*args, **kwargs)
+            except ValueError as error:
+                typer.echo(f"error: {_one_line(error)}", err=True)
+                raise typer.Exit(2) from None
 
     return wrapped  # type: ignore[return-value]
 
@@ -86,9 +99,11 @@ def tvms(
 ) -> None:
     """Time-varying mesh stiffness of a gear pair, with the ISO 6336-1 comparison."""
     from ._config import gear_pair_from_config
+    from ._dynamics_config import check_model_keys
 
     cfg = config_from_options(preset, config, overrides or [])
     pair = gear_pair_from_config(cfg)
+    check_model_keys(cfg)
     figures = _tvms_figures(pair, samples, direction.value)
     mean, k_min, k_max = (float(figures[key]) for key in ("mean", "min", "max"))
     geo, iso = figures["geometry"], figures["iso"]

@@ -34,12 +34,18 @@ def parse_speeds(text: str) -> list[float]:
             if n < 1:
                 raise ValueError
             a, b = float(start), float(stop)
-            return [a + (b - a) * k / max(n - 1, 1) for k in range(n)]
-        return [float(s) for s in text.split(",") if s.strip()]
+            speeds = [a + (b - a) * k / max(n - 1, 1) for k in range(n)]
+        else:
+            speeds = [float(s) for s in text.split(",") if s.strip()]
+        if not speeds:
+            raise ValueError
     except ValueError:
         raise ValueError(
             f"--speeds {text!r}: expected START:STOP:COUNT or a comma-separated list (rpm)"
         ) from None
+    if not all(math.isfinite(v) and v > 0 for v in speeds):
+        raise ValueError(f"--speeds {text!r}: every speed must be finite and > 0 (rpm)")
+    return speeds
 
 
 def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[float]]:
@@ -114,13 +120,16 @@ def optimize(
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    import equinox as eqx
     import jax.numpy as jnp
+    import numpy as np
     import optax
 
     from ._config import config_from_options
     from ._design import DesignSpace, max_axial_force as axial_limit, optimize as run
     from ._dynamics_config import dynamics_from_config
     from ._objectives import IrregularMotionError
+    from ._sweep import _check_values, parse_parameter
 
     names = [n.strip() for n in vary.split(",") if n.strip()]
     band = parse_speeds(speeds)
@@ -128,7 +137,17 @@ def optimize(
     model = dynamics_from_config(config_from_options(preset, config, overrides))
     if model.dead_zone != "smooth":
         raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
+    for v in (min(band), max(band)):
+        try:
+            eqx.tree_at(lambda m: m.speed, model, jnp.asarray(v)).check_values()
+        except ValueError as error:
+            raise ValueError(f"--speeds {speeds}: {error}") from None
     space = DesignSpace(model, tuple(names), jnp.asarray(lower), jnp.asarray(upper))
+    for name, lo, hi in zip(names, lower, upper, strict=True):  # the model at the bounds
+        try:
+            _check_values(model, parse_parameter(model, name), np.asarray([lo, hi]))
+        except ValueError as error:
+            raise ValueError(f"--bounds of {error}") from None
     start = jnp.clip(space.initial(), space.lower, space.upper)
     log = (lambda text: typer.echo(text, err=True)) if as_json else typer.echo
 

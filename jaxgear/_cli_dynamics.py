@@ -3,6 +3,7 @@ by `jaxgear._cli`). A leaf of the package."""
 
 from __future__ import annotations
 
+import inspect
 import json
 from pathlib import Path
 from typing import Annotated
@@ -35,7 +36,7 @@ def simulate(
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ._analysis import summarise
+    from ._analysis import MAX_PERIOD, summarise
     from ._dynamics_config import dynamics_from_config, simulate_options
     from ._solve import SimulationError, simulate as run
 
@@ -43,8 +44,15 @@ def simulate(
         preset, config, overrides, [f"speed={speed!r}"] if speed is not None else []
     )
     model = dynamics_from_config(cfg)
+    options = simulate_options(cfg)
+    kept = options.get("kept_periods", inspect.signature(run).parameters["kept_periods"].default)
+    if kept <= MAX_PERIOD:
+        raise ValueError(
+            f"kept_periods = {kept}: the motion classifier looks for periods of up to "
+            f"{MAX_PERIOD} mesh periods and needs more kept periods than that"
+        )
     try:
-        response = run(model, **simulate_options(cfg))
+        response = run(model, **options)
     except SimulationError as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(1) from None
@@ -62,7 +70,10 @@ def simulate(
         f"speed {float(model.speed):.6g} rpm, mesh frequency {float(model.mesh_frequency):.6g} Hz"
     )
     typer.echo(f"motion: {motion.label}")
-    typer.echo(f"period: {motion.period if motion.period else '-'} mesh periods")
+    if motion.period:
+        typer.echo(f"period: {motion.period} mesh periods")
+    else:
+        typer.echo(f"period: none ({motion.label})")
     typer.echo(f"largest Lyapunov exponent: {_number(motion.lyapunov)} 1/s")
     typer.echo(
         f"dynamic transmission error: RMS {record['dte_rms']:.6g} m, "

@@ -8,10 +8,12 @@ fields (SI units) plus the solution options of `simulate`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import diffrax
+import jax.numpy as jnp
 
 from ._config import MODEL_KEYS, gear_pair_from_config
 from ._fourier import FourierSeries
@@ -47,6 +49,39 @@ MODEL_KEYS.update(DYNAMICS_KEYS)
 MODEL_KEYS.update(SOLUTION_KEYS)
 
 _REQUIRED = ("speed", "torque")
+_SOLUTION_BOUNDS = {
+    "stiffness_harmonics": (lambda n: n >= 1, ">= 1"),
+    "transient_periods": (lambda n: n >= 0, ">= 0"),
+    "kept_periods": (lambda n: n >= 1, ">= 1"),
+    "samples_per_period": (lambda n: n >= 1, ">= 1"),
+    "rtol": (lambda x: 0 < x < 1, "in (0, 1)"),
+    "atol": (lambda x: x > 0, "> 0"),
+}
+
+
+def _check_solution_keys(cfg: Mapping[str, Any]) -> None:
+    for key, (valid, requirement) in _SOLUTION_BOUNDS.items():
+        if key in cfg and not valid(cfg[key]):
+            raise ValueError(f"{key} must be {requirement}, got {cfg[key]!r}")
+
+
+def check_model_keys(cfg: Mapping[str, Any]) -> None:
+    """The value checks of the model and solution keys in `cfg`, for a command that does not
+    build the model (`jaxgear tvms`): the model's checks that need no mesh stiffness, so it
+    is not computed.
+
+    **Raises:** `ValueError` naming the key, as `dynamics_from_config` would.
+    """
+    _check_solution_keys(cfg)
+    fields = {k: cfg[k] for k in DYNAMICS_KEYS if k in cfg}
+    if not fields:
+        return
+    fields.setdefault("speed", 1000.0)
+    fields.setdefault("torque", 0.0)
+    unit = FourierSeries(*(jnp.asarray(x) for x in (1.0, [0.0], [0.0], 0.0)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # they depend on the mesh stiffness
+        HelicalPairDynamics(gear_pair_from_config(cfg), unit, **fields)
 
 
 def dynamics_from_config(
@@ -66,6 +101,7 @@ def dynamics_from_config(
     missing = [k for k in _REQUIRED if k not in cfg]
     if missing:
         raise ValueError(f"missing key(s): {', '.join(missing)}")
+    _check_solution_keys(cfg)
     pair = gear_pair_from_config(cfg)
     if stiffness is None:
         n_harmonics = int(cfg.get("stiffness_harmonics", 24))
@@ -76,7 +112,11 @@ def dynamics_from_config(
 
 
 def simulate_options(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """Keyword arguments of `simulate` from the solution keys of a configuration."""
+    """Keyword arguments of `simulate` from the solution keys of a configuration.
+
+    **Raises:** `ValueError` naming a key out of range.
+    """
+    _check_solution_keys(cfg)
     options: dict[str, Any] = {
         k: int(cfg[k])
         for k in ("transient_periods", "kept_periods", "samples_per_period")

@@ -27,17 +27,19 @@ the API is SI.
 
 from __future__ import annotations
 
+import warnings
 from typing import Literal
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._custom_types import Scalar
 from ._elementary import cos_sin_turns, log1p_near_one
 from ._fourier import FourierSeries, harmonic_sum
-from ._geometry import GearPair, pair_geometry
+from ._geometry import GearPair, _is_concrete, pair_geometry
 from ._tvms import mesh_stiffness_series
 
 
@@ -51,6 +53,43 @@ STATE_NAMES = ("y1", "z1", "y2", "z2", "x", "dy1", "dz1", "dy2", "dz2", "dx")
 
 DeadZone = Literal["exact", "smooth"]
 MeshDamping = Literal["paper", "contact"]
+
+MAX_PITCH_LINE_SPEED = 100.0
+"""The largest pitch-line speed (m/s) `HelicalPairDynamics` accepts. Automotive and EV
+reducer gears run below about 50 m/s (the zhang2025 preset at 16,000 rpm: 31 m/s). Beyond
+100 m/s the model stops meaning what it says: its mesh stiffness is quasi-static, its
+damping a constant ratio, and it has no centrifugal, windage or oil-film terms, which
+turbine gears at such speeds need."""
+
+_VALUE_CHECKS = (
+    ("speed", lambda x: x > 0, "> 0 (rpm)"),
+    ("backlash", lambda x: x >= 0, ">= 0 (m)"),
+    ("mesh_damping_ratio", lambda x: x >= 0, ">= 0"),
+    ("bearing_damping_ratio", lambda x: x >= 0, ">= 0"),
+    ("bearing_stiffness", lambda x: x > 0, "> 0 (N/m)"),
+    ("smoothing_width", lambda x: x > 0, "> 0 (m)"),
+)
+"""`(field, valid(value), requirement)`: the value checks of `HelicalPairDynamics`, on the
+host when it is built (`ValueError`) and under `jit` by `checked` (`eqx.error_if`). The
+smoothing width is checked for the smooth dead zone only."""
+
+_FINITE_FIELDS = (
+    "torque",
+    "error_amplitude",
+    "error_harmonics",
+    "error_phases",
+    "error_mean",
+    *(name for name, _, _ in _VALUE_CHECKS),
+)
+SMOOTHING_RATIO = 0.1
+"""A smoothing width above this fraction of the backlash or of the static mesh deflection
+is not "well below" them: building such a model warns."""
+
+
+def _text(value: np.ndarray) -> str:
+    if value.ndim == 0:
+        return f"{float(value):g}"
+    return np.array2string(value, separator=", ", precision=6)
 
 
 def dead_zone(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None = None) -> Array:
@@ -133,10 +172,15 @@ class HelicalPairDynamics(eqx.Module):
     - `bearing_damping_ratio`: damping ratio of each bearing DOF on its own mass,
       `c = 2 zeta sqrt(k m)`; scalar or shape `(4,)`.
     - `smoothing_width`: `eps` of the smoothed dead zone and contact gate, m (> 0; used
-      when `dead_zone="smooth"`). Keep it well below `b` and the static deflection.
+      when `dead_zone="smooth"`). Keep it well below `b` and the static deflection
+      (building a model warns above `SMOOTHING_RATIO` of either).
     - `dead_zone`: `"exact"` (reference runs) or `"smooth"` (gradients).
     - `mesh_damping`: `"paper"` (viscous mesh damping always acts, as the paper writes it)
       or `"contact"` (gated by `contact_gate`, so the mesh pulls no tension in the gap).
+
+    **Raises:** `ValueError` naming the field when the values are concrete (not traced)
+    and one is not finite, breaks a bound of `checked`, or the pitch-line speed exceeds
+    `MAX_PITCH_LINE_SPEED`. Under `jit` use `checked`.
     """
 
     pair: GearPair
@@ -180,6 +224,51 @@ class HelicalPairDynamics(eqx.Module):
                 f"error_phases must have one phase per harmonic ({n_harmonics}), got shape "
                 f"{jnp.shape(self.error_phases)}"
             )
+        if _is_concrete(*jax.tree_util.tree_leaves(self)):
+            self.check_values()
+
+    def check_values(self) -> None:
+        """The value checks of `checked` on the host, for concrete values: raise
+        `ValueError` naming the field (also for a value that is not finite, and for a
+        pitch-line speed beyond `MAX_PITCH_LINE_SPEED`); warn when the smoothing width is
+        not well below the backlash or the static mesh deflection (`SMOOTHING_RATIO`)."""
+        smooth = self.dead_zone == "smooth"
+        for name in _FINITE_FIELDS:
+            value = np.asarray(getattr(self, name))
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be finite, got {_text(value)}")
+        for name, valid, requirement in _VALUE_CHECKS:
+            value = np.asarray(getattr(self, name))
+            if (smooth or name != "smoothing_width") and not np.all(valid(value)):
+                raise ValueError(f"{name} must be {requirement}, got {_text(value)}")
+        km = np.asarray(self.stiffness.mean)
+        if not np.all(np.isfinite(km) & (km > 0)):
+            raise ValueError(f"the mean mesh stiffness must be > 0 (N/m), got {_text(km)}")
+        v = np.asarray(self.pitch_line_speed)
+        if np.any(v > MAX_PITCH_LINE_SPEED):
+            raise ValueError(
+                f"speed = {_text(np.asarray(self.speed))} rpm: the pitch-line speed "
+                f"{float(np.max(v)):.4g} m/s exceeds the {MAX_PITCH_LINE_SPEED:g} m/s the "
+                "model is meant for (MAX_PITCH_LINE_SPEED)"
+            )
+        if not smooth:
+            return
+        eps = np.asarray(self.smoothing_width)
+        force = np.abs(np.asarray(self.static_load()[4] / self.mesh_direction()[0]))
+        for what, scale in (
+            ("backlash", np.asarray(self.backlash)),
+            ("static mesh deflection", force / km),
+        ):
+            if np.any((scale > 0) & (eps > SMOOTHING_RATIO * scale)):
+                warnings.warn(
+                    f"smoothing_width = {_text(eps)} m is not well below the {what} "
+                    f"{float(np.min(scale[scale > 0] if scale.ndim else scale)):.3g} m (at "
+                    f"most {SMOOTHING_RATIO:g} of it): the smoothed dead zone departs from "
+                    f"the exact one by up to {float(np.max(eps)) * np.log(2):.3g} m; lower "
+                    "smoothing_width or set dead_zone = 'exact'",
+                    UserWarning,
+                    stacklevel=2,
+                )
 
     @classmethod
     def from_pair(cls, pair: GearPair, *, n_harmonics: int = 24, **parameters):
@@ -202,6 +291,12 @@ class HelicalPairDynamics(eqx.Module):
     def mesh_frequency(self) -> Array:
         """Mesh frequency `z1 n / 60`, Hz."""
         return self.pair.pinion.teeth * self.speed / 60
+
+    @property
+    def pitch_line_speed(self) -> Array:
+        """Speed of the pitch circles `2 pi n r_1 / 60`, `r_1` the pinion's pitch radius,
+        m/s."""
+        return 2 * jnp.pi * self.speed / 60 * pair_geometry(self.pair).pinion.pitch_radius
 
     @property
     def mesh_period(self) -> Array:
@@ -269,41 +364,22 @@ class HelicalPairDynamics(eqx.Module):
     def checked(self) -> HelicalPairDynamics:
         """This model with its values checked under `jit` (`eqx.error_if`): speed > 0,
         backlash >= 0, damping ratios >= 0, positive bearing and mean mesh stiffness, and a
-        positive smoothing width for the smooth dead zone."""
-        speed = eqx.error_if(self.speed, self.speed <= 0, "speed (rpm) must be positive")
-        backlash = eqx.error_if(self.backlash, self.backlash < 0, "backlash must be >= 0")
-        xi = eqx.error_if(
-            self.mesh_damping_ratio, self.mesh_damping_ratio < 0, "mesh_damping_ratio must be >= 0"
-        )
-        zeta = eqx.error_if(
-            self.bearing_damping_ratio,
-            self.bearing_damping_ratio < 0,
-            "bearing_damping_ratio must be >= 0",
-        )
-        kb = eqx.error_if(
-            self.bearing_stiffness, self.bearing_stiffness <= 0, "bearing_stiffness must be > 0"
-        )
-        width = self.smoothing_width
-        if self.dead_zone == "smooth":
-            width = eqx.error_if(width, width <= 0, "smoothing_width must be positive")
+        positive smoothing width for the smooth dead zone. (Concrete values are checked
+        when the model is built, see `check_values`.)"""
+        names = [n for n, _, _ in _VALUE_CHECKS]
+        if self.dead_zone != "smooth":
+            names.remove("smoothing_width")
+        values = []
+        for name, valid, requirement in _VALUE_CHECKS:
+            if name in names:
+                value = getattr(self, name)
+                values.append(eqx.error_if(value, ~valid(value), f"{name} must be {requirement}"))
+        km = self.stiffness.mean
         stiffness = eqx.tree_at(
-            lambda s: s.mean,
-            self.stiffness,
-            eqx.error_if(self.stiffness.mean, self.stiffness.mean <= 0, "mean mesh stiffness <= 0"),
+            lambda s: s.mean, self.stiffness, eqx.error_if(km, km <= 0, "mean mesh stiffness <= 0")
         )
-        return eqx.tree_at(
-            lambda m: (
-                m.speed,
-                m.backlash,
-                m.mesh_damping_ratio,
-                m.bearing_damping_ratio,
-                m.bearing_stiffness,
-                m.smoothing_width,
-                m.stiffness,
-            ),
-            self,
-            (speed, backlash, xi, zeta, kb, width, stiffness),
-        )
+        model = eqx.tree_at(lambda m: [getattr(m, n) for n in names], self, values)
+        return eqx.tree_at(lambda m: m.stiffness, model, stiffness)
 
     def static_equilibrium(self) -> Float[Array, 10]:
         """The static equilibrium state (SI) under the torque, with the mean mesh stiffness

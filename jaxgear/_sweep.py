@@ -27,6 +27,7 @@ import math
 import re
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
 
@@ -39,6 +40,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._analysis import (
     CHAOS_THRESHOLD,
+    MAX_PERIOD,
     SignalStats,
     mesh_deflection_and_force,
     period_of_samples,
@@ -498,15 +500,29 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
 
 
 def _check_values(model, parameter, values) -> None:
-    """Refuse swept values the model does not admit (the model's checks are bounds, so the
-    extremes of the range suffice), naming the parameter; checked here, on the host, so that
-    the compiled sweep holds no callbacks and its compilation can be cached."""
-    for value in {float(np.min(values)), float(np.max(values))}:
+    """Refuse swept values the model does not admit, naming the parameter: the geometry
+    checks of a pair or gear field, then the model's (`HelicalPairDynamics.check_values`),
+    at the extremes of the range (the checks are bounds). Checked here, on the host, so
+    that the compiled sweep holds no callbacks and its compilation can be cached."""
+    from ._geometry import Gear, GearPair
+
+    for value in sorted({float(np.min(values)), float(np.max(values))}):
         try:
-            parameter.set(model, jnp.asarray(value)).checked()
-        except Exception as error:  # eqx.error_if raises its own runtime error type
-            message = str(error).strip().splitlines()[0]
-            raise ValueError(f"{parameter.name} = {value:g}: {message}") from None
+            if parameter.owner != "model":
+                pair = dataclasses.replace(parameter, restiffen=False).set(model, value).pair
+                # rebuilding the pair runs its checks (`GearPair.__check_init__`)
+                GearPair(
+                    Gear(**_init_fields(pair.pinion)),
+                    Gear(**_init_fields(pair.gear)),
+                    **{name: getattr(pair, name) for name in PAIR_FIELDS},
+                )
+            parameter.set(model, jnp.asarray(value)).check_values()
+        except ValueError as error:
+            raise ValueError(f"{parameter.name} = {value:g}: {error}") from None
+
+
+def _init_fields(module) -> dict[str, Any]:
+    return {f.name: getattr(module, f.name) for f in dataclasses.fields(module) if f.init}
 
 
 def _start_state(model, y_start, restart, y0, has_y0):
@@ -766,7 +782,7 @@ def sweep(
     samples_per_period: int = 16,
     lyapunov_periods: int = 50,
     lyapunov_transient: int = 10,
-    max_period: int = 32,
+    max_period: int | None = None,
     period_tolerance: float = 1e-3,
     chaos_threshold: float = CHAOS_THRESHOLD,
     chunk_size: int | None = None,
@@ -808,7 +824,9 @@ def sweep(
     - `lyapunov_periods`, `lyapunov_transient`: mesh periods averaged (and first run to
       align the tangent) for the largest Lyapunov exponent, from the end of the kept
       window; 0 skips it (aperiodic points are then code 4, "aperiodic").
-    - `max_period`, `period_tolerance`: period detection (`poincare_period`).
+    - `max_period`, `period_tolerance`: period detection (`poincare_period`); it needs
+      more kept periods than `max_period`. Default `MAX_PERIOD` (32), lowered to
+      `kept_periods - 1` with a warning when fewer periods are kept.
     - `chaos_threshold`: exponent per mesh period above which aperiodic is chaotic.
     - `chunk_size`: points per compiled chunk in independent mode (default 256 with the
       queue engine, 32 with diffrax; chunks are balanced and rounded up to a multiple of
@@ -861,8 +879,11 @@ def sweep(
             raise ValueError("the two grid parameters must differ")
         axes.append((parameters[1].name, values2))
     for name, v in axes:
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"values of {name!r} must be finite")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ValueError(
+                f"values of {name!r} must be finite, got {v[bad[0]]} at index {bad[0]}"
+            )
     for p, (_, v) in zip(parameters, axes, strict=True):
         _check_values(model, p, v)
     outputs = tuple(outputs)
@@ -891,7 +912,21 @@ def sweep(
         chunk_size = 256 if engine == "queue" else 32
     if chunk_size < 1 or chunk_steps < 1 or overlap < 0 or lanes < 1:
         raise ValueError("need chunk_size >= 1, chunk_steps >= 1, overlap >= 0 and lanes >= 1")
-    max_period = max(1, min(max_period, kept_periods - 1))
+    if max_period is None:
+        max_period = min(MAX_PERIOD, kept_periods - 1)
+        if max_period < MAX_PERIOD:
+            warnings.warn(
+                f"kept_periods = {kept_periods}: the motion classifier can look for periods "
+                f"of up to {max_period} mesh periods only (not {MAX_PERIOD}); longer ones are "
+                "reported as aperiodic",
+                UserWarning,
+                stacklevel=2,
+            )
+    elif not 1 <= max_period < kept_periods:
+        raise ValueError(
+            f"max_period = {max_period}: the motion classifier needs 1 <= max_period < "
+            f"kept_periods ({kept_periods})"
+        )
     if max_steps is None:
         max_steps = STEPS_PER_PERIOD_LIMIT * (transient_periods + kept_periods)
     n_local = len(jax.local_devices())

@@ -1,5 +1,6 @@
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import pytest
@@ -75,10 +76,11 @@ def test_bad_geometry_is_refused_naming_the_input(override, message):
 
 
 def test_contact_ratio_checked_under_jit():
-    """Value checks that must work under jit use eqx.error_if."""
+    """Value checks that must work under jit use eqx.error_if (under `eqx.filter_jit` it
+    raises `EquinoxRuntimeError`; under a bare `jax.jit` the CPU callback wraps it)."""
     pair = zhang_pair()
 
-    @jax.jit
+    @eqx.filter_jit
     def stiffness(addendum):
         p = jg.GearPair(
             jg.Gear(21, 9e-3, addendum_coefficient=addendum),
@@ -91,5 +93,5 @@ def test_contact_ratio_checked_under_jit():
         return jg.mean_mesh_stiffness(p) + jg.mesh_stiffness(p, 0.3)
 
     assert jnp.isfinite(stiffness(jnp.asarray(1.0)))
-    with pytest.raises(Exception, match="contact ratio"):
+    with pytest.raises(eqx.EquinoxRuntimeError, match=r"contact ratio must lie in \[1, "):
         jax.block_until_ready(stiffness(jnp.asarray(0.3)))

@@ -6,7 +6,7 @@ import pytest
 from _dynamics_reference import hand_stiffness, numpy_model_like, preset_config, preset_pair
 
 from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._model import HelicalPairDynamics, contact_gate, dead_zone
+from jaxgear._model import MAX_PITCH_LINE_SPEED, HelicalPairDynamics, contact_gate, dead_zone
 
 
 def _model(**kw):
@@ -119,6 +119,78 @@ def test_config_builds_model():
 
 
 def test_value_checks_under_jit():
-    model = _model(backlash=-1e-6)
-    with pytest.raises(Exception, match="backlash"):
-        jax.jit(lambda m: m.checked().backlash)(model).block_until_ready()
+    """A traced value is not checked when the model is built; `checked` refuses it at run
+    time with `eqx.error_if`, naming the field."""
+    model = _model()
+
+    @eqx.filter_jit
+    def checked_backlash(b):
+        return eqx.tree_at(lambda m: m.backlash, model, b).checked().backlash
+
+    assert float(checked_backlash(jnp.asarray(2e-6))) == 2e-6
+    with pytest.raises(eqx.EquinoxRuntimeError, match="backlash must be >= 0"):
+        jax.block_until_ready(checked_backlash(jnp.asarray(-1e-6)))
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("speed", 0.0, "speed must be > 0 (rpm), got 0"),
+        ("speed", -100.0, "speed must be > 0 (rpm), got -100"),
+        ("speed", float("nan"), "speed must be finite, got nan"),
+        ("speed", float("inf"), "speed must be finite, got inf"),
+        ("torque", float("nan"), "torque must be finite"),
+        ("backlash", -1e-5, "backlash must be >= 0 (m), got -1e-05"),
+        ("mesh_damping_ratio", -0.1, "mesh_damping_ratio must be >= 0, got -0.1"),
+        ("bearing_damping_ratio", -0.03, "bearing_damping_ratio must be >= 0"),
+        ("bearing_stiffness", [6e8, 6e8, 0.0, 1.5e7], "bearing_stiffness must be > 0 (N/m)"),
+        ("smoothing_width", 0.0, "smoothing_width must be > 0 (m), got 0"),
+        ("error_amplitude", float("inf"), "error_amplitude must be finite"),
+        ("error_harmonics", [1e-6, float("nan")], "error_harmonics must be finite"),
+    ],
+)
+def test_bad_value_raises_value_error_naming_the_field(field, value, message):
+    with pytest.raises(ValueError) as raised:
+        _model(**{field: value})
+    assert str(raised.value) == message or str(raised.value).startswith(message)
+    assert _model(**{"speed": 10000.0}).speed == 10000.0  # the good model still builds
+
+
+def test_exact_dead_zone_does_not_check_the_smoothing_width():
+    assert float(_model(dead_zone="exact", smoothing_width=0.0).smoothing_width) == 0.0
+
+
+def test_mean_stiffness_must_be_positive():
+    with pytest.raises(ValueError, match=r"mean mesh stiffness must be > 0 \(N/m\), got -1"):
+        HelicalPairDynamics(preset_pair(), hand_stiffness(mean=-1.0), 1000.0, 10.0)
+
+
+def test_pitch_line_speed_limit():
+    """The preset's pinion (pitch radius 18.3 mm) runs at 31 m/s at 16,000 rpm; the limit,
+    100 m/s, is reached near 52,000 rpm."""
+    model = _model(speed=16000.0)
+    radius = 21 * 1.6e-3 / np.cos(np.radians(23.5)) / 2
+    assert float(model.pitch_line_speed) == pytest.approx(2 * np.pi * 16000 / 60 * radius)
+    assert 30 < float(model.pitch_line_speed) < 32
+    limit_rpm = MAX_PITCH_LINE_SPEED / (2 * np.pi * radius) * 60
+    assert float(_model(speed=0.999 * limit_rpm).pitch_line_speed) < MAX_PITCH_LINE_SPEED
+    with pytest.raises(ValueError, match=r"speed = 1e\+09 rpm: the pitch-line speed 1\.9\d+e\+06"):
+        _model(speed=1e9)
+    with pytest.raises(ValueError, match="exceeds the 100 m/s"):
+        _model(speed=1.001 * limit_rpm)
+
+
+def test_smoothing_width_not_well_below_backlash_or_deflection_warns():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _model(smoothing_width=1e-7)  # 1/100 of the backlash, 1/17 of the deflection
+    with pytest.warns(UserWarning, match="not well below the backlash 5e-07 m"):
+        _model(backlash=5e-7, smoothing_width=1e-7)
+    with pytest.warns(UserWarning, match="not well below the static mesh deflection"):
+        _model(smoothing_width=5e-7)  # the deflection at 20 N m is about 1.7 um
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no backlash and no load: nothing to compare with
+        _model(backlash=0.0, torque=0.0, smoothing_width=1e-6)
+        _model(dead_zone="exact", backlash=5e-7, smoothing_width=1e-6)

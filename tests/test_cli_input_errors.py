@@ -1,0 +1,109 @@
+"""Bad input on the command line: every command refuses it with one line `error: ...` that
+names the input, exit code 2, before computing anything and without writing its output."""
+
+import pytest
+from typer.testing import CliRunner
+
+from jaxgear._cli import app
+
+
+COMMANDS = {
+    "simulate": ["simulate"],
+    "modes": ["modes"],
+    "sweep": ["sweep", "speed", "3000", "4000", "--points", "2"],
+    "optimize": ["optimize", "--steps", "1"],
+    "tvms": ["tvms"],
+}
+BAD_SETTINGS = [
+    ("speed=0", "speed must be > 0 (rpm), got 0"),
+    ("speed=-100", "speed must be > 0 (rpm), got -100"),
+    ("speed=1e9", "the pitch-line speed 1.918e+06 m/s exceeds the 100 m/s"),
+    ("backlash=-1e-5", "backlash must be >= 0 (m), got -1e-05"),
+    ("mesh_damping_ratio=-0.1", "mesh_damping_ratio must be >= 0, got -0.1"),
+    ("bearing_damping_ratio=-1", "bearing_damping_ratio must be >= 0, got -1"),
+    ("bearing_stiffness=6e8,6e8,0,1.5e7", "bearing_stiffness must be > 0 (N/m)"),
+    ("smoothing_width=0", "smoothing_width must be > 0 (m), got 0"),
+    ("dead_zone=soft", "dead_zone must be 'exact' or 'smooth', got 'soft'"),
+    ("kept_periods=0", "kept_periods must be >= 1, got 0"),
+    ("rtol=0", "rtol must be in (0, 1), got 0.0"),
+    ("stiffness_harmonics=0", "stiffness_harmonics must be >= 1, got 0"),
+    ("pinion.mass=0", "pinion: mass must be positive, got 0.0"),
+    ("pinion.teeth=4", "pinion: teeth must be an integer of at least 5, got 4"),
+    ("gear.bore_radius=0.06", "gear.bore_radius = 0.06 m must be below the root radius"),
+    ("helix_angle=50deg", "helix_angle must lie in [0, 45) deg"),
+    ("normal_pressure_angle=40deg", "normal_pressure_angle must lie in (5, 35) deg"),
+    ("speed=nan", "speed (--set speed=nan): expected a finite number, got 'nan'"),
+]
+
+
+def _refused(result, message):
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith("error: "), result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert message in lines[0]
+    assert result.stdout == ""
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("setting, message", BAD_SETTINGS, ids=[s for s, _ in BAD_SETTINGS])
+def test_bad_setting_is_refused_by_every_command(command, setting, message, tmp_path):
+    out = tmp_path / "out.png"
+    args = [*COMMANDS[command], "--preset", "zhang2025", "--set", setting]
+    if command != "tvms":
+        args += ["--out", str(tmp_path / ("out.nc" if command == "sweep" else "out.json"))]
+    result = CliRunner().invoke(app, args if command != "tvms" else [*args, "--out", str(out)])
+    _refused(result, message)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["simulate", "sweep"])
+@pytest.mark.parametrize(
+    "speed, message",
+    [
+        ("0", "speed must be > 0 (rpm), got 0"),
+        ("-100", "speed must be > 0 (rpm), got -100"),
+        ("1e9", "speed = 1e+09 rpm: the pitch-line speed"),
+    ],
+)
+def test_bad_speed_option(command, speed, message, tmp_path):
+    out = tmp_path / ("out.nc" if command == "sweep" else "out.png")
+    args = [*COMMANDS[command], "--preset", "zhang2025", "--speed", speed, "--out", str(out)]
+    _refused(CliRunner().invoke(app, args), message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_refuses_fewer_kept_periods_than_the_classifier_needs(tmp_path):
+    args = ["simulate", "--preset", "zhang2025", "--set", "kept_periods=32"]
+    result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "r.png")])
+    _refused(result, "kept_periods = 32: the motion classifier looks for periods of up to 32")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--speeds", "nan,9000"], "--speeds 'nan,9000': every speed must be finite and > 0"),
+        (["--speeds", "0:9000:3"], "every speed must be finite and > 0 (rpm)"),
+        (["--speeds", "9000,1e9"], "the pitch-line speed"),
+        (["--bounds", "backlash=-1e-5:1e-5"], "backlash = -1e-05: backlash must be >= 0 (m)"),
+        (["--bounds", "helix_angle=10deg:50deg"], "helix_angle must lie in [0, 45) deg"),
+    ],
+)
+def test_optimize_refuses_bad_band_and_bounds(args, message, tmp_path):
+    out = tmp_path / "h.json"
+    base = ["optimize", "--preset", "zhang2025", "--steps", "1", "--out", str(out)]
+    _refused(CliRunner().invoke(app, [*base, *args]), message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_smoothing_width_warning_is_one_line(tmp_path):
+    """An input the model accepts but is not good at warns, on one line, and runs on (here
+    `modes`, which integrates nothing)."""
+    args = ["modes", "--preset", "zhang2025", "--set", "smoothing_width=1e-6", "--json"]
+    result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "c.png")])
+    assert result.exit_code == 0, result.output
+    warning = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(warning) == 1 and warning[0].startswith("warning: smoothing_width = 1e-06 m")
+    assert "not well below the static mesh deflection" in warning[0]
