@@ -177,7 +177,12 @@ def load_config(
     cfg: dict[str, Any] = {}
     if preset is not None:
         with preset_path(preset).open("rb") as f:
-            _merge(cfg, tomllib.load(f), f"preset '{preset}'")
+            table = tomllib.load(f)
+        if "meshes" in table:
+            raise ValueError(
+                f"preset '{preset}' is a gear train: load it with load_train_config"
+            )
+        _merge(cfg, table, f"preset '{preset}'")
     if path is not None:
         try:
             with open(path, "rb") as f:

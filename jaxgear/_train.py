@@ -122,7 +122,7 @@ class Body(eqx.Module):
 
     mass: Scalar = eqx.field(converter=_array)
     inertia: Scalar = eqx.field(converter=_array)
-    bearing_stiffness: Float[Array, "2"] = eqx.field(converter=_array)
+    bearing_stiffness: Float[Array, 2] = eqx.field(converter=_array)
     bearing_damping_ratio: Array = eqx.field(converter=_array, default=0.03)
 
     def __check_init__(self):
@@ -745,7 +745,7 @@ class _MeshTerms(eqx.Module):
     error_mean: Scalar
     error_cos: Array
     error_sin: Array
-    direction: Float[Array, "5"]  # g on the mesh's five coordinates
+    direction: Float[Array, 5]  # g on the mesh's five coordinates
     dofs: tuple[int, ...] = eqx.field(static=True)
     gated: bool = eqx.field(static=True)
 
