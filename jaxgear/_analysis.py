@@ -68,12 +68,14 @@ def mesh_deflection_and_force(response: Response) -> tuple[Array, Array]:
 
 
 class SignalStats(eqx.Module):
-    """Summary of a signal over the kept window (its unit). `rms` is the RMS of the
-    fluctuation about the mean; `peak` the largest absolute value of the signal itself."""
+    """Summary of a signal over the kept window (its unit). `rms` and `peak_to_peak` are the
+    RMS and the range of the fluctuation about the mean (the vibration figures);
+    `max_abs` is the largest absolute value of the signal itself, offsets included (the
+    mesh deflection carries the backlash and the static deflection)."""
 
     mean: Scalar
     rms: Scalar
-    peak: Scalar
+    max_abs: Scalar
     peak_to_peak: Scalar
 
 
@@ -327,9 +329,11 @@ class ResponseSummary(NamedTuple):
             "period": self.motion.period,
             "lyapunov": self.motion.lyapunov,
             "dte_rms": float(self.dte.rms),
-            "dte_peak": float(self.dte.peak),
+            "dte_peak_to_peak": float(self.dte.peak_to_peak),
+            "dte_max_abs": float(self.dte.max_abs),
             "mesh_force_rms": float(self.mesh_force.rms),
-            "mesh_force_peak": float(self.mesh_force.peak),
+            "mesh_force_peak_to_peak": float(self.mesh_force.peak_to_peak),
+            "mesh_force_max_abs": float(self.mesh_force.max_abs),
         }
 
 

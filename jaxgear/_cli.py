@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import functools
+import inspect
 import json
 import math
 import warnings
@@ -23,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 from ._config import config_from_options
 
 
@@ -38,8 +39,35 @@ app = typer.Typer(
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def unwrapped_help(doc: str | None) -> str:
+    """A docstring as `--help` text: each paragraph on one line, so that the help reflows
+    it to the terminal instead of keeping the docstring's line breaks."""
+    paragraphs = inspect.cleandoc(doc or "").split("\n\n")
+    return "\n\n".join(" ".join(p.split()) for p in paragraphs if p.strip())
+
+
+def command(function: F) -> F:
+    """Register `function` as a command, its docstring as the help text."""
+    return app.command(help=unwrapped_help(function.__doc__))(function)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"jaxgear {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _main() -> None:
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
     """Differentiable helical-gear dynamics on JAX (float64 throughout)."""
     jax.config.update("jax_enable_x64", True)
 
@@ -74,7 +102,7 @@ class DirectionChoice(str, enum.Enum):
     normal = "normal"
 
 
-@app.command()
+@command
 @input_errors
 def tvms(
     preset: PresetOption = None,
@@ -101,6 +129,8 @@ def tvms(
     from ._config import gear_pair_from_config
     from ._dynamics_config import check_model_keys
 
+    check_writable(out, "--out", figure=True)
+    check_writable(parts, "--parts", figure=True)
     cfg = config_from_options(preset, config, overrides or [])
     pair = gear_pair_from_config(cfg)
     check_model_keys(cfg)
@@ -210,7 +240,7 @@ def _write_parts_figure(pair, path: Path, *, periods: float, direction: str) -> 
     plt.close(fig)
 
 
-@app.command()
+@command
 def presets() -> None:
     """List the presets shipped with jaxgear, with the first line of each file."""
     from ._config import preset_names, preset_path
@@ -232,20 +262,20 @@ except ModuleNotFoundError as error:  # only a missing `_cli_dynamics` is tolera
     if error.name != f"{__package__}._cli_dynamics":
         raise
 else:
-    app.command()(input_errors(simulate))
-    app.command()(input_errors(modes))
+    command(input_errors(simulate))
+    command(input_errors(modes))
 try:
     from ._cli_sweep import plot, sweep
 except ModuleNotFoundError as error:  # only a missing `_cli_sweep` is tolerated
     if error.name != f"{__package__}._cli_sweep":
         raise
 else:
-    app.command()(input_errors(sweep))
-    app.command()(input_errors(plot))
+    command(input_errors(sweep))
+    command(input_errors(plot))
 try:
     from ._cli_design import optimize
 except ModuleNotFoundError as error:  # only a missing `_cli_design` is tolerated
     if error.name != f"{__package__}._cli_design":
         raise
 else:
-    app.command()(input_errors(optimize))
+    command(input_errors(optimize))

@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 
 
 DEFAULT_BOUNDS = {
@@ -114,9 +114,11 @@ def optimize(
         bool, typer.Option("--json", help="Print the result as JSON on stdout.")
     ] = False,
 ) -> None:
-    """Minimise a vibration measure (default RMS dynamic transmission error) over a speed
-    band by gradient descent through the periodic steady state; print progress and the
-    result table, write the history."""
+    """Minimise a vibration measure over a speed band by gradient descent.
+
+    The measure (default the RMS dynamic transmission error) is differentiated through the
+    periodic steady state; prints each step and the result table, and writes the history.
+    """
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -131,6 +133,8 @@ def optimize(
     from ._objectives import IrregularMotionError
     from ._sweep import _check_values, parse_parameter
 
+    check_writable(out, "--out")
+    check_writable(plot, "--plot", figure=True)
     names = [n.strip() for n in vary.split(",") if n.strip()]
     band = parse_speeds(speeds)
     lower, upper = parse_bounds(names, bounds or [])

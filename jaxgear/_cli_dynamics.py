@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 from ._config import config_from_options
 
 
@@ -30,9 +30,12 @@ def simulate(
     ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the results as JSON.")] = False,
 ) -> None:
-    """Simulate one operating point; print the motion class, its period, the largest
-    Lyapunov exponent and the RMS and peak of the dynamic transmission error and mesh
-    force (SI)."""
+    """Simulate one operating point and print its motion and vibration figures.
+
+    The motion class, its period, the largest Lyapunov exponent, and the RMS and
+    peak-to-peak of the dynamic transmission error and of the mesh force (SI), with their
+    largest absolute values.
+    """
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -40,6 +43,7 @@ def simulate(
     from ._dynamics_config import dynamics_from_config, simulate_options
     from ._solve import SimulationError, simulate as run
 
+    check_writable(out, "--out", figure=True)
     cfg = config_from_options(
         preset, config, overrides, [f"speed={speed!r}"] if speed is not None else []
     )
@@ -77,11 +81,13 @@ def simulate(
     typer.echo(f"largest Lyapunov exponent: {_number(motion.lyapunov)} 1/s")
     typer.echo(
         f"dynamic transmission error: RMS {record['dte_rms']:.6g} m, "
-        f"peak {record['dte_peak']:.6g} m"
+        f"peak-to-peak {record['dte_peak_to_peak']:.6g} m "
+        f"(largest absolute value {record['dte_max_abs']:.6g} m)"
     )
     typer.echo(
         f"dynamic mesh force: RMS {record['mesh_force_rms']:.6g} N, "
-        f"peak {record['mesh_force_peak']:.6g} N"
+        f"peak-to-peak {record['mesh_force_peak_to_peak']:.6g} N "
+        f"(largest {record['mesh_force_max_abs']:.6g} N)"
     )
     if out is not None:
         typer.echo(f"wrote {out}")
@@ -97,9 +103,11 @@ def modes(
     max_speed: Annotated[float, typer.Option(help="Top of the speed axis, rpm.")] = 16000.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the modes as JSON.")] = False,
 ) -> None:
-    """Print the linear modes about the static equilibrium (natural frequencies, damping
-    ratios, mesh strain-energy share, primary-resonance speeds) and write the Campbell
-    chart."""
+    """Linear modes about the static equilibrium, and the Campbell chart.
+
+    Natural frequencies, damping ratios, the mesh's share of the strain energy and the
+    primary-resonance speeds; --out writes the Campbell chart.
+    """
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -108,6 +116,7 @@ def modes(
     from ._dynamics_config import dynamics_from_config
     from ._modal import campbell, modes as linear_modes
 
+    check_writable(out, "--out", figure=True)
     model = dynamics_from_config(config_from_options(preset, config, overrides))
     m = linear_modes(model)
     data = campbell(model, speeds=np.linspace(0.0, max_speed, 161))

@@ -51,3 +51,33 @@ def use_all_cores() -> None:
     if cache:
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+"""File suffixes the commands write figures in (matplotlib's Agg and vector back ends)."""
+
+
+def check_writable(path: Path | None, option: str, *, figure: bool = False) -> None:
+    """Refuse, before any computing, an output `path` (given by `option`) that cannot be
+    written: an existing directory, a missing or read-only parent directory, a read-only
+    file, or for a `figure` a format matplotlib does not write.
+
+    **Raises:** `ValueError` naming the option and the path.
+    """
+    import os
+
+    if path is None:
+        return
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a directory, not a file")
+    parent = path.parent
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: no such directory {parent}")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ValueError(f"{option} {path}: not writable")
+    suffix = path.suffix.lower().lstrip(".")
+    if figure and suffix not in FIGURE_FORMATS:
+        raise ValueError(
+            f"{option} {path}: a figure needs one of the suffixes "
+            f"{', '.join('.' + s for s in FIGURE_FORMATS)}"
+        )

@@ -19,7 +19,7 @@ from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption, use_all_cores
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable, use_all_cores
 from ._config import config_from_options
 
 
@@ -109,8 +109,15 @@ def sweep(
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress line.")] = False,
 ) -> None:
-    """Sweep one model parameter (or a grid of two) and write the dataset (netCDF) and the
-    bifurcation diagram. Resumes an interrupted run of the same command."""
+    """Sweep a model parameter, or a grid of two: the dataset and its diagram.
+
+    Writes the netCDF dataset (--out) and the bifurcation diagram or 2-D map (--plot).
+    Rerunning an interrupted command resumes it from its chunk store.
+    """
+    if out is None:
+        out = Path(re.sub(r"[^\w.-]", "_", parameter) + ".nc")
+    check_writable(out, "--out")
+    check_writable(plot, "--plot", figure=True)
     import jax
 
     use_all_cores()
@@ -141,9 +148,9 @@ def sweep(
             name2,
             np.linspace(_value("--grid START", a), _value("--grid STOP", b), points2),
         )
-    if out is None:
-        out = Path(re.sub(r"[^\w.-]", "_", parameter) + ".nc")
     store = SweepStore(default_store_path(out))
+    if store.path.exists() and not store.path.is_dir():
+        raise ValueError(f"the chunk store {store.path} of --out {out} is a file, not a directory")
     resumed = len(store.finished())
     t0 = time.perf_counter()
     ds = run(
@@ -206,6 +213,7 @@ def plot(
     """Redraw a saved sweep: the bifurcation diagram of a 1-D sweep or the map of a grid."""
     if not dataset.is_file():
         raise ValueError(f"{dataset}: no such file")
+    check_writable(out or dataset.with_suffix(".png"), "--out", figure=True)
     from ._sweep import load_sweep
 
     try:

@@ -132,11 +132,11 @@ met (any shape, dimensionless: scale by the limit); penalised by
 
 
 def max_axial_force(limit: float) -> Constraint:
-    """Largest axial force on the pinion bearing over the band (the `axial_force_peak`
+    """Largest axial force on the pinion bearing over the band (the `axial_force_max_abs`
     measure, N) at most `limit` N."""
 
     def violation(model, band):
-        return jnp.max(band.measures.axial_force_peak) / limit - 1
+        return jnp.max(band.measures.axial_force_max_abs) / limit - 1
 
     return violation
 

@@ -44,7 +44,7 @@ MEASURES = (
     "mesh_force_rms",
     "dynamic_factor",
     "pinion_acceleration_rms",
-    "axial_force_peak",
+    "axial_force_max_abs",
 )
 """Names of the fields of `VibrationMeasures` usable as a band objective."""
 
@@ -66,7 +66,7 @@ class VibrationMeasures(eqx.Module):
       `T1 / (r_b1 cos beta_b)` (ISO's `K_v` in spirit), dimensionless.
     - `pinion_acceleration_rms`: RMS of the pinion's acceleration along the line of action
       `y1''` (the bearing-housing signal), m/s^2.
-    - `axial_force_peak`: largest axial force on the pinion bearing `|k1z z1 + c1z z1'|`,
+    - `axial_force_max_abs`: largest axial force on the pinion bearing `|k1z z1 + c1z z1'|`,
       N (static part `T1 tan(beta_b) / r_b1` included).
     """
 
@@ -75,7 +75,7 @@ class VibrationMeasures(eqx.Module):
     mesh_force_rms: Array
     dynamic_factor: Array
     pinion_acceleration_rms: Array
-    axial_force_peak: Array
+    axial_force_max_abs: Array
 
 
 def _rms(x):
@@ -105,7 +105,7 @@ def vibration_measures(
         mesh_force_rms=_rms(mesh_force),
         dynamic_factor=jnp.max(mesh_force) / static_force,
         pinion_acceleration_rms=_rms(acceleration),
-        axial_force_peak=jnp.max(jnp.abs(axial)),
+        axial_force_max_abs=jnp.max(jnp.abs(axial)),
     )
 
 

@@ -2,8 +2,9 @@
 
 One entry point, `sweep`, varies one model parameter (or a grid of two) and returns an
 `xarray.Dataset` with, per point, the stroboscopic Poincare samples of the chosen outputs,
-the motion class and period, the largest Lyapunov exponent, RMS and peak dynamic
-transmission error and mesh force, and the solver status.
+the motion class and period, the largest Lyapunov exponent, the mean, RMS, peak-to-peak
+and largest absolute value of the dynamic transmission error and mesh force, and the solver
+status.
 
 How the work is laid out. Every sweep is a *plan*: a table `plan[chunk, step, lane]` of
 point indices. Lanes run side by side (`jax.vmap`, and `jax.shard_map` over the local
@@ -373,10 +374,12 @@ def _point_outputs(
         "lyapunov_per_period": per_period,
         "dte_mean": dte.mean,
         "dte_rms": dte.rms,
-        "dte_peak": dte.peak,
+        "dte_peak_to_peak": dte.peak_to_peak,
+        "dte_max_abs": dte.max_abs,
         "mesh_force_mean": mesh_force.mean,
         "mesh_force_rms": mesh_force.rms,
-        "mesh_force_peak": mesh_force.peak,
+        "mesh_force_peak_to_peak": mesh_force.peak_to_peak,
+        "mesh_force_max_abs": mesh_force.max_abs,
         "status": jnp.asarray(status).astype(jnp.int32),
         "num_steps": jnp.asarray(num_steps).astype(jnp.int64),
         "final_state": final_state,
@@ -386,10 +389,12 @@ def _point_outputs(
         "lyapunov_per_period",
         "dte_mean",
         "dte_rms",
-        "dte_peak",
+        "dte_peak_to_peak",
+        "dte_max_abs",
         "mesh_force_mean",
         "mesh_force_rms",
-        "mesh_force_peak",
+        "mesh_force_peak_to_peak",
+        "mesh_force_max_abs",
     ):
         out[key] = jnp.where(ok, out[key], nan)
     return out
@@ -759,12 +764,9 @@ def _describe(obj) -> str:
 
 
 def _version() -> str:
-    import importlib.metadata
+    from ._sweep_store import jaxgear_version
 
-    try:
-        return importlib.metadata.version("jaxgear")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
-        return "0.0.0+unknown"
+    return jaxgear_version()
 
 
 def sweep(
@@ -844,8 +846,9 @@ def sweep(
       (every lane steps until the slowest point finishes). Both give the same results to
       the solver tolerance.
     - `store`: a `SweepStore` or a directory path: finished chunks are written there and
-      found again when the same sweep is rerun (resume). A store holding another sweep is
-      refused with `ValueError`.
+      found again when the same sweep is rerun (resume). A store holding another sweep,
+      written by another jaxgear version or in use by another process (other than the
+      processes of this multi-process run) is refused with `ValueError`.
     - `progress`: `True` for a progress line on stderr, or a callback `(done, total)`.
     - `process_index`, `process_count`: this host's share of the chunks (default
       `jax.process_index()` / `jax.process_count()`, see `jax.distributed.initialize`).
@@ -855,8 +858,9 @@ def sweep(
 
     **Returns:** an `xarray.Dataset` (see `docs/sweeps.md` for its variables).
 
-    **Raises:** `ValueError` for an unknown parameter or output, values of the wrong shape,
-    or a store that holds another sweep.
+    **Raises:** `ValueError` for an unknown parameter or output, values of the wrong shape
+    or not finite, values the model refuses, or a store that holds another sweep, was
+    written by another version or is in use.
     """
     from ._sweep_store import SweepStore
 
@@ -1001,22 +1005,25 @@ def sweep(
     if store is not None and not isinstance(store, SweepStore):
         store = SweepStore(store)
     if store is not None:
-        store.open(spec)
-
-    chunks = _compute(
-        model,
-        parameters,
-        numerics,
-        n_devices,
-        plan,
-        grid_values,
-        y0_array,
-        has_y0,
-        store,
-        progress,
-        process_index,
-        process_count,
-    )
+        store.open(spec, process_index=process_index, process_count=process_count)
+    try:
+        chunks = _compute(
+            model,
+            parameters,
+            numerics,
+            n_devices,
+            plan,
+            grid_values,
+            y0_array,
+            has_y0,
+            store,
+            progress,
+            process_index,
+            process_count,
+        )
+    finally:
+        if store is not None:
+            store.release()
     return _assemble(model, spec, axes, plan, chunks, directions, numerics)
 
 
@@ -1132,10 +1139,12 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
         "lyapunov": "1/s",
         "dte_mean": "m",
         "dte_rms": "m",
-        "dte_peak": "m",
+        "dte_peak_to_peak": "m",
+        "dte_max_abs": "m",
         "mesh_force_mean": "N",
         "mesh_force_rms": "N",
-        "mesh_force_peak": "N",
+        "mesh_force_peak_to_peak": "N",
+        "mesh_force_max_abs": "N",
     }
     for k in keys:
         arr = data[k][sel]

@@ -136,9 +136,9 @@ def show(**values):
         f"largest Lyapunov exponent {motion.lyapunov:.4g} 1/s "
         f"({motion.lyapunov * float(model.mesh_period):+.3f} per mesh period)\n"
         f"  DTE RMS {float(summary.dte.rms) * 1e6:.2f} um,"
-        f" peak {float(summary.dte.peak) * 1e6:.2f} um;"
+        f" peak-to-peak {float(summary.dte.peak_to_peak) * 1e6:.2f} um;"
         f" mesh force RMS {float(summary.mesh_force.rms):.0f} N,"
-        f" peak {float(summary.mesh_force.peak):.0f} N\n"
+        f" largest {float(summary.mesh_force.max_abs):.0f} N\n"
         f"  in the gap {100 * np.mean(np.abs(delta) < b):.0f} % of the time,"
         f" on the back flank {100 * np.mean(delta < -b):.0f} %"
     )
@@ -156,10 +156,10 @@ def show(**values):
 # cycle, clustered Poincare points. **Ours (full horizons):** period-1, with a Lyapunov
 # exponent of about -83 1/s (-0.024 per mesh period: the decay rate of the lightly damped
 # gear-bearing mode, which the orbit inherits). It agrees with the paper, but it is a
-# strongly nonlinear period-1 orbit: the dynamic deflection (DTE peak 22 um) is much
-# larger than the static 1.7 um, the teeth are in the gap for about 31 % of each period and
-# strike the back flank for about 19 %. In quick mode this point is not yet settled and is
-# labelled unsettled (negative exponent).
+# strongly nonlinear period-1 orbit: the dynamic deflection (largest absolute DTE 22 um,
+# the 10 um half backlash included) is much larger than the static 1.7 um, the teeth are
+# in the gap for about 31 % of each period and strike the back flank for about 19 %. In
+# quick mode this point is not yet settled and is labelled unsettled (negative exponent).
 #
 # Figs. 13 (e_r = 10 um) and 19 (xi_m = 0.05) are this same operating point.
 

@@ -1,5 +1,7 @@
 """Shared fixtures-as-functions for the tests."""
 
+import importlib.util
+
 import equinox as eqx
 import jax.numpy as jnp
 
@@ -21,3 +23,16 @@ HELIX = lambda p: p.helix_angle
 FACE_WIDTH = lambda p: p.face_width
 MODULE = lambda p: p.normal_module
 PRESSURE_ANGLE = lambda p: p.normal_pressure_angle
+
+
+def missing_modules(names) -> list[str]:
+    """The modules of `names` that cannot be imported."""
+    missing = []
+    for name in names:
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except ModuleNotFoundError:  # a parent package is missing
+            found = False
+        if not found:
+            missing.append(name)
+    return missing

@@ -63,11 +63,21 @@ def test_period_one_at_3000_rpm(response_3000):
         "period",
         "lyapunov",
         "dte_rms",
-        "dte_peak",
+        "dte_peak_to_peak",
+        "dte_max_abs",
         "mesh_force_rms",
-        "mesh_force_peak",
+        "mesh_force_peak_to_peak",
+        "mesh_force_max_abs",
     }
-    assert 0 < record["dte_rms"] < record["dte_peak"]
+    # the vibration figures are of the fluctuation; the largest absolute value carries the
+    # backlash and static offsets
+    delta, force = (np.asarray(x) for x in mesh_deflection_and_force(response_3000))
+    for name, x in (("dte", delta), ("mesh_force", force)):
+        assert record[f"{name}_rms"] == pytest.approx(np.std(x), rel=1e-12)
+        assert record[f"{name}_peak_to_peak"] == pytest.approx(np.ptp(x), rel=1e-12)
+        assert record[f"{name}_max_abs"] == pytest.approx(np.max(np.abs(x)), rel=1e-12)
+    assert 0 < record["dte_rms"] < record["dte_peak_to_peak"] / 2
+    assert record["dte_max_abs"] > float(response_3000.model.backlash) > record["dte_peak_to_peak"]
 
 
 def test_spectrum_of_period_one_motion_is_on_mesh_orders(response_3000):

@@ -145,3 +145,30 @@ def test_presets_lists_zhang2025():
     result = runner.invoke(app, ["presets"])
     assert result.exit_code == 0
     assert "zhang2025" in result.stdout
+
+
+def test_version():
+    import importlib.metadata
+
+    import jaxgear as jg
+
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == f"jaxgear {jg.__version__}\n"
+    assert jg.__version__ == importlib.metadata.version("jaxgear")
+
+
+def test_help_texts_read_as_paragraphs():
+    """Each command's help is its docstring with the line breaks inside paragraphs removed,
+    so `--help` reflows it: every first paragraph shows whole on one line of a wide
+    terminal's command list."""
+    commands = {c.callback.__name__: c for c in app.registered_commands}
+    assert set(commands) == {"tvms", "presets", "simulate", "modes", "sweep", "plot", "optimize"}
+    result = runner.invoke(app, ["--help"], env={"COLUMNS": "200"}, terminal_width=200)
+    assert result.exit_code == 0, result.output
+    for name, c in commands.items():
+        paragraphs = c.help.split("\n\n")
+        assert all(p and "\n" not in p for p in paragraphs), (name, c.help)
+        first = paragraphs[0]
+        assert len(first) < 90, (name, first)
+        assert any(name in line and first in line for line in result.stdout.splitlines()), name

@@ -1,7 +1,11 @@
 import json
 
+import jax.numpy as jnp
+import pytest
 from typer.testing import CliRunner
 
+from jaxgear import _analysis, _solve
+from jaxgear._analysis import Motion, ResponseSummary, SignalStats
 from jaxgear._cli import app
 
 
@@ -29,7 +33,11 @@ def test_simulate_json_and_figure(tmp_path):
     assert result.exit_code == 0, result.output
     record = json.loads(result.output.strip().splitlines()[-1])
     assert record["motion"] == "period" and record["period"] == 1
-    assert record["lyapunov"] < 0 and record["mesh_force_peak"] > record["mesh_force_rms"] > 0
+    assert record["lyapunov"] < 0
+    assert record["mesh_force_max_abs"] > record["mesh_force_peak_to_peak"] / 2
+    assert record["mesh_force_peak_to_peak"] > 2 * record["mesh_force_rms"] > 0
+    # at 3,000 rpm the DTE fluctuates by far less than the 30 um half backlash it carries
+    assert record["dte_max_abs"] > 3e-5 > 10 * record["dte_peak_to_peak"] > 0
     assert out.stat().st_size > 10_000
 
 
@@ -47,3 +55,27 @@ def test_modes_prints_frequencies(tmp_path):
 def test_unknown_key_is_an_input_error():
     result = CliRunner().invoke(app, ["simulate", "--preset", "zhang2025", "--set", "backlsh=1"])
     assert result.exit_code == 2
+
+
+@pytest.mark.parametrize(
+    "motion, period_line",
+    [
+        (Motion("chaotic", None, 1008.4), "period: none (chaotic)"),
+        (Motion("quasi-periodic", None, 0.5), "period: none (quasi-periodic)"),
+        (Motion("period", 2, -80.0), "period: 2 mesh periods"),
+    ],
+)
+def test_simulate_prints_the_class_where_there_is_no_period(monkeypatch, motion, period_line):
+    """The printing alone, with the solve and the analysis replaced (no integration)."""
+    stats = SignalStats(*(jnp.asarray(x) for x in (3.1e-5, 1.4e-6, 4.6e-5, 5.5e-6)))
+    monkeypatch.setattr(_solve, "simulate", lambda model, kept_periods=200, **options: None)
+    monkeypatch.setattr(_analysis, "summarise", lambda r: ResponseSummary(motion, stats, stats))
+    result = CliRunner().invoke(app, ["simulate", "--preset", "zhang2025"])
+    assert result.exit_code == 0, result.output
+    lines = result.stdout.splitlines()
+    assert lines[1] == f"motion: {motion.label}"
+    assert lines[2] == period_line
+    assert lines[4] == (
+        "dynamic transmission error: RMS 1.4e-06 m, peak-to-peak 5.5e-06 m "
+        "(largest absolute value 4.6e-05 m)"
+    )

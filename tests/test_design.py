@@ -101,7 +101,11 @@ def test_short_horizon_gradient_matches_central_differences(space):
     # design, so FD and the reverse-mode gradient of it agree, helix angle included.
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * abs(float(value)))
     memory = compiled_memory(lambda z: jax.grad(lambda z: f(z, None)[0])(z), z)
-    assert memory.get("temp", 1) > 0
+    # XLA on CPU reports all four; the gradient's work space holds at least the kept
+    # window of the forward solve ((4 * 16 + 1) samples of 10 float64 states).
+    assert set(memory) == {"temp", "argument", "output", "generated_code"}
+    assert memory["argument"] == memory["output"] == z.nbytes
+    assert memory["temp"] >= (4 * 16 + 1) * 10 * 8
 
 
 @pytest.mark.slow  # ~80 s on two busy cores, mostly compiling the step
@@ -154,8 +158,18 @@ def test_cli_optimize_json(tmp_path):
     from jaxgear._cli import app
 
     args = [
-        "optimize", "--preset", "zhang2025", "--set", "mesh_damping_ratio=0.14",
-        "--speeds", "8000,11000", "--steps", "2", "--json", "--out", str(tmp_path / "h.json"),
+        "optimize",
+        "--preset",
+        "zhang2025",
+        "--set",
+        "mesh_damping_ratio=0.14",
+        "--speeds",
+        "8000,11000",
+        "--steps",
+        "2",
+        "--json",
+        "--out",
+        str(tmp_path / "h.json"),
     ]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output

@@ -4,21 +4,29 @@ Each runs in a fresh kernel in a temporary directory with `JAXGEAR_QUICK=1`, whi
 notebooks read to shorten their sweeps.
 """
 
+import importlib
 import os
 from pathlib import Path
 
 import pytest
+from helpers import missing_modules
 
 
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.py"))
 TIMEOUT_S = 600
+REQUIRED = ("jupytext", "nbclient", "ipykernel")
+"""In the `tests` extra (the README's test command installs it): missing, the tests fail."""
+
+
+def test_notebooks_are_found():
+    assert len(NOTEBOOKS) >= 3, NOTEBOOKS
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
-    jupytext = pytest.importorskip("jupytext")
-    nbclient = pytest.importorskip("nbclient")
-    pytest.importorskip("ipykernel")
+    missing = missing_modules(REQUIRED)
+    assert not missing, f"install the tests extra (pip install -e '.[tests,docs]'): {missing}"
+    jupytext, nbclient = (importlib.import_module(name) for name in REQUIRED[:2])
     monkeypatch.setenv("JAXGEAR_QUICK", "1")
     monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend
     notebook = jupytext.read(path)

@@ -149,6 +149,6 @@ def test_the_two_sweep_engines_agree():
     np.testing.assert_allclose(q.poincare_y1.values, d.poincare_y1.values, rtol=0, atol=1e-12)
     np.testing.assert_allclose(q.poincare_dte.values, d.poincare_dte.values, rtol=0, atol=1e-12)
     np.testing.assert_allclose(q.lyapunov.values, d.lyapunov.values, rtol=1e-6)
-    for key in ("dte_rms", "dte_peak", "mesh_force_rms", "mesh_force_mean"):
+    for key in ("dte_rms", "dte_peak_to_peak", "dte_max_abs", "mesh_force_rms", "mesh_force_mean"):
         np.testing.assert_allclose(q[key].values, d[key].values, rtol=1e-6, err_msg=key)
     np.testing.assert_allclose(q.final_state.values, d.final_state.values, rtol=1e-6, atol=1e-12)

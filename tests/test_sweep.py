@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 import jaxgear as jg
 from jaxgear import _sweep
+from jaxgear._analysis import mesh_deflection_and_force
 from jaxgear._dynamics_config import dynamics_from_config
 from jaxgear._solve import simulate
 from jaxgear._sweep import load_sweep, parse_parameter, save_sweep, sweep
@@ -28,6 +29,7 @@ from jaxgear._sweep_store import SweepStore
 QUICK = dict(
     transient_periods=10,
     kept_periods=12,
+    max_period=8,
     samples_per_period=4,
     lyapunov_periods=3,
     lyapunov_transient=1,
@@ -51,31 +53,49 @@ def speed_sweep(model):
 def test_dataset_contents(speed_sweep, model):
     ds = speed_sweep
     assert ds.sizes["speed"] == 5 and ds.sizes["poincare_sample"] == 12
-    for name in (
-        "poincare_y1",
-        "poincare_dte",
-        "poincare_dx",
-        "motion",
-        "period",
-        "lyapunov",
-        "lyapunov_per_period",
-        "dte_rms",
-        "dte_peak",
-        "mesh_force_rms",
-        "mesh_force_peak",
-        "status",
-        "final_state",
-    ):
-        assert name in ds, name
+    np.testing.assert_array_equal(ds["speed"].values, np.linspace(3000.0, 16000.0, 5))
+    assert ds["speed"].attrs["units"] == "rpm" and ds["dte_rms"].attrs["units"] == "m"
+    np.testing.assert_array_equal(ds["poincare_sample"].values, np.arange(12))
     assert ds["poincare_y1"].dims == ("speed", "poincare_sample")
+    assert ds["final_state"].dims == ("speed", "state")
     assert np.all(ds["status"].values == 0)
-    assert np.all(ds["motion"].values > 0)
-    assert np.all(ds["dte_peak"].values > ds["dte_rms"].values)
-    assert np.all(ds["mesh_force_peak"].values > 0)
+    motion, period = ds["motion"].values, ds["period"].values
+    assert np.all(motion > 0)
+    np.testing.assert_array_equal(motion == _sweep.MOTION_PERIODIC, period > 0)
+    # the exponent per second is the exponent per mesh period over the mesh period
+    mesh_period = 60 / (model.pair.pinion.teeth * ds["speed"].values)
+    np.testing.assert_allclose(
+        ds["lyapunov"].values, ds["lyapunov_per_period"].values / mesh_period, rtol=1e-12
+    )
+    # the statistics of one point equal those of `simulate` on the same horizons
+    r = simulate(
+        eqx_set(model, "speed", 9500.0), transient_periods=10, kept_periods=12, samples_per_period=4
+    )
+    delta, force = (np.asarray(x) for x in mesh_deflection_and_force(r))
+    for name, x in (("dte", delta), ("mesh_force", force)):
+        expected = {
+            "mean": np.mean(x),
+            "rms": np.std(x),
+            "peak_to_peak": np.ptp(x),
+            "max_abs": np.max(np.abs(x)),
+        }
+        for stat, value in expected.items():
+            got = float(ds[f"{name}_{stat}"].values[2])
+            assert got == pytest.approx(value, rel=1e-6), (name, stat)
+    np.testing.assert_allclose(ds["poincare_dte"].values[2], delta[:-1:4], rtol=1e-6, atol=1e-11)
+    # the Poincare samples are some of the samples the statistics are taken over
+    dte = ds["poincare_dte"].values
+    assert np.all(ds["dte_peak_to_peak"].values >= np.ptp(dte, 1) * (1 - 1e-12))
+    assert np.all(ds["dte_max_abs"].values >= np.max(np.abs(dte), 1) * (1 - 1e-12))
+    assert np.all(ds["dte_rms"].values <= ds["dte_peak_to_peak"].values / 2)
     assert ds.attrs["jaxgear_version"] == jg.__version__
     assert ds.attrs["model.torque"] == float(model.torque)
-    assert np.array_equal(ds.attrs["model.bearing_stiffness"], np.asarray(model.bearing_stiffness))
-    assert json.loads(ds.attrs["sweep_spec"])["parameters"] == ["speed"]
+    np.testing.assert_array_equal(
+        ds.attrs["model.bearing_stiffness"], np.asarray(model.bearing_stiffness)
+    )
+    spec = json.loads(ds.attrs["sweep_spec"])
+    assert spec["parameters"] == ["speed"] and spec["values"] == [ds["speed"].values.tolist()]
+    assert spec["kept_periods"] == 12 and spec["max_period"] == QUICK["max_period"]
 
 
 def test_netcdf_round_trip_is_lossless(speed_sweep, tmp_path):
@@ -278,18 +298,33 @@ def test_store_refuses_another_sweep(model, tmp_path):
             store=store,
             **{**QUICK, "lyapunov_periods": 0, "transient_periods": 11},
         )
+    # the sweeps, finished or refused, released the store's lock
+    other = SweepStore(store.path)
+    other._lock(0, 1)
+    other.release()
 
 
 def test_plots(speed_sweep, model):
+    """The figures draw the dataset's values: every Poincare sample at its parameter value
+    (um), the exponent per period below, and the grid's motion classes and exponents."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from jaxgear._plot_sweep import plot_bifurcation, plot_map
+    from jaxgear._plot_sweep import motion_category, plot_bifurcation, plot_map
 
     fig = plot_bifurcation(speed_sweep)
-    assert len(fig.axes) == 2
+    top, bottom = fig.axes
+    drawn = np.concatenate([c.get_offsets() for c in top.collections])
+    x = np.repeat(speed_sweep["speed"].values, 12)
+    expected = np.stack([x, 1e6 * speed_sweep["poincare_y1"].values.ravel()], 1)
+    order = lambda a: a[np.lexsort(a.T[::-1])]
+    np.testing.assert_allclose(order(drawn), order(expected), rtol=1e-12)
+    line = bottom.get_lines()[0]  # then the zero and threshold guide lines
+    np.testing.assert_array_equal(line.get_ydata(), speed_sweep["lyapunov_per_period"].values)
+    assert top.get_ylabel() == "y1 at Poincare section (um)"
+    assert bottom.get_xlabel() == "speed (rpm)"
     plt.close(fig)
     both = sweep(
         model,
@@ -300,10 +335,20 @@ def test_plots(speed_sweep, model):
         chains=1,
         **{**QUICK, "lyapunov_periods": 0},
     )
-    plt.close(plot_bifurcation(both, output="y1"))
+    fig = plot_bifurcation(both, output="y1")
+    markers = {c.get_paths()[0].vertices.shape[0] for c in fig.axes[0].collections}
+    assert len(markers) == 2  # dots up, crosses down
+    assert len(fig.axes[1].get_lines()) == 2 + 2  # up and down, and the two guide lines
+    plt.close(fig)
     grid = sweep(model, "speed", [8000.0, 9000.0], grid=("backlash", [1e-5, 2e-5]), **QUICK)
     fig = plot_map(grid, color="both")
     assert len(fig.axes) == 4  # two maps, two colour bars
+    classes, exponents = (ax.collections[0].get_array() for ax in fig.axes[:2])
+    category = motion_category(grid["motion"].values, grid["period"].values)
+    np.testing.assert_array_equal(np.asarray(classes).reshape(2, 2), category.T)
+    np.testing.assert_array_equal(
+        np.asarray(exponents).reshape(2, 2), grid["lyapunov_per_period"].values.T
+    )
     plt.close(fig)
 
 
@@ -345,7 +390,10 @@ def test_cli_sweep_and_plot(tmp_path):
     assert png.stat().st_size > 10_000
     assert not (tmp_path / "b.nc.chunks").exists()
     result = CliRunner().invoke(app, ["plot", str(out), "--out", str(tmp_path / "c.png")])
-    assert result.exit_code == 0, result.output and (tmp_path / "c.png").is_file()
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+    assert result.output.strip() == f"wrote {tmp_path / 'c.png'}"
     for bad in (
         ["sweep", "speed", "1", "2", "--preset", "zhang2025", "--set", "torqe=1"],
         ["sweep", "nothing", "1", "2", "--preset", "zhang2025"],
