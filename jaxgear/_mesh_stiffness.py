@@ -303,7 +303,7 @@ class TabulatedMeshStiffness(AbstractMeshStiffness):
             f.write("# phase: mesh cycles (one base pitch of roll; 0 = a pair enters contact)\n")
             f.write("phase,stiffness\n")
             for p, k in zip(np.asarray(self.phase), np.asarray(self.stiffness), strict=True):
-                f.write(f"{p!r},{k!r}\n")
+                f.write(f"{float(p)!r},{float(k)!r}\n")
 
     @classmethod
     def sampled(cls, model: AbstractMeshStiffness, n_rows: int = 1024) -> TabulatedMeshStiffness:

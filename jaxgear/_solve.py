@@ -161,7 +161,9 @@ def simulate(
             f"{transient_periods}, {kept_periods}, {samples_per_period}"
         )
     if max_steps is None:
-        max_steps = STEPS_PER_PERIOD_LIMIT * (transient_periods + kept_periods)
+        # per mesh period: a train's section period holds several (`section_mesh_periods`)
+        per_period = STEPS_PER_PERIOD_LIMIT * getattr(model, "section_mesh_periods", 1)
+        max_steps = per_period * (transient_periods + kept_periods)
     response = _simulate(
         model,
         y0,
@@ -211,9 +213,9 @@ def _check_result(response: Response) -> Response:
     failed = jnp.logical_not(response.successful)
     if not isinstance(model, HelicalPairDynamics):
         jax.debug.callback(
-            lambda failed, text: print(f"jaxgear.simulate: solver failed at {text}")
-            if np.any(failed)
-            else None,
+            lambda failed, text: (
+                print(f"jaxgear.simulate: solver failed at {text}") if np.any(failed) else None
+            ),
             failed,
             model.speed,
         )
@@ -254,8 +256,8 @@ def _simulate(
     dtype = u0.dtype
     n_kept = kept_periods * samples_per_period
     grid = transient_periods + jnp.arange(n_kept + 1, dtype=dtype) / samples_per_period
-    taus = grid * period
     t1 = (transient_periods + kept_periods) * period
+    taus = jnp.minimum(grid * period, t1)  # the last sample is t1 (not one ulp past it)
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(system),
         solver,

@@ -438,6 +438,11 @@ class GearTrain(eqx.Module):
         analysis take a train.)"""
         return float(self.excitation().input_mesh_periods) / self.mesh_frequencies[0]
 
+    @property
+    def section_mesh_periods(self) -> int:
+        """Input-mesh periods in one section period (rounded up; static)."""
+        return math.ceil(self.excitation().input_mesh_periods)
+
     def base_radii(self) -> list[Array | None]:
         """Base radius of each body's gear (m), `None` for a body in no mesh."""
         out: list[Array | None] = [None] * self.n_bodies
@@ -883,7 +888,7 @@ def train_modes(train: GearTrain):
     mesh_energy = train.mean_stiffnesses()[:, None] * (g @ shapes) ** 2
     strain = jnp.einsum("im,ij,jm->m", shapes, stiffness, shapes)
     return TrainModes(
-        omega / (2 * jnp.pi), modal_damping / (2 * omega), shapes, mesh_energy / strain
+        omega / (2 * jnp.pi), modal_damping / (2 * omega), shapes, mesh_energy / strain[None, :]
     )
 
 
