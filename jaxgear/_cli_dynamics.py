@@ -14,6 +14,13 @@ from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 from ._config import config_from_options
 
 
+def _is_train(preset, config) -> bool:
+    """Whether the source is a gear train (`[[meshes]]`), which `_cli_train` handles."""
+    from ._train_config import is_train_source
+
+    return is_train_source(preset, config)
+
+
 def _number(x) -> str:
     return "-" if x is None else f"{x:.6g}"
 
@@ -44,6 +51,10 @@ def simulate(
     from ._solve import SimulationError, simulate as run
 
     check_writable(out, "--out", figure=True)
+    if _is_train(preset, config):
+        from ._cli_train import simulate_train
+
+        return simulate_train(preset, config, overrides, speed, out, as_json)
     cfg = config_from_options(
         preset, config, overrides, [f"speed={speed!r}"] if speed is not None else []
     )
@@ -117,6 +128,10 @@ def modes(
     from ._modal import campbell, modes as linear_modes
 
     check_writable(out, "--out", figure=True)
+    if _is_train(preset, config):
+        from ._cli_train import modes_train
+
+        return modes_train(preset, config, overrides, out, max_speed, as_json)
     model = dynamics_from_config(config_from_options(preset, config, overrides))
     m = linear_modes(model)
     data = campbell(model, speeds=np.linspace(0.0, max_speed, 161))

@@ -4,6 +4,7 @@ independent eigensolution, energy balance and the analytic linear steady state; 
 equals a loop; no retracing; a CSV stiffness round trip; train files and paths."""
 
 import functools
+import json
 import math
 
 import diffrax
@@ -385,3 +386,56 @@ def test_bad_tables_and_train_files_are_refused_naming_the_input(tmp_path):
     assert float(train.meshes[1].backlash) == 2e-5 and float(train.bodies[3].inertia) == 0.04
     with pytest.raises(ValueError, match="tree"):
         GearTrain(train.bodies, train.meshes, (), train.speed, train.torque)
+
+
+# --- command line ---
+
+
+def _cli(*args):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+
+    return CliRunner().invoke(app, list(args))
+
+
+def test_cli_modes_of_the_two_stage_preset(tmp_path):
+    result = _cli(
+        "modes", "--preset", "ev_reducer_2stage", "--json", "--out", str(tmp_path / "c.png")
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.output)
+    np.testing.assert_allclose(data["frequencies"], train_modes(ev_train()).frequencies, rtol=1e-12)
+    assert data["mesh_orders"] == [21.0, pytest.approx(483 / 65)]
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+
+
+def test_cli_train_bad_path_is_one_line_and_exit_2():
+    result = _cli("modes", "--preset", "ev_reducer_2stage", "--set", "meshes[1].backlash=-2e-5")
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [
+        "error: meshes[1]: backlash must be >= 0, got -2e-05 (negative)"
+    ]
+
+
+@pytest.mark.slow
+def test_cli_simulate_two_stage_at_12000_rpm(tmp_path):
+    result = _cli(
+        "simulate",
+        "--preset",
+        "ev_reducer_2stage",
+        "--speed",
+        "12000",
+        "--json",
+        "--out",
+        str(tmp_path / "r.png"),
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.output)
+    assert data["section_input_mesh_periods"] == 65 and data["forcing_periodic_at_section"]
+    # the static mesh forces follow from the torque: T / (r_b cos beta_b) on stage 1
+    lam = ev_train().connection_forces()
+    g = ev_train().mesh_directions()
+    for k in range(2):
+        static = float(lam[k] / g[k, 8 + k])
+        assert data["meshes"][k]["mesh_force_mean"] == pytest.approx(static, rel=1e-3)
