@@ -21,6 +21,7 @@ nav:
   - Sweeps: sweeps.md
   - Design optimisation: design.md
   - Command line: cli.md
+  - Reliability: reliability.md
   - API reference:
       - Geometry: api/geometry.md
       - Mesh stiffness: api/stiffness.md
