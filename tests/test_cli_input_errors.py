@@ -49,11 +49,9 @@ def _refused(result, message):
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("setting, message", BAD_SETTINGS, ids=[s for s, _ in BAD_SETTINGS])
 def test_bad_setting_is_refused_by_every_command(command, setting, message, tmp_path):
-    out = tmp_path / "out.png"
-    args = [*COMMANDS[command], "--preset", "zhang2025", "--set", setting]
-    if command != "tvms":
-        args += ["--out", str(tmp_path / ("out.nc" if command == "sweep" else "out.json"))]
-    result = CliRunner().invoke(app, args if command != "tvms" else [*args, "--out", str(out)])
+    out = tmp_path / {"sweep": "out.nc", "optimize": "out.json"}.get(command, "out.png")
+    args = [*COMMANDS[command], "--preset", "zhang2025", "--set", setting, "--out", str(out)]
+    result = CliRunner().invoke(app, args)
     _refused(result, message)
     assert list(tmp_path.iterdir()) == []
 
