@@ -58,6 +58,13 @@ from ._modal import (
     linear_matrices as linear_matrices,
     modes as modes,
 )
+from ._mesh_stiffness import (
+    AbstractMeshStiffness as AbstractMeshStiffness,
+    ConstantMeshStiffness as ConstantMeshStiffness,
+    FourierMeshStiffness as FourierMeshStiffness,
+    SliceMeshStiffness as SliceMeshStiffness,
+    TabulatedMeshStiffness as TabulatedMeshStiffness,
+)
 from ._model import (
     LENGTH_SCALE as LENGTH_SCALE,
     STATE_NAMES as STATE_NAMES,
@@ -104,6 +111,27 @@ from ._sweep import (
     save_sweep as save_sweep,
     sweep as sweep,
 )
+from ._train import (
+    AbstractDeadZone as AbstractDeadZone,
+    AbstractMeshDamping as AbstractMeshDamping,
+    Body as Body,
+    ContactMeshDamping as ContactMeshDamping,
+    ExactDeadZone as ExactDeadZone,
+    Excitation as Excitation,
+    GearTrain as GearTrain,
+    Mesh as Mesh,
+    Shaft as Shaft,
+    SmoothDeadZone as SmoothDeadZone,
+    TrainModes as TrainModes,
+    TrainSystem as TrainSystem,
+    ViscousMeshDamping as ViscousMeshDamping,
+    train_modes as train_modes,
+)
+from ._train_config import (
+    load_train_config as load_train_config,
+    train_from_config as train_from_config,
+)
+from ._train_parameters import train_parameter_names as train_parameter_names
 from ._tvms import (
     Direction as Direction,
     PathStiffness as PathStiffness,

@@ -214,17 +214,28 @@ def lyapunov_exponent(
     total = transient_periods + n_periods
     _, logs = jax.lax.scan(step, (y0, v0), jnp.arange(total, dtype=y0.dtype))
     logs = logs[transient_periods:]
-    growth = jnp.cumsum(logs)
     k = jnp.arange(1, n_periods + 1, dtype=y0.dtype)
-    running = growth / (k * period)
-    # The accumulated log-growth is lambda k T + C, C set by how the initial tangent
-    # projects on the attractor's directions. The plain average growth / (k T) carries a
-    # C / (k T) bias that decays slowly when exponents lie close together; the
-    # least-squares slope over the window (with C as intercept) removes it.
-    centred = k - jnp.mean(k)
-    slope = jnp.sum(centred * (growth - jnp.mean(growth))) / jnp.sum(centred**2)
-    exponent = jnp.where(n_periods > 1, slope / period, running[-1])
-    return exponent, running
+    running = jnp.cumsum(logs) / (k * period)
+    return log_growth_slope(logs) / period, running
+
+
+def log_growth_slope(logs: Float[Array, "*batch period"]) -> Array:
+    """The growth rate per period of a tangent from its per-period log-growths `logs`
+    (last axis): the least-squares slope of their running sum against the period count.
+
+    The accumulated log-growth is `lambda k T + C`, `C` set by how the initial tangent
+    projects on the attractor's directions. The plain average `sum / (n T)` carries a
+    `C / (n T)` bias that decays slowly when exponents lie close together (about 10 % on the
+    preset's test case); the slope, with `C` as intercept, removes it. One period: the log
+    itself. The one estimator of `simulate`'s analysis and of both sweep engines."""
+    n = logs.shape[-1]
+    growth = jnp.cumsum(logs, -1)
+    if n == 1:
+        return growth[..., 0]
+    k = jnp.arange(1, n + 1, dtype=logs.dtype)
+    centred = jnp.reshape(k - jnp.mean(k), (1,) * (growth.ndim - 1) + (n,))
+    mean = jnp.mean(growth, -1)
+    return jnp.sum(centred * (growth - mean[..., None]), -1) / jnp.sum(centred**2)
 
 
 @eqx.filter_jit

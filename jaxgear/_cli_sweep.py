@@ -83,8 +83,13 @@ def sweep(
         int, typer.Option(min=0, help="Periods averaged for the Lyapunov exponent (0: skip).")
     ] = 50,
     outputs: Annotated[
-        str, typer.Option(help="Poincare outputs, comma-separated (states, dte, mesh_force).")
-    ] = "y1",
+        str | None,
+        typer.Option(
+            help="Poincare outputs, comma-separated (states, dte, mesh_force); default the "
+            "first state (y1 of a pair, y_<first gear> of a train).",
+            show_default=False,
+        ),
+    ] = None,
     chunk_size: Annotated[
         int | None, typer.Option(min=1, help="Points per compiled chunk (the unit of resuming).")
     ] = None,
@@ -128,11 +133,19 @@ def sweep(
     from ._sweep import MOTION_NAMES, save_sweep, sweep as run
     from ._sweep_store import SweepStore, default_store_path
 
-    cfg = config_from_options(
-        preset, config, overrides, [f"speed={speed!r}"] if speed is not None else []
-    )
-    model = dynamics_from_config(cfg)
-    options = simulate_options(cfg)
+    extra = [f"speed={speed!r}"] if speed is not None else []
+    from ._train_config import is_train_source
+
+    if is_train_source(preset, config):
+        from ._train_config import load_train_config, train_from_config, train_simulate_options
+
+        cfg = load_train_config(preset, config, [*extra, *(overrides or [])])
+        model = train_from_config(cfg)
+        options = train_simulate_options(cfg)
+    else:
+        cfg = config_from_options(preset, config, overrides, extra)
+        model = dynamics_from_config(cfg)
+        options = simulate_options(cfg)
     for key, value in (
         ("transient_periods", transient_periods),
         ("kept_periods", kept_periods),
@@ -160,7 +173,9 @@ def sweep(
         grid=grid_arg,
         mode="independent" if direction is None else "continuation",
         direction="up" if direction is None else direction.value,
-        outputs=[o.strip() for o in outputs.split(",") if o.strip()],
+        outputs=[o.strip() for o in outputs.split(",") if o.strip()]
+        if outputs is not None
+        else [model.state_names()[0]],
         lyapunov_periods=lyapunov_periods,
         chunk_size=chunk_size,
         chains=chains,

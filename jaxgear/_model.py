@@ -285,6 +285,15 @@ class HelicalPairDynamics(eqx.Module):
         stiffness = _normal_stiffness_series(self.pair, n)
         return eqx.tree_at(lambda m: m.stiffness, self, stiffness)
 
+    # --- structure (static) ---
+
+    n_states = N_STATES
+    n_meshes = 1
+
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the states, in order (`STATE_NAMES`)."""
+        return STATE_NAMES
+
     # --- derived quantities (SI) ---
 
     @property

@@ -43,15 +43,18 @@ from ._analysis import (
     CHAOS_THRESHOLD,
     MAX_PERIOD,
     SignalStats,
+    log_growth_slope,
     mesh_deflection_and_force,
     period_of_samples,
     poincare_period,
     signal_stats,
 )
 from ._geometry import PAIR_FIELDS
-from ._model import N_STATES, STATE_NAMES, HelicalPairDynamics
+from ._model import HelicalPairDynamics
 from ._queue import solve_queue, tableau_of
 from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT, simulate
+from ._train import GearTrain
+from ._train_parameters import TrainParameter, parse_train_parameter
 
 
 Engine = Literal["queue", "diffrax"]
@@ -167,12 +170,15 @@ class _Parameter:
         return model.restiffened() if self.restiffen else model
 
 
-def parse_parameter(model: HelicalPairDynamics, name: str) -> _Parameter:
-    """Check and parse a parameter name against `model`.
+def parse_parameter(model: HelicalPairDynamics | GearTrain, name: str):
+    """Check and parse a parameter name against `model` (a pair, or a `GearTrain`, whose
+    parameters are paths: see `jaxgear._train_parameters`).
 
     **Raises:** `ValueError` naming an unknown parameter, a bad index, or a field that is
     not set on `model` (an inertia of `None`).
     """
+    if isinstance(model, GearTrain):
+        return parse_train_parameter(model, name)
     match = re.fullmatch(r"\s*([A-Za-z_][\w.]*)\s*(?:\[\s*(\d+)\s*\])?\s*", name)
     if match is None:
         raise ValueError(
@@ -251,7 +257,7 @@ def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
         return jax.jvp(lambda z: system(t, z, None), (u,), (v,))
 
     term = diffrax.ODETerm(augmented)
-    v0 = jnp.ones_like(u0) / math.sqrt(N_STATES)
+    v0 = jnp.ones_like(u0) / math.sqrt(u0.shape[-1])
     per_period = max(
         numerics.max_steps // max(numerics.transient_periods + numerics.kept_periods, 1), 1
     )
@@ -279,7 +285,7 @@ def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
     total = numerics.lyapunov_transient + numerics.lyapunov_periods
     ks = jnp.arange(total, dtype=u0.dtype)
     (_, _, ok), logs = jax.lax.scan(step, (u0, v0, jnp.asarray(True)), ks)
-    exponent = jnp.sum(logs[numerics.lyapunov_transient :]) / (numerics.lyapunov_periods * period)
+    exponent = log_growth_slope(logs[numerics.lyapunov_transient :]) / period
     return exponent, ok
 
 
@@ -299,18 +305,18 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
         throw=False,
     )
     ok = r.successful & jnp.all(jnp.isfinite(r.ys))
-    delta, force = mesh_deflection_and_force(r)
+    delta, force = (_mesh_first(model, x) for x in mesh_deflection_and_force(r))  # (mesh, time)
     stride = slice(
         0, numerics.kept_periods * numerics.samples_per_period, numerics.samples_per_period
     )
     sampled = {}
     for name in numerics.outputs:
         if name == "dte":
-            sampled[name] = delta[stride]
+            sampled[name] = _per_mesh(model, delta[:, stride].T)
         elif name == "mesh_force":
-            sampled[name] = force[stride]
+            sampled[name] = _per_mesh(model, force[:, stride].T)
         else:
-            sampled[name] = r.poincare_ys[:, STATE_NAMES.index(name)]
+            sampled[name] = r.poincare_ys[:, model.state_names().index(name)]
     period = poincare_period(r, tolerance=numerics.period_tolerance, max_period=numerics.max_period)
     system = r.model.nondimensional()
     tau_period = system.time_scale * r.mesh_period
@@ -329,13 +335,27 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
         period=period,
         per_period=per_period,
         mesh_period=r.mesh_period,
-        dte=signal_stats(delta),
-        mesh_force=signal_stats(force),
+        dte=_per_mesh(model, signal_stats(delta)),
+        mesh_force=_per_mesh(model, signal_stats(force)),
         status=r.result._value,
         num_steps=r.num_steps,
         final_state=r.final_state,
     )
     return out, r.final_state, ok
+
+
+def _mesh_first(model, x: Array) -> Array:
+    """A mesh signal with the mesh axis first: `(time,)` of a pair -> `(1, time)`; a
+    train's `(time, mesh)` -> `(mesh, time)`."""
+    return x.T if isinstance(model, GearTrain) else x[None]
+
+
+def _per_mesh(model, x):
+    """Per-mesh values (mesh axis last) as the dataset holds them: a train keeps its mesh
+    axis; a pair's single mesh is dropped (its variables stay one value a point)."""
+    if isinstance(model, GearTrain):
+        return x
+    return jax.tree_util.tree_map(lambda a: a[..., 0], x)
 
 
 def _point_outputs(
@@ -422,8 +442,9 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
 
     def observe(p, tau, u):
-        delta, force = p.mesh(tau, u)
-        signals = jnp.concatenate([u, delta[None], force[None]])
+        delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) for a train
+        rows = (-1, *tau.shape)
+        signals = jnp.concatenate([u, delta.reshape(rows), force.reshape(rows)])
         return signals, signals
 
     main = solve_queue(
@@ -440,36 +461,46 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         **options,
     )
     ok = (main.status == 0) & jnp.all(jnp.isfinite(main.samples), (1, 2))
-    stats = main.stats  # (point, 12, 5): mean, mean square, max, min, max |x|
-    state_scale = jax.vmap(lambda s: s._state_scale(jnp.zeros(N_STATES)))(systems)
+    n, n_mesh = base.n_states, base.n_meshes
+    stats = main.stats  # (point, signal, 5): mean, mean square, max, min, max |x|
+    state_scale = jax.vmap(lambda s: s._state_scale(jnp.zeros(n)))(systems)
     final_state = main.final * state_scale
     length = systems.length_scale[:, None]
     force_scale = systems.force_scale[:, None]
-    si = jnp.concatenate([state_scale, length, force_scale], 1)  # (point, 12)
+    si = jnp.concatenate(
+        [state_scale, jnp.repeat(length, n_mesh, 1), jnp.repeat(force_scale, n_mesh, 1)], 1
+    )  # (point, states + 2 meshes)
     samples = main.samples * si[:, None, :]
+    dte_rows, force_rows = slice(n, n + n_mesh), slice(n + n_mesh, n + 2 * n_mesh)
     sampled = {}
     for name in numerics.outputs:
-        index = {"dte": N_STATES, "mesh_force": N_STATES + 1}.get(name)
-        sampled[name] = samples[:, :, STATE_NAMES.index(name) if index is None else index]
+        if name == "dte":
+            sampled[name] = _per_mesh(base, samples[:, :, dte_rows])
+        elif name == "mesh_force":
+            sampled[name] = _per_mesh(base, samples[:, :, force_rows])
+        else:
+            sampled[name] = samples[:, :, base.state_names().index(name)]
     period = period_of_samples(
-        main.samples[:, :, :N_STATES],
-        stats[:, :N_STATES, 2] - stats[:, :N_STATES, 3],
+        main.samples[:, :, :n],
+        stats[:, :n, 2] - stats[:, :n, 3],
         tolerance=numerics.period_tolerance,
         max_period=numerics.max_period,
     )
 
-    def signal(row, unit):
-        mean = stats[:, row, 0]
-        rms = jnp.sqrt(jnp.maximum(stats[:, row, 1] - mean**2, 0.0))
-        peak_to_peak = stats[:, row, 2] - stats[:, row, 3]
-        return SignalStats(mean * unit, rms * unit, stats[:, row, 4] * unit, peak_to_peak * unit)
+    def signal(rows, unit):
+        """`SignalStats` of the rows (point, mesh) in SI, the pair's mesh axis dropped."""
+        mean = stats[:, rows, 0]
+        rms = jnp.sqrt(jnp.maximum(stats[:, rows, 1] - mean**2, 0.0))
+        peak_to_peak = stats[:, rows, 2] - stats[:, rows, 3]
+        out = SignalStats(mean * unit, rms * unit, stats[:, rows, 4] * unit, peak_to_peak * unit)
+        return _per_mesh(base, out)
 
     if numerics.lyapunov_periods > 0:
         n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
-        v0 = jnp.full_like(main.final, 1 / math.sqrt(N_STATES))
+        v0 = jnp.full_like(main.final, 1 / math.sqrt(n))
 
         def augmented(p, tau, y):
-            return jnp.concatenate(p.linearised(tau, y[:N_STATES], y[N_STATES:]))
+            return jnp.concatenate(p.linearised(tau, y[:n], y[n:]))
 
         tangent = solve_queue(
             augmented,
@@ -481,11 +512,10 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
             kept=n_lyap,
             samples_per_period=1,
             tangent=True,
-            max_steps=STEPS_PER_PERIOD_LIMIT * n_lyap,
+            max_steps=STEPS_PER_PERIOD_LIMIT * getattr(base, "section_mesh_periods", 1) * n_lyap,
             **options,
         )
-        growth = jnp.sum(tangent.samples[:, numerics.lyapunov_transient :], 1)
-        per_period = growth / numerics.lyapunov_periods
+        per_period = log_growth_slope(tangent.samples[:, numerics.lyapunov_transient :])
         per_period = jnp.where(tangent.status == 0, per_period, jnp.nan)
     else:
         per_period = jnp.full_like(tau_period, jnp.nan)
@@ -495,8 +525,8 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         period=period,
         per_period=per_period,
         mesh_period=mesh_period,
-        dte=signal(N_STATES, length[:, 0]),
-        mesh_force=signal(N_STATES + 1, force_scale[:, 0]),
+        dte=signal(dte_rows, length),
+        mesh_force=signal(force_rows, force_scale),
         status=main.status,
         num_steps=main.steps,
         final_state=final_state,
@@ -512,6 +542,12 @@ def _check_values(model, parameter, values) -> None:
     from ._geometry import Gear, GearPair
 
     for value in sorted({float(np.min(values)), float(np.max(values))}):
+        if isinstance(parameter, TrainParameter):
+            try:
+                parameter.check(model, value)
+            except ValueError as error:
+                raise ValueError(f"{parameter.name} = {value:g}: {error}") from None
+            continue
         try:
             if parameter.owner != "model":
                 pair = dataclasses.replace(parameter, restiffen=False).set(model, value).pair
@@ -746,6 +782,17 @@ def model_attributes(model: HelicalPairDynamics) -> dict[str, Any]:
         )
         a = np.asarray(leaf)
         attrs[key] = a.item() if a.ndim == 0 else a.reshape(-1)
+    if isinstance(model, GearTrain):
+        attrs["model.bodies"] = " ".join(model.body_names())
+        for k, m in enumerate(model.meshes):
+            attrs[f"model.meshes[{k}].teeth"] = np.asarray([m.pair.pinion.teeth, m.pair.gear.teeth])
+            attrs[f"model.meshes[{k}].stiffness_model"] = type(m.stiffness).__name__
+            attrs[f"model.meshes[{k}].contact"] = type(m.contact).__name__
+            attrs[f"model.meshes[{k}].damping"] = type(m.damping).__name__
+        section = model.excitation()
+        attrs["section_input_mesh_periods"] = float(section.input_mesh_periods)
+        attrs["forcing_periodic_at_section"] = int(section.periodic)
+        return attrs
     attrs["model.dead_zone"] = model.dead_zone
     attrs["model.mesh_damping"] = model.mesh_damping
     attrs["model.pinion.teeth"] = int(model.pair.pinion.teeth)
@@ -892,10 +939,9 @@ def sweep(
         _check_values(model, p, v)
     outputs = tuple(outputs)
     for name in outputs:
-        if name not in STATE_NAMES and name not in DERIVED_OUTPUTS:
-            raise ValueError(
-                f"unknown output {name!r}; outputs: {', '.join((*STATE_NAMES, *DERIVED_OUTPUTS))}"
-            )
+        if name not in model.state_names() and name not in DERIVED_OUTPUTS:
+            known = ", ".join((*model.state_names(), *DERIVED_OUTPUTS))
+            raise ValueError(f"unknown output {name!r}; outputs: {known}")
     if not outputs:
         raise ValueError("give at least one output")
     if mode not in ("independent", "continuation"):
@@ -931,8 +977,9 @@ def sweep(
             f"max_period = {max_period}: the motion classifier needs 1 <= max_period < "
             f"kept_periods ({kept_periods})"
         )
-    if max_steps is None:
-        max_steps = STEPS_PER_PERIOD_LIMIT * (transient_periods + kept_periods)
+    if max_steps is None:  # per mesh period; a train's section period holds several
+        per_period = STEPS_PER_PERIOD_LIMIT * getattr(model, "section_mesh_periods", 1)
+        max_steps = per_period * (transient_periods + kept_periods)
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
     if not 1 <= n_devices <= n_local:
@@ -976,9 +1023,10 @@ def sweep(
         lanes=int(lanes),
     )
     has_y0 = y0 is not None
-    y0_array = np.zeros(N_STATES) if y0 is None else np.asarray(y0, np.float64)
-    if y0_array.shape != (N_STATES,):
-        raise ValueError(f"y0 must have shape ({N_STATES},), got {y0_array.shape}")
+    n_states = model.n_states
+    y0_array = np.zeros(n_states) if y0 is None else np.asarray(y0, np.float64)
+    if y0_array.shape != (n_states,):
+        raise ValueError(f"y0 must have shape ({n_states},), got {y0_array.shape}")
     spec = {
         "parameters": [name for name, _ in axes],
         "values": [v.tolist() for _, v in axes],
@@ -1053,7 +1101,7 @@ def _compute(
     callback = progress if callable(progress) else None
     done = int(sum(kept_per_chunk[k] for k in have if k < plan.n_chunks))
     results: dict[int, dict[str, np.ndarray]] = {}
-    carry = np.zeros((lanes, N_STATES))
+    carry = np.zeros((lanes, model.n_states))
     carry_ok = np.zeros(lanes, dtype=bool)
     base = jax.tree_util.tree_map(jnp.asarray, model)
     params = tuple(parameters)
@@ -1129,9 +1177,13 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
     dims = [name for name, _ in axes]
     lead = ["direction"] if spec["mode"] == "continuation" else []
     sel = (slice(None),) if lead else (0,)
-    coords: dict[str, Any] = {name: (name, v, {"units": parameter_units(name)}) for name, v in axes}
+    coords: dict[str, Any] = {name: (name, v, {"units": _unit(model, name)}) for name, v in axes}
     coords["poincare_sample"] = ("poincare_sample", np.arange(numerics.kept_periods))
-    coords["state"] = ("state", np.asarray(STATE_NAMES))
+    names = model.state_names()
+    coords["state"] = ("state", np.asarray(names))
+    train = isinstance(model, GearTrain)
+    if train:
+        coords["mesh"] = ("mesh", np.arange(1, model.n_meshes + 1))
     if lead:
         coords["direction"] = ("direction", np.asarray([("up", "down")[d] for d in directions]))
     variables = {}
@@ -1152,13 +1204,17 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
         if k.startswith("poincare_"):
             extra = ["poincare_sample"]
             name = k[len("poincare_") :]
-            unit = DERIVED_OUTPUTS.get(name, "m" if name in STATE_NAMES[:5] else "m/s")
+            unit = DERIVED_OUTPUTS.get(name, "m" if name in names[: len(names) // 2] else "m/s")
             attrs = {"units": unit, "long_name": f"{name} at the stroboscopic Poincare section"}
+            if train and name in DERIVED_OUTPUTS:
+                extra = ["poincare_sample", "mesh"]
         elif k == "final_state":
             extra = ["state"]
             attrs = {"long_name": "SI state at the end of the kept window"}
         else:
             attrs = {"units": units[k]} if k in units else {}
+            if train and k.startswith(("dte_", "mesh_force_")):
+                extra = ["mesh"]
         if k == "motion":
             attrs = {
                 "flag_values": np.arange(len(MOTION_NAMES), dtype=np.int8),
@@ -1184,6 +1240,12 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
     if len(axes) > 1:
         attrs["parameter2"] = spec["parameters"][1]
     return xr.Dataset(variables, coords=coords, attrs=attrs)
+
+
+def _unit(model, name: str) -> str:
+    if isinstance(model, GearTrain):
+        return parse_train_parameter(model, name).unit
+    return parameter_units(name)
 
 
 def save_sweep(dataset, path) -> None:

@@ -352,6 +352,28 @@ class GearTrain(eqx.Module):
         return len(self.bodies)
 
     @property
+    def n_meshes(self) -> int:
+        return len(self.meshes)
+
+    def check_values(self) -> None:
+        """Run the parts' value checks again (for values set after construction, as a sweep
+        sets them). **Raises:** `ValueError` naming the part."""
+        for group, parts in (
+            ("bodies", self.bodies),
+            ("meshes", self.meshes),
+            ("shafts", self.shafts),
+        ):
+            for k, part in enumerate(parts):
+                try:
+                    part.__check_init__()
+                except ValueError as error:
+                    raise ValueError(f"{group}[{k}]: {error}") from None
+        self.__check_init__()
+        means = np.asarray(self.mean_stiffnesses())
+        if not np.all(means > 0):
+            raise ValueError(f"mean mesh stiffness must be positive, got {means}")
+
+    @property
     def n_dof(self) -> int:
         """Degrees of freedom: two translations a body, one relative coordinate a
         connection."""
@@ -602,7 +624,8 @@ class GearTrain(eqx.Module):
 
     def checked(self) -> GearTrain:
         """This train with its values checked under `jit` (`eqx.error_if`)."""
-        speed = eqx.error_if(self.speed, self.speed <= 0, "speed (rpm) must be positive")
+        speed = jnp.asarray(self.speed)
+        speed = eqx.error_if(speed, speed <= 0, "speed (rpm) must be positive")
         means = self.mean_stiffnesses()
         speed = eqx.error_if(speed, jnp.any(means <= 0), "mean mesh stiffness must be > 0")
         return eqx.tree_at(lambda t: t.speed, self, speed)
@@ -665,39 +688,39 @@ class GearTrain(eqx.Module):
         frequencies = self.mesh_frequencies
         xi = jnp.stack([m.damping_ratio for m in self.meshes])
         damping = 2 * xi * jnp.sqrt(km * me / (k_ref * m_ref))  # c_m omega_n / kbar_0
-        meshes = []
-        for k, m in enumerate(self.meshes):
-            amplitudes, phases = m.error_coefficients()
-            smooth = isinstance(m.contact, SmoothDeadZone)
-            dofs = (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1, n_t + k)
-            meshes.append(
-                _MeshTerms(
-                    stiffness=m.stiffness.divided(k_ref),
-                    rate=frequencies[k] / omega_n,
-                    offset=m.phase,
-                    backlash=m.backlash / length,
-                    width=m.contact.width / length if smooth else None,
-                    damping=damping[k],
-                    error_mean=m.error_mean / length,
-                    error_cos=amplitudes * jnp.sin(phases) / length,
-                    error_sin=amplitudes * jnp.cos(phases) / length,
-                    direction=jnp.stack([g[k, i] for i in dofs]),
-                    dofs=dofs,
-                    gated=isinstance(m.damping, ContactMeshDamping),
-                )
+        contacts = {type(m.contact) for m in self.meshes}
+        if len(contacts) > 1:
+            raise ValueError(
+                "all meshes of a train take the same dead zone (SmoothDeadZone or ExactDeadZone)"
             )
-        trans_mesh = [-1] * n_t
-        for k, m in enumerate(self.meshes):
-            for i in (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1):
+        smooth = contacts == {SmoothDeadZone}
+        errors = [m.error_coefficients() for m in self.meshes]
+        dofs = tuple(
+            (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1, n_t + k)
+            for k, m in enumerate(self.meshes)
+        )
+        trans_mesh = [n_m] * n_t  # n_m: no mesh
+        for k, d in enumerate(dofs):
+            for i in d[:4]:
                 trans_mesh[i] = k
+        zero = jnp.zeros((), g.dtype)
         coupling = jnp.stack(
-            [g[trans_mesh[i], i] if trans_mesh[i] >= 0 else g[0, 0] * 0 for i in range(n_t)]
+            [g[trans_mesh[i], i] if trans_mesh[i] < n_m else zero for i in range(n_t)]
         )
         return TrainSystem(
             time_scale=omega_n,
             length_scale=length,
             force_scale=k_ref * length,
-            meshes=tuple(meshes),
+            stiffness=tuple(m.stiffness.divided(k_ref) for m in self.meshes),
+            rate=frequencies / omega_n,
+            offset=jnp.stack([m.phase for m in self.meshes]),
+            backlash=jnp.stack([m.backlash for m in self.meshes]) / length,
+            width=jnp.stack([m.contact.width for m in self.meshes]) / length if smooth else None,
+            damping=damping,
+            error_mean=jnp.stack([m.error_mean for m in self.meshes]) / length,
+            error_cos=tuple(a * jnp.sin(ph) / length for a, ph in errors),
+            error_sin=tuple(a * jnp.cos(ph) / length for a, ph in errors),
+            direction=jnp.stack([jnp.stack([g[k, i] for i in d]) for k, d in enumerate(dofs)]),
             trans_stiffness=k_s[:n_t] / (masses * omega_n**2),
             trans_damping=c_s[:n_t] / (masses * omega_n),
             trans_coupling=coupling * m_ref / masses,
@@ -705,8 +728,9 @@ class GearTrain(eqx.Module):
             rot_stiffness=k_s[n_t:] / k_ref,
             rot_damping=c_s[n_t:] * omega_n / k_ref,
             rot_load=rot_load,
+            dofs=dofs,
+            gated=tuple(isinstance(m.damping, ContactMeshDamping) for m in self.meshes),
             trans_mesh=tuple(trans_mesh),
-            n_meshes=n_m,
         )
 
     def stiffness_jump_times(self, system: TrainSystem, n_periods: int) -> Array | None:
@@ -715,14 +739,14 @@ class GearTrain(eqx.Module):
         if no mesh declares any."""
         cycles = self.excitation().mesh_cycles
         times = []
-        for m, terms, c in zip(self.meshes, system.meshes, cycles, strict=True):
+        for k, (m, c) in enumerate(zip(self.meshes, cycles, strict=True)):
             jumps = m.stiffness.jump_phases()
             if jumps.shape[0] == 0:
                 continue
             n = math.ceil(float(c) * n_periods) + 1
-            k = jnp.arange(n, dtype=jumps.dtype)
-            phases = (k[:, None] + jnp.mod(jumps - m.phase, 1.0)[None, :]).reshape(-1)
-            times.append(phases / terms.rate)
+            cycle = jnp.arange(n, dtype=jumps.dtype)
+            phases = (cycle[:, None] + jnp.mod(jumps - m.phase, 1.0)[None, :]).reshape(-1)
+            times.append(phases / system.rate[k])
         return jnp.sort(jnp.concatenate(times)) if times else None
 
 
@@ -738,34 +762,73 @@ def _reach(n: int, links, start: int) -> set[int]:
     return seen
 
 
-class _MeshTerms(eqx.Module):
-    """The nondimensional terms of one mesh in a `TrainSystem`."""
+class TrainSystem(eqx.Module):
+    """A `GearTrain` in nondimensional time `tau = omega_n t` and length `q / L`: the
+    vector field `(tau, u, args) -> du/dtau` for diffrax, with its tangent (`linearised`).
 
-    stiffness: AbstractMeshStiffness  # k / kbar_0
-    rate: Scalar  # mesh cycles per unit tau
-    offset: Scalar  # phase at tau = 0, cycles
-    backlash: Scalar
-    width: Scalar | None
-    damping: Scalar  # c_m omega_n / kbar_0
-    error_mean: Scalar
-    error_cos: Array
-    error_sin: Array
-    direction: Float[Array, 5]  # g on the mesh's five coordinates
-    dofs: tuple[int, ...] = eqx.field(static=True)
-    gated: bool = eqx.field(static=True)
+    Mesh force `F_m / (kbar_0 L) = c_m delta_m' [gate] + (k_m / kbar_0) f(delta_m)`, then
+    `q_hat'' = -k_t q_hat - c_t q_hat' - a_t F_hat` on the translations (each coupled to its
+    own mesh) and `r_hat'' = A (l_r - k_r r_hat - c_r r_hat' - G_r^T F_hat)` on the relative
+    coordinates, `A = m_e,0 M_r^-1` (dense; exactly 1 for one mesh). Written over whole
+    arrays of meshes and DOF, so that XLA sees few, large operations; states may carry
+    trailing lane axes (state-major batches), as in `NondimensionalSystem`.
+    """
 
-    def force(self, tau, u, n_dof, v=None):
-        """`(delta, F, dF)` of this mesh at `u` (and along a tangent `v`)."""
+    time_scale: Scalar  # omega_n, rad/s
+    length_scale: Scalar  # L, m
+    force_scale: Scalar  # kbar_0 L, N
+    stiffness: tuple[AbstractMeshStiffness, ...]  # k_m / kbar_0
+    rate: Array  # (mesh,) mesh cycles per unit tau
+    offset: Array  # (mesh,) phase at tau = 0, cycles
+    backlash: Array  # (mesh,)
+    width: Array | None  # (mesh,), or None for the exact dead zone
+    damping: Array  # (mesh,) c_m omega_n / kbar_0
+    error_mean: Array  # (mesh,)
+    error_cos: tuple[Array, ...]  # per mesh (harmonic,)
+    error_sin: tuple[Array, ...]
+    direction: Array  # (mesh, 5): g on each mesh's five coordinates
+    trans_stiffness: Array
+    trans_damping: Array
+    trans_coupling: Array
+    rot_mass: Array
+    rot_stiffness: Array
+    rot_damping: Array
+    rot_load: Array
+    dofs: tuple[tuple[int, ...], ...] = eqx.field(static=True)
+    gated: tuple[bool, ...] = eqx.field(static=True)
+    trans_mesh: tuple[int, ...] = eqx.field(static=True)
+
+    @property
+    def n_meshes(self) -> int:
+        return len(self.dofs)
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.trans_mesh) + self.rot_mass.shape[0]
+
+    def _rows(self, u: Array, j: int, offset: int = 0) -> Array:
+        """Entry `j` of each mesh's five coordinates, `(mesh, ...)`."""
+        return u[np.asarray([d[j] + offset for d in self.dofs])]
+
+    def _forces(self, tau, u, v=None):
+        """`(delta, F, dF)` of every mesh, each `(mesh, ...)`."""
+        n = self.n_dof
         g = self.direction
-        phase = self.rate * tau + self.offset
+        tau = jnp.asarray(tau)
+        phase = self.rate * tau[None] + self.offset
         x, y = cos_sin_turns(phase)
-        order = jnp.arange(1, self.error_cos.shape[0] + 1, dtype=x.dtype)
-        order = jnp.reshape(order, order.shape + (1,) * (jnp.ndim(self.error_cos) - 1))
-        rate = 2 * jnp.pi * order * jnp.expand_dims(self.rate, 0)
-        e = self.error_mean + harmonic_sum(self.error_cos, self.error_sin, x, y)
-        de = harmonic_sum(rate * self.error_sin, -rate * self.error_cos, x, y)
-        delta = sum(u[i] * g[j] for j, i in enumerate(self.dofs)) - e
-        ddelta = sum(u[n_dof + i] * g[j] for j, i in enumerate(self.dofs)) - de
+        e, de = [], []
+        for k in range(self.n_meshes):
+            rate = self.rate[k]
+            order = jnp.arange(1, self.error_cos[k].shape[0] + 1, dtype=x.dtype)
+            order = jnp.reshape(order, order.shape + (1,) * (jnp.ndim(self.error_cos[k]) - 1))
+            w = 2 * jnp.pi * order * jnp.expand_dims(rate, 0)
+            c, s = self.error_cos[k], self.error_sin[k]
+            e.append(self.error_mean[k] + harmonic_sum(c, s, x[k], y[k]))
+            de.append(harmonic_sum(w * s, -w * c, x[k], y[k]))
+        e, de = jnp.stack(e), jnp.stack(de)
+        delta = sum(self._rows(u, j) * g[:, j] for j in range(5)) - e
+        ddelta = sum(self._rows(u, j, n) * g[:, j] for j in range(5)) - de
         if self.width is None:
             f = dead_zone(delta, self.backlash)
             gate = contact_gate(delta, self.backlash)
@@ -774,87 +837,54 @@ class _MeshTerms(eqx.Module):
             f, rising, falling = _smooth_dead_zone(delta, self.backlash, self.width)
             gate = rising + falling
             gate_slope = (rising * (1 - rising) - falling * (1 - falling)) / self.width
-        kappa = self.stiffness.evaluate(phase, (x, y))
+        kappa = jnp.stack(
+            [self.stiffness[k].evaluate(phase[k], (x[k], y[k])) for k in range(self.n_meshes)]
+        )
         damping = self.damping * ddelta
-        force = (damping * gate if self.gated else damping) + kappa * f
+        if any(self.gated):
+            on = np.asarray(self.gated).reshape((-1,) + (1,) * (delta.ndim - 1))
+            damping = jnp.where(on, damping * gate, damping)
+        force = damping + kappa * f
         if v is None:
             return delta, force, None
-        dv = sum(v[i] * g[j] for j, i in enumerate(self.dofs))
-        ddv = sum(v[n_dof + i] * g[j] for j, i in enumerate(self.dofs))
-        if self.gated:
-            d_damping = self.damping * (ddv * gate + ddelta * gate_slope * dv)
-        else:
-            d_damping = self.damping * ddv
+        dv = sum(self._rows(v, j) * g[:, j] for j in range(5))
+        ddv = sum(self._rows(v, j, n) * g[:, j] for j in range(5))
+        d_damping = self.damping * ddv
+        if any(self.gated):
+            gated = self.damping * (ddv * gate + ddelta * gate_slope * dv)
+            d_damping = jnp.where(on, gated, d_damping)
         return delta, force, d_damping + kappa * gate * dv
-
-
-class TrainSystem(eqx.Module):
-    """A `GearTrain` in nondimensional time `tau = omega_n t` and length `q / L`: the
-    vector field `(tau, u, args) -> du/dtau` for diffrax, with its tangent (`linearised`).
-
-    `q_hat'' = -k_t q_hat - c_t q_hat' - a_t F_hat` on the translations (each coupled to
-    its own mesh) and `r_hat'' = l_r - A (k_r r_hat + c_r r_hat' + G_r^T F_hat)` on the
-    relative coordinates, `A = m_e,0 M_r^-1` (dense; a scalar 1 for one mesh). States may
-    carry trailing lane axes (state-major batches), as in `NondimensionalSystem`.
-    """
-
-    time_scale: Scalar  # omega_n, rad/s
-    length_scale: Scalar  # L, m
-    force_scale: Scalar  # kbar_0 L, N
-    meshes: tuple[_MeshTerms, ...]
-    trans_stiffness: Array
-    trans_damping: Array
-    trans_coupling: Array
-    rot_mass: Array
-    rot_stiffness: Array
-    rot_damping: Array
-    rot_load: Array
-    trans_mesh: tuple[int, ...] = eqx.field(static=True)
-    n_meshes: int = eqx.field(static=True)
-
-    @property
-    def n_dof(self) -> int:
-        return len(self.trans_mesh) + self.rot_mass.shape[0]
 
     def mesh(self, tau: ArrayLike, u: Array) -> tuple[Array, Array]:
         """Nondimensional deflections `delta_m / L` and forces `F_m / (kbar_0 L)` of every
-        mesh, each stacked along a leading mesh axis."""
-        out = [m.force(tau, u, self.n_dof) for m in self.meshes]
-        return jnp.stack([o[0] for o in out]), jnp.stack([o[1] for o in out])
+        mesh, each with a leading mesh axis."""
+        delta, force, _ = self._forces(tau, u)
+        return delta, force
 
     def __call__(self, tau, u, args=None):
-        forces = [m.force(tau, u, self.n_dof)[1] for m in self.meshes]
-        return self._rates(u, forces, True)
+        _, force, _ = self._forces(tau, u)
+        return self._rates(u, force, True)
 
     def linearised(self, tau, u, v):
         """`(du/dtau, J(u) v)`: the vector field and its Jacobian along the tangent `v`."""
-        out = [m.force(tau, u, self.n_dof, v) for m in self.meshes]
-        return (
-            self._rates(u, [o[1] for o in out], True),
-            self._rates(v, [o[2] for o in out], False),
-        )
+        _, force, d_force = self._forces(tau, u, v)
+        return self._rates(u, force, True), self._rates(v, d_force, False)
 
     def _rates(self, u, forces, loaded):
-        n, n_t = self.n_dof, len(self.trans_mesh)
+        n, n_t, n_m = self.n_dof, len(self.trans_mesh), self.n_meshes
         q, dq = u[:n], u[n:]
-        acc = []
-        for i, k in enumerate(self.trans_mesh):
-            a = -self.trans_stiffness[i] * q[i] - self.trans_damping[i] * dq[i]
-            acc.append(a - self.trans_coupling[i] * forces[k] if k >= 0 else a)
-        n_r = n - n_t
-        w = []
-        for j in range(n_r):
-            if j < self.n_meshes:
-                w.append(self.meshes[j].direction[4] * forces[j])
-            else:
-                w.append(self.rot_stiffness[j] * q[n_t + j] + self.rot_damping[j] * dq[n_t + j])
-        if loaded:
-            w = [self.rot_load[j] - w[j] for j in range(n_r)]
-        else:
-            w = [-w[j] for j in range(n_r)]
-        for i in range(n_r):
-            acc.append(sum(self.rot_mass[i, j] * w[j] for j in range(n_r)))
-        return jnp.concatenate([dq, jnp.stack(acc)])
+        padded = jnp.concatenate([forces, jnp.zeros_like(forces[:1])])  # row n_m: no mesh
+        on_dof = padded[np.asarray(self.trans_mesh)]
+        acc_t = (
+            -self.trans_stiffness * q[:n_t] - self.trans_damping * dq[:n_t]
+        ) - self.trans_coupling * on_dof
+        w = self.direction[:, 4] * forces  # G_r^T F on the meshes' coordinates
+        if n - n_t > n_m:  # the shafts' coordinates
+            k, c = self.rot_stiffness[n_m:], self.rot_damping[n_m:]
+            w = jnp.concatenate([w, k * q[n_t + n_m :] + c * dq[n_t + n_m :]])
+        w = self.rot_load - w if loaded else -w
+        acc_r = jnp.sum(self.rot_mass * w[None], 1)
+        return jnp.concatenate([dq, acc_t, acc_r])
 
     def to_nondimensional(self, y: Array) -> Array:
         """SI state -> nondimensional state."""

@@ -1,0 +1,140 @@
+"""Sweeps of gear trains: the one-mesh train sweeps like the pair (both engines); a
+two-stage sweep equals `simulate` point by point and the two engines agree; the CLI sweeps
+the two-stage preset with a path override."""
+
+import functools
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgear as jg
+from jaxgear._sweep import load_sweep, sweep
+
+
+@functools.lru_cache(maxsize=1)
+def ev_train():
+    return jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
+
+
+@pytest.mark.parametrize("engine", ["queue", "diffrax"])
+def test_one_mesh_train_sweeps_like_the_pair(engine):
+    from _dynamics_reference import preset_model
+
+    pair = preset_model()
+    train = jg.GearTrain.from_pair(pair)
+    speeds = np.linspace(3000.0, 14000.0, 6)
+    kw = dict(
+        transient_periods=100,
+        kept_periods=40,
+        samples_per_period=8,
+        lyapunov_periods=10,
+        lyapunov_transient=2,
+        max_period=16,
+        engine=engine,
+    )
+    a, b = sweep(pair, "speed", speeds, **kw), sweep(train, "speed", speeds, **kw)
+    np.testing.assert_array_equal(b.motion.values, a.motion.values)
+    np.testing.assert_array_equal(b.period.values, a.period.values)
+    periodic = a.motion.values == 1
+    assert periodic.sum() >= 3
+    scale = np.nanmax(np.abs(a.poincare_y1.values))
+    np.testing.assert_allclose(
+        b.poincare_y1.values[periodic], a.poincare_y1.values[periodic], atol=1e-6 * scale
+    )
+    np.testing.assert_allclose(b.dte_rms.values[periodic, 0], a.dte_rms.values[periodic], rtol=1e-5)
+    assert b.dte_rms.dims == ("speed", "mesh") and a.dte_rms.dims == ("speed",)
+
+
+def test_two_stage_sweep_equals_simulate_and_the_engines_agree():
+    train = ev_train()
+    speeds = np.asarray([9000.0, 12000.0])
+    kw = dict(
+        outputs=("y_p1", "dte"),
+        transient_periods=2,
+        kept_periods=3,
+        samples_per_period=130,
+        lyapunov_periods=2,
+        lyapunov_transient=0,
+        max_period=2,
+        lanes=2,
+        chunk_size=2,
+    )
+    ds = sweep(train, "speed", speeds, **kw)
+    assert ds.poincare_dte.dims == ("speed", "poincare_sample", "mesh")
+    assert ds.attrs["section_input_mesh_periods"] == 65.0
+    for i, v in enumerate(speeds):
+        r = jg.simulate(
+            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
+            transient_periods=2,
+            kept_periods=3,
+            samples_per_period=130,
+        )
+        y = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(ds.poincare_y_p1.values[i], y, rtol=1e-7)
+        delta, _ = jg.mesh_deflection_and_force(r)
+        np.testing.assert_allclose(ds.dte_rms.values[i], np.std(np.asarray(delta), 0), rtol=1e-6)
+    other = sweep(train, "speed", speeds, engine="diffrax", **kw)
+    np.testing.assert_allclose(other.poincare_y_p1.values, ds.poincare_y_p1.values, rtol=1e-7)
+    np.testing.assert_allclose(other.dte_rms.values, ds.dte_rms.values, rtol=1e-6)
+
+
+def test_train_sweep_parameters_are_paths():
+    train = ev_train()
+    with pytest.raises(ValueError, match="the train has 2 meshes"):
+        sweep(train, "meshes[2].backlash", [1e-5, 2e-5])
+    with pytest.raises(ValueError, match=r"meshes\[1\].backlash = -1e-05: meshes\[1\]: backlash"):
+        sweep(train, "meshes[1].backlash", [-1e-5, 2e-5])
+    with pytest.raises(ValueError, match="unknown field of a gear"):
+        sweep(train, "gears.p1.colour", [1.0, 2.0])
+    p = jg._sweep.parse_parameter(train, "meshes[0].helix_angle")
+    changed = p.set(train, jnp.asarray(0.40))
+    # the stiffness follows the geometry (the slice TVMS is rebuilt); the other mesh does not
+    assert float(changed.meshes[0].stiffness.mean) != float(train.meshes[0].stiffness.mean)
+    np.testing.assert_array_equal(
+        changed.meshes[1].stiffness.coefficients, train.meshes[1].stiffness.coefficients
+    )
+    q = jg._sweep.parse_parameter(train, "gears.g2.bearing_stiffness[0]")
+    assert float(q.set(train, jnp.asarray(2e9)).bodies[3].bearing_stiffness[0]) == 2e9
+
+
+def test_cli_sweeps_the_two_stage_preset(tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+
+    out = tmp_path / "s.nc"
+    result = CliRunner().invoke(
+        app,
+        [
+            "sweep",
+            "speed",
+            "9000",
+            "12000",
+            "--points",
+            "2",
+            "--preset",
+            "ev_reducer_2stage",
+            "--set",
+            "meshes[1].backlash=2e-5",
+            "--transient-periods",
+            "2",
+            "--kept-periods",
+            "3",
+            "--samples-per-period",
+            "130",
+            "--lyapunov-periods",
+            "2",
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "s.png"),
+            "--quiet",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    ds = load_sweep(out)
+    assert ds.attrs["model.meshes[1].backlash"] == 2e-5
+    assert ds.poincare_y_p1.shape == (2, 3) and ds.dte_rms.shape == (2, 2)
+    assert (tmp_path / "s.png").stat().st_size > 10_000
