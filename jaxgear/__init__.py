@@ -51,19 +51,19 @@ from ._geometry import (
     pair_geometry as pair_geometry,
 )
 from ._iso6336 import IsoStiffness as IsoStiffness, iso_mesh_stiffness as iso_mesh_stiffness
-from ._modal import (
-    CampbellData as CampbellData,
-    Modes as Modes,
-    campbell as campbell,
-    linear_matrices as linear_matrices,
-    modes as modes,
-)
 from ._mesh_stiffness import (
     AbstractMeshStiffness as AbstractMeshStiffness,
     ConstantMeshStiffness as ConstantMeshStiffness,
     FourierMeshStiffness as FourierMeshStiffness,
     SliceMeshStiffness as SliceMeshStiffness,
     TabulatedMeshStiffness as TabulatedMeshStiffness,
+)
+from ._modal import (
+    CampbellData as CampbellData,
+    Modes as Modes,
+    campbell as campbell,
+    linear_matrices as linear_matrices,
+    modes as modes,
 )
 from ._model import (
     LENGTH_SCALE as LENGTH_SCALE,

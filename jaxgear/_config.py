@@ -179,9 +179,7 @@ def load_config(
         with preset_path(preset).open("rb") as f:
             table = tomllib.load(f)
         if "meshes" in table:
-            raise ValueError(
-                f"preset '{preset}' is a gear train: load it with load_train_config"
-            )
+            raise ValueError(f"preset '{preset}' is a gear train: load it with load_train_config")
         _merge(cfg, table, f"preset '{preset}'")
     if path is not None:
         try:
