@@ -103,6 +103,7 @@ def main(argv=None):
     parser.add_argument("--one-device", action="store_true", help="jaxgear on one XLA device")
     parser.add_argument("--scaling", default=None, help="comma-separated point counts")
     parser.add_argument("--no-diffrax", action="store_true", help="skip the diffrax-engine row")
+    parser.add_argument("--no-train", action="store_true", help="skip the two-stage train row")
     args = parser.parse_args(argv)
     q = args.quick
     n = args.points or (16 if q else 200)
@@ -143,7 +144,9 @@ def main(argv=None):
         ds = sweep(model, "speed", speeds, **options)
         el = time.perf_counter() - t
         compile_s = max(first - el, 0.0)
-        rows.append((name, el, f"compile {compile_s:.1f} s; {float(ds.num_steps.mean()):.0f} steps/point"))
+        rows.append(
+            (name, el, f"compile {compile_s:.1f} s; {float(ds.num_steps.mean()):.0f} steps/point")
+        )
         return el, ds
 
     n_dev = len(jax.devices())
@@ -158,6 +161,35 @@ def main(argv=None):
         samples_per_period=16,
         lyapunov_periods=50,
     )
+
+    # a two-stage train (the ev_reducer_2stage preset): its section period is 65 input-mesh
+    # periods, so 5 + 3 sections are 325 + 195 input-mesh periods, near the pair's 300 + 200
+    if not args.no_train:
+        train = jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
+        n_train = min(n, 64)
+        train_speeds = np.linspace(3000.0, 16000.0, n_train)
+        train_kw = dict(
+            transient_periods=5,
+            kept_periods=3,
+            samples_per_period=65,
+            lyapunov_periods=0,
+            max_period=2,
+            outputs=("y_p1",),
+        )
+        t = time.perf_counter()
+        sweep(train, "speed", train_speeds[::-1].copy(), **train_kw)
+        first = time.perf_counter() - t
+        t = time.perf_counter()
+        tds = sweep(train, "speed", train_speeds, **train_kw)
+        el = time.perf_counter() - t
+        rows.append(
+            (
+                f"jaxgear queue engine, two-stage train ({n_train} speeds, 5 + 3 sections)",
+                el * n / n_train,
+                f"compile {max(first - el, 0):.1f} s; {float(tds.num_steps.mean()):.0f} "
+                f"steps/point; {1e3 * el / n_train:.0f} ms/point measured",
+            )
+        )
 
     # numba
     numba_s = numba1_s = float("nan")

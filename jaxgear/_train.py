@@ -171,8 +171,10 @@ class Mesh(eqx.Module):
     error_phases: Float[Array, " harmonic"] = eqx.field(converter=_array, default=())
     error_mean: Scalar = eqx.field(converter=_array, default=0.0)
     phase: Scalar = eqx.field(converter=_array, default=0.0)
-    contact: AbstractDeadZone = SmoothDeadZone()
-    damping: AbstractMeshDamping = ViscousMeshDamping()
+    # factories: a default built at import would create an array and start the JAX backend
+    # before the command line has chosen its devices
+    contact: AbstractDeadZone = eqx.field(default_factory=SmoothDeadZone)
+    damping: AbstractMeshDamping = eqx.field(default_factory=ViscousMeshDamping)
     hand: int = eqx.field(static=True, default=1)
 
     def __check_init__(self):
@@ -327,9 +329,7 @@ class GearTrain(eqx.Module):
             if model.dead_zone == "smooth"
             else ExactDeadZone()
         )
-        damping = (
-            ContactMeshDamping() if model.mesh_damping == "contact" else (ViscousMeshDamping())
-        )
+        damping = ContactMeshDamping() if model.mesh_damping == "contact" else ViscousMeshDamping()
         mesh = Mesh(
             model.pair,
             0,
