@@ -121,6 +121,7 @@ def solve_queue(
     atol: float,
     lanes: int,
     max_steps: int,
+    next_jump: Callable[[PyTree, Array], Array] | None = None,
 ) -> QueueResult:
     """Integrate every point of a batch through a pool of `lanes` lanes.
 
@@ -138,6 +139,11 @@ def solve_queue(
     - `tangent`: the state is `(u, v)` with `v` a tangent vector (see the module).
     - `tableau`, `rtol`, `atol`: the Runge-Kutta pair and tolerances.
     - `lanes`: the pool size; `max_steps`: steps a point may take before it fails.
+    - `next_jump(params, tau) -> tau_jump (lane,)`: where the vector field next jumps or
+      kinks, strictly after `tau` (a lane sitting on a jump gets the one after it). Steps
+      end there as they end on sample times, and the first stage of the following step is
+      evaluated again just past the jump (not reused from the step before, which saw the
+      other side). `None`: a smooth field (no extra work).
 
     **Returns:** a `QueueResult`.
     """
@@ -210,6 +216,10 @@ def solve_queue(
         per = period[jnp.maximum(point, 0)] / samples_per_period
         start_tau = tau0[jnp.maximum(point, 0)]
         target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
+        if next_jump is not None:
+            jump = next_jump(p, tau)
+            to_sample = target <= jump
+            target = jnp.minimum(target, jump)
         remaining = target - tau
         clipped = h >= remaining
         dt = jnp.where(clipped, remaining, h)
@@ -232,9 +242,15 @@ def solve_queue(
         h_new = jnp.where(clipped & accept, jnp.maximum(h_new, h), h_new)
         tau1 = jnp.where(clipped, target, tau + dt)
         hit = active & accept & clipped
+        if next_jump is not None:
+            landed = hit & ~to_sample  # on a jump, not a sample
+            hit = hit & to_sample
         tau = jnp.where(accept, tau1, tau)
         y = jnp.where(accept[None], y1, y)
         k1 = jnp.where(accept[None], ks[-1], k1)
+        if next_jump is not None:  # the far side of the jump, a rounding past it
+            past = tau + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(tau), 1.0)
+            k1 = jnp.where(landed[None], field(p, past, y), k1)
 
         stats = lane["stats"]
         samples = carry["samples"]

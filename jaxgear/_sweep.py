@@ -438,6 +438,9 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         rtol=float(controller.rtol),
         atol=float(controller.atol),
         lanes=numerics.lanes,
+        next_jump=(lambda p, tau: p.next_jump(tau))
+        if getattr(systems, "has_jumps", False)
+        else None,
     )
     T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
 

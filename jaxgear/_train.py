@@ -855,6 +855,27 @@ class TrainSystem(eqx.Module):
             d_damping = jnp.where(on, gated, d_damping)
         return delta, force, d_damping + kappa * gate * dv
 
+    @property
+    def has_jumps(self) -> bool:
+        """Whether any mesh stiffness declares jumps or kinks (static)."""
+        return any(k.jump_phases().shape[0] for k in self.stiffness)
+
+    def next_jump(self, tau: ArrayLike) -> Array:
+        """The first time after `tau` at which a mesh stiffness has a declared jump or
+        kink (`inf` if none); at a jump itself, the one after it. Lanes as in `mesh`."""
+        tau = jnp.asarray(tau)
+        out = jnp.full_like(tau, jnp.inf)
+        for k, model in enumerate(self.stiffness):
+            jumps = model.jump_phases()  # (jump, ...)
+            if jumps.shape[0] == 0:
+                continue
+            rate, offset = self.rate[k], self.offset[k]
+            phase = rate * tau + offset
+            # a lane within 1e-9 cycles after a jump counts as past it
+            ahead = jnp.floor(phase[None] - jumps + 1e-9) + 1 + jumps
+            out = jnp.minimum(out, (jnp.min(ahead, 0) - offset) / rate)
+        return out
+
     def mesh(self, tau: ArrayLike, u: Array) -> tuple[Array, Array]:
         """Nondimensional deflections `delta_m / L` and forces `F_m / (kbar_0 L)` of every
         mesh, each with a leading mesh axis."""

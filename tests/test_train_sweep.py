@@ -138,3 +138,39 @@ def test_cli_sweeps_the_two_stage_preset(tmp_path):
     assert ds.attrs["model.meshes[1].backlash"] == 2e-5
     assert ds.poincare_y_p1.shape == (2, 3) and ds.dte_rms.shape == (2, 2)
     assert (tmp_path / "s.png").stat().st_size > 10_000
+
+
+def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
+    """A spur pair with its exact (jumping) stiffness: the queue engine ends its steps on the
+    jumps as `simulate` does (diffrax jump times), and the two agree to the tolerance."""
+    import diffrax
+
+    from jaxgear._dynamics_config import dynamics_from_config
+
+    cfg = jg.load_config("zhang2025", overrides=["helix_angle=0", "speed=3000"])
+    model = dynamics_from_config(cfg)
+    train = jg.GearTrain.from_pair(model)
+    train = eqx.tree_at(
+        lambda t: t.meshes[0].stiffness, train, jg.SliceMeshStiffness.from_pair(model.pair)
+    )
+    assert train.nondimensional().has_jumps
+    speeds = np.asarray([3000.0, 4000.0])
+    kw = dict(transient_periods=30, kept_periods=4, samples_per_period=4)
+    controller = diffrax.PIDController(rtol=1e-10, atol=1e-12)
+    ds = sweep(
+        train,
+        "speed",
+        speeds,
+        lyapunov_periods=0,
+        max_period=2,
+        stepsize_controller=controller,
+        **kw,
+    )
+    for i, v in enumerate(speeds):
+        r = jg.simulate(
+            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
+            stepsize_controller=controller,
+            **kw,
+        )
+        y = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=1e-7 * np.abs(y).max())
