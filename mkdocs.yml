@@ -16,16 +16,19 @@ nav:
   - Installation: installation.md
   - Mesh stiffness: mesh_stiffness.md
   - Dynamic model: model.md
+  - Gear trains: gear_trains.md
   - Solving in time: solving.md
   - Analysing a response: analysis.md
   - Sweeps: sweeps.md
   - Design optimisation: design.md
   - Command line: cli.md
+  - Architecture: architecture.md
   - Reliability: reliability.md
   - API reference:
       - Geometry: api/geometry.md
       - Mesh stiffness: api/stiffness.md
       - Dynamics: api/dynamics.md
+      - Gear trains: api/trains.md
       - Sweeps, periodic orbits and design: api/design.md
       - Configuration and CLI: api/config.md
 

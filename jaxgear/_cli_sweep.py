@@ -80,8 +80,14 @@ def sweep(
         int | None, typer.Option(min=1, help="Dense samples per period.")
     ] = None,
     lyapunov_periods: Annotated[
-        int, typer.Option(min=0, help="Periods averaged for the Lyapunov exponent (0: skip).")
-    ] = 50,
+        int | None,
+        typer.Option(
+            min=0,
+            help="Periods averaged for the Lyapunov exponent (0: skip; default 50, or the "
+            "preset's lyapunov_periods).",
+            show_default=False,
+        ),
+    ] = None,
     outputs: Annotated[
         str | None,
         typer.Option(
@@ -176,7 +182,9 @@ def sweep(
         outputs=[o.strip() for o in outputs.split(",") if o.strip()]
         if outputs is not None
         else [model.state_names()[0]],
-        lyapunov_periods=lyapunov_periods,
+        lyapunov_periods=lyapunov_periods
+        if lyapunov_periods is not None
+        else int(cfg.get("lyapunov_periods", 50)),
         chunk_size=chunk_size,
         chains=chains,
         engine=engine.value,

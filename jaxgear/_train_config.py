@@ -66,6 +66,7 @@ TOP_KEYS: dict[str, str] = {
     "transient_periods": "int",  # section periods
     "kept_periods": "int",
     "samples_per_period": "int",
+    "lyapunov_periods": "int",  # section periods, for sweeps
     "rtol": "float",
     "atol": "float",
 }
