@@ -1,4 +1,4 @@
-"""Response analysis (MODEL.md section 4): time histories, spectra, phase portraits,
+"""Response analysis (docs/analysis.md): time histories, spectra, phase portraits,
 Poincare samples, dynamic transmission error and mesh force, motion classification and
 the largest Lyapunov exponent."""
 

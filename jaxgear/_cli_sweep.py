@@ -143,11 +143,11 @@ def sweep(
     from ._train_config import is_train_source
 
     if is_train_source(preset, config):
-        from ._train_config import load_train_config, train_from_config, train_simulate_options
+        from ._train_config import load_train_config, train_from_config
 
         cfg = load_train_config(preset, config, [*extra, *(overrides or [])])
         model = train_from_config(cfg)
-        options = train_simulate_options(cfg)
+        options = simulate_options(cfg)
     else:
         cfg = config_from_options(preset, config, overrides, extra)
         model = dynamics_from_config(cfg)

@@ -22,11 +22,11 @@ def simulate_train(preset, config, overrides, speed, out: Path | None, as_json: 
     import numpy as np
 
     from ._analysis import classify_motion, largest_lyapunov_exponent, mesh_deflection_and_force
+    from ._dynamics_config import simulate_options
     from ._solve import SimulationError, simulate as run
-    from ._train_config import train_simulate_options
 
     cfg, train = _train(preset, config, overrides, [f"speed={speed!r}"] if speed else [])
-    options = train_simulate_options(cfg)
+    options = simulate_options(cfg)
     kept = options.setdefault("kept_periods", 8)
     if kept < 4:
         raise ValueError(f"kept_periods = {kept}: need at least 4 section periods to classify")

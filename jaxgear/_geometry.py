@@ -1,4 +1,4 @@
-"""Geometry of a standard involute helical gear pair (MODEL.md section 1).
+"""Geometry of a standard involute helical gear pair (docs/mesh_stiffness.md, geometry).
 
 All lengths are metres and all angles radians. Sweepable quantities are array
 fields, so `jax.grad` and `jax.vmap` see them; tooth counts are static.
@@ -210,7 +210,7 @@ def _gear_geometry(gear: Gear, m_n, alpha_n, m_t, alpha_t) -> GearGeometry:
 
 def pair_geometry(pair: GearPair) -> PairGeometry:
     """Derived geometry of `pair`: radii, transverse quantities, contact and overlap
-    ratios, and the ends of the path of contact (MODEL.md section 1)."""
+    ratios, and the ends of the path of contact (docs/mesh_stiffness.md, geometry)."""
     m_n, alpha_n, beta = pair.normal_module, pair.normal_pressure_angle, pair.helix_angle
     m_t = m_n / jnp.cos(beta)
     alpha_t = jnp.arctan(jnp.tan(alpha_n) / jnp.cos(beta))

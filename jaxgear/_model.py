@@ -1,4 +1,4 @@
-"""The 6-DOF bending-torsional-axial model of a helical pair (MODEL.md section 3).
+"""The 6-DOF bending-torsional-axial model of a helical pair (docs/model.md).
 
 Coordinates (SI): pinion and gear translations `y_i` along the transverse line of action
 and `z_i` along the axes, and the relative rotation reduced to the line of action,
@@ -93,7 +93,7 @@ def _text(value: np.ndarray) -> str:
 
 
 def dead_zone(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None = None) -> Array:
-    """The backlash function `f(delta)` with half backlash `b` (MODEL.md section 3).
+    """The backlash function `f(delta)` with half backlash `b` (docs/model.md).
 
     Exact (`width=None`): `delta - b` above `b`, `0` inside, `delta + b` below `-b`,
     written `delta - clip(delta, -b, b)` so that gradients stay finite.
@@ -126,6 +126,16 @@ def contact_gate(delta: ArrayLike, backlash: ArrayLike, width: ArrayLike | None 
         return (jnp.abs(delta) > backlash).astype(delta.dtype)
     _, rising, falling = _smooth_dead_zone(delta, backlash, width)
     return rising + falling
+
+
+def contact_terms(delta: Array, backlash, width) -> tuple[Array, Array, Array]:
+    """`(f, gate, d gate / d delta)` of the dead zone at `delta`: exact for `width=None`,
+    smoothed otherwise (the mesh force of every model evaluates these once)."""
+    if width is None:
+        return dead_zone(delta, backlash), contact_gate(delta, backlash), jnp.zeros_like(delta)
+    f, rising, falling = _smooth_dead_zone(delta, backlash, width)
+    slope = (rising * (1 - rising) - falling * (1 - falling)) / width
+    return f, rising + falling, slope
 
 
 def _smooth_dead_zone(delta: Array, backlash, width) -> tuple[Array, Array, Array]:
@@ -529,14 +539,7 @@ class NondimensionalSystem(eqx.Module):
         # Stored once: otherwise XLA recomputes the phase polynomials in every fusion that
         # needs them.
         x, y, delta, ddelta = jax.lax.optimization_barrier(jnp.stack([x, y, delta, ddelta]))
-        if self.width is None:
-            f = dead_zone(delta, self.backlash)
-            gate = contact_gate(delta, self.backlash)
-            gate_slope = jnp.zeros_like(delta)
-        else:
-            f, rising, falling = _smooth_dead_zone(delta, self.backlash, self.width)
-            gate = rising + falling
-            gate_slope = (rising * (1 - rising) - falling * (1 - falling)) / self.width
+        f, gate, gate_slope = contact_terms(delta, self.backlash, self.width)
         kappa = self._relative_stiffness(x, y)
         damping = self.mesh_damping * ddelta
         force = (damping * gate if self.gated else damping) + kappa * f

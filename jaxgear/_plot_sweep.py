@@ -85,7 +85,7 @@ def plot_bifurcation(ds, *, output: str | None = None, lyapunov: bool = True, fi
         samples = np.asarray(sub[key].values) * scale  # (n, samples)
         cat = motion_category(sub["motion"].values, sub["period"].values)
         marker, size = markers[d]
-        for c, (label, colour) in enumerate(CATEGORIES):
+        for c, (_, colour) in enumerate(CATEGORIES):
             rows = cat == c
             if not np.any(rows):
                 continue
@@ -124,10 +124,8 @@ def plot_bifurcation(ds, *, output: str | None = None, lyapunov: bool = True, fi
     top.set_ylabel(f"{output} at Poincare section ({shown})" if shown else output)
     mode = ds.attrs.get("mode", "")
     direction = ds.attrs.get("direction", "none")
-    top.set_title(
-        f"Bifurcation diagram: {parameter} ({mode}{'' if direction == 'none' else ', ' + direction})",
-        fontsize=10,
-    )
+    how = mode if direction == "none" else f"{mode}, {direction}"
+    top.set_title(f"Bifurcation diagram: {parameter} ({how})", fontsize=10)
     if bottom is not None:
         threshold = float(ds.attrs.get("chaos_threshold", 0.01))
         bottom.axhline(0.0, color="0.6", lw=0.6)
@@ -160,7 +158,7 @@ def plot_map(ds, *, color: str = "motion", direction: str | None = None, fig=Non
     if fig is None:
         fig = plt.figure(figsize=(5.5 * len(kinds), 4.5))
     axes = np.atleast_1d(fig.subplots(1, len(kinds)))
-    for ax, kind in zip(axes, kinds):
+    for ax, kind in zip(axes, kinds, strict=True):
         if kind == "motion":
             cat = motion_category(ds["motion"].values, ds["period"].values)
             cmap = ListedColormap([c for _, c in CATEGORIES])

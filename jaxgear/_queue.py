@@ -4,7 +4,7 @@
 every lane keeps stepping (masked) until the slowest point finishes, and the state is laid
 out `(lane, state)`. Here a fixed pool of lanes steps together, state-major `(state, lane)`,
 and a lane that finishes takes the next point of a queue ordered longest first, so nearly
-every step does useful work (PERFORMANCE.md). The step is an explicit Runge-Kutta pair with
+every step does useful work (docs/sweeps.md). The step is an explicit Runge-Kutta pair with
 diffrax's Butcher tableau (Dopri8 by default) and diffrax's integral step-size control
 (RMS norm of `err / (atol + rtol max(|y0|, |y1|))`, factor `0.9 r^(-1/order)` kept in
 `[1, 10]` after an accepted step and in `[0.2, 0.9]` after a rejected one).

@@ -6,7 +6,7 @@ default coefficients) at `rtol = 1e-8`, `atol = 1e-10` on the nondimensional sta
 states, so rtol governs). Why: the model is not stiff (highest mode about 10 kHz against
 mesh frequencies of 1-5.6 kHz), so explicit Runge-Kutta is right; on this class of model
 Dopri8 at 1e-8 matched Tsit5 at 1e-10 in Poincare-point accuracy for about 40 % of the
-cost, and at 1e-6 some points jump to another attractor (PERFORMANCE.md). The tests check
+cost, and at 1e-6 some points jump to another attractor (docs/sweeps.md). The tests check
 convergence as rtol tightens and agreement with SciPy's DOP853 at 1e-10.
 """
 

@@ -2,7 +2,7 @@
 
 A slice of the helical tooth is a spur tooth in the transverse plane: a cantilever of
 variable section on the gear body. Its compliance per unit width is the sum of the
-bending, shear and axial-compression energies of the tooth (MODEL.md section 2), the
+bending, shear and axial-compression energies of the tooth (docs/mesh_stiffness.md), the
 fillet-foundation flexibility of Sainsot, Velex and Duverger (2004), and the Hertzian
 contact of the pair.
 

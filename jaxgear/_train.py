@@ -66,7 +66,7 @@ from ._elementary import cos_sin_turns
 from ._fourier import harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
 from ._mesh_stiffness import AbstractMeshStiffness
-from ._model import LENGTH_SCALE, _smooth_dead_zone, contact_gate, dead_zone
+from ._model import LENGTH_SCALE, contact_terms
 
 
 # --- options as objects ---
@@ -829,14 +829,7 @@ class TrainSystem(eqx.Module):
         e, de = jnp.stack(e), jnp.stack(de)
         delta = sum(self._rows(u, j) * g[:, j] for j in range(5)) - e
         ddelta = sum(self._rows(u, j, n) * g[:, j] for j in range(5)) - de
-        if self.width is None:
-            f = dead_zone(delta, self.backlash)
-            gate = contact_gate(delta, self.backlash)
-            gate_slope = jnp.zeros_like(delta)
-        else:
-            f, rising, falling = _smooth_dead_zone(delta, self.backlash, self.width)
-            gate = rising + falling
-            gate_slope = (rising * (1 - rising) - falling * (1 - falling)) / self.width
+        f, gate, gate_slope = contact_terms(delta, self.backlash, self.width)
         kappa = jnp.stack(
             [self.stiffness[k].evaluate(phase[k], (x[k], y[k])) for k in range(self.n_meshes)]
         )

@@ -328,20 +328,3 @@ def train_from_config(cfg: Mapping[str, Any]) -> GearTrain:
         tuple(names),
         max_section_periods=int(cfg.get("max_section_periods", 100)),
     )
-
-
-def train_simulate_options(cfg: Mapping[str, Any]) -> dict[str, Any]:
-    """Keyword arguments of `simulate` from the solution keys of a train configuration
-    (period counts in section periods)."""
-    import diffrax
-
-    options = {
-        k: int(cfg[k])
-        for k in ("transient_periods", "kept_periods", "samples_per_period")
-        if k in cfg
-    }
-    if "rtol" in cfg or "atol" in cfg:
-        options["stepsize_controller"] = diffrax.PIDController(
-            rtol=float(cfg.get("rtol", 1e-8)), atol=float(cfg.get("atol", 1e-10))
-        )
-    return options

@@ -59,7 +59,7 @@ geo = pair.geometry()
 # %% [markdown]
 # ## Geometry
 #
-# MODEL.md section 1: transverse module and pressure angle from the normal ones, radii of
+# docs/mesh_stiffness.md, geometry: transverse module and pressure angle from the normal ones, radii of
 # each gear, the contact ratio `eps_alpha` and the overlap ratio `eps_beta`. The pinion's
 # base circle lies above its root circle and the gear's below: the two cases of the
 # improved potential-energy method, one on each gear.

@@ -82,7 +82,7 @@ for j, (f, zeta, share) in enumerate(zip(*(np.asarray(c) for c in columns), stri
 # The gear-bearing modes (about 470 and 510 Hz) hold almost no mesh energy. The 3.6 kHz
 # mode (pinion translation with relative rotation, about 3 % in the mesh) and the mesh
 # mode near 10.7 kHz (about 97 %) are the ones the mesh drives. These are a little above
-# MODEL.md's 3.4 and 8.5 kHz because the preset's rotors are lighter (0.65 of a solid
+# the independent study's 3.4 and 8.5 kHz because the preset's rotors are lighter (0.65 of a solid
 # disc) and its TVMS mean is 7.4e8 N/m, not 6e8.
 #
 # In the Campbell chart a dot marks where a mesh order meets a mode. Between 3,000 and
@@ -114,7 +114,7 @@ plt.show()
 # solver. Besides the class we print the dynamic transmission error (DTE) and the share
 # of the time the teeth spend in the gap (`|delta| < b`) and on the back flank
 # (`delta < -b`): whether the back flank is struck decides whether the backlash matters
-# (MODEL.md section 5).
+# (an independent float64 study of this model).
 
 # %%
 results = {}
@@ -288,7 +288,7 @@ show(mesh_damping_ratio=0.05)
 # backlash, less damping lose the periodic motion. The intermediate states the paper
 # reports (period-2 and quasi-periodic) do not appear at these exact values; with the
 # paper's unstated inputs (torque, inertias, bearing damping, error phase) the
-# thresholds move (MODEL.md section 5), and the bifurcation diagrams of
+# thresholds move (an independent float64 study of this model), and the bifurcation diagrams of
 # `notebooks/03_bifurcation.py` show where our transitions lie. The table below is what
 # this run computed (in quick mode, on the short horizons).
 

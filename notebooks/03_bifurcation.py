@@ -75,7 +75,7 @@ def show(ds, title):
 # and unsettled windows to 16,000 rpm (336 periodic, 48 chaotic, 4 quasi-periodic and 12
 # unsettled points; the periodic points are stable to the last digit of arithmetic, the
 # labels of the aperiodic ones among chaotic, quasi-periodic and unsettled are not). The
-# unstated inertias and torque move the jump (MODEL.md section 5).
+# unstated inertias and torque move the jump (an independent float64 study of this model).
 
 # %%
 speed = sweep(base, "speed", np.linspace(3000.0, 16000.0, N), **OPTIONS)
@@ -86,7 +86,7 @@ show(speed, "Fig. 5: speed sweep (independent, from the static equilibrium)")
 #
 # **Paper:** period-1 for every backlash. **Ours (full run, 101 values 0-50 um):**
 # period-1 throughout, as in the paper; at 3,000 rpm the teeth do not separate, and then a
-# shift of the relative coordinate absorbs the backlash exactly (MODEL.md section 5).
+# shift of the relative coordinate absorbs the backlash exactly (an independent float64 study of this model).
 
 # %%
 b = np.linspace(0.0, 5e-5, N)

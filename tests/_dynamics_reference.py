@@ -1,6 +1,6 @@
-"""An independent numpy statement of the 6-DOF model (MODEL.md sections 1 and 3), for
+"""An independent numpy statement of the 6-DOF model (docs/model.md), for
 SciPy reference solutions; shared by the dynamics tests. It re-derives the geometry from
-the formulas of MODEL.md and never calls the model code."""
+the formulas of docs/model.md and never calls the model code."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def preset_pair():
 
 def solid_disc_config():
     """The preset without its inertias: solid discs at the pitch radius, as in the
-    independent study of MODEL.md section 5 (a copy; the cached preset stays as it is)."""
+    independent float64 study of this model (a copy; the cached preset stays as it is)."""
     cfg = copy.deepcopy(preset_config())
     for gear in ("pinion", "gear"):
         cfg[gear].pop("inertia", None)
@@ -47,7 +47,7 @@ def solid_disc_pair():
 
 
 class NumpyModel:
-    """The equations of MODEL.md section 3 in SI, numpy only.
+    """The equations of docs/model.md in SI, numpy only.
 
     `dead_zone`: "exact" or a smoothing width (m). `gated`: mesh damping only in contact.
     """

@@ -49,7 +49,7 @@ def test_json_keys_and_ranges(preset):
     assert 3e8 < preset["iso_c_prime"] < preset["iso_c_gamma"] < 8e8
     assert 1.4 < preset["eps_alpha"] < 1.7
     assert 2.4 < preset["eps_beta"] < 2.7
-    # MODEL.md section 1: r_b1 = 17.15 mm > r_f1, r_b2 = 53.08 mm < r_f2 (SI: metres).
+    # docs/mesh_stiffness.md, geometry: r_b1 = 17.15 mm > r_f1, r_b2 = 53.08 mm < r_f2 (SI: metres).
     assert preset["r_b1"] == pytest.approx(17.15e-3, abs=1e-5)
     assert preset["r_b2"] == pytest.approx(53.08e-3, abs=1e-5)
     assert preset["r_b1"] > preset["r_f1"]

@@ -10,7 +10,7 @@ import jaxgear as jg
 
 
 def test_table1_golden_geometry():
-    """MODEL.md section 1: r_b 17.15 / 53.08 mm, r_b1 > r_f1, r_b2 < r_f2, eps_a ~ 1.53,
+    """Table 1 geometry: r_b 17.15 / 53.08 mm, r_b1 > r_f1, r_b2 < r_f2, eps_a ~ 1.53,
     eps_b ~ 2.54, against the closed-form values worked by hand below."""
     geo = zhang_pair().geometry()
     m_n, alpha_n, beta, b = 1.6e-3, math.radians(19), math.radians(23.5), 32e-3

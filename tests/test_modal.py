@@ -7,9 +7,11 @@ from jaxgear._model import HelicalPairDynamics
 
 
 def _model():
-    # the independent study of MODEL.md section 5: mean mesh stiffness 6e8 N/m, solid-disc
+    # an independent float64 study of this model: mean mesh stiffness 6e8 N/m, solid-disc
     # inertias, bearing damping ratio 0.03
-    return HelicalPairDynamics(solid_disc_pair(), hand_stiffness(cos=(0.0,), sin=(0.0,)), 10000.0, 20.0)
+    return HelicalPairDynamics(
+        solid_disc_pair(), hand_stiffness(cos=(0.0,), sin=(0.0,)), 10000.0, 20.0
+    )
 
 
 def test_modes_match_published_study_and_scipy():
@@ -49,5 +51,6 @@ def test_campbell_crossings():
     f = np.asarray(modes(model).frequencies)
     np.testing.assert_allclose(data.crossings, 60 * f[None, :] / (np.array([1, 2])[:, None] * 21))
     np.testing.assert_allclose(data.order_frequencies[1, -1], 2 * 21 * 16000 / 60)
-    # the 3.4 kHz mode is met by the mesh frequency near 9,700 rpm (MODEL.md section 5)
+    # the 3.4 kHz mode is met by the mesh frequency near 9,700 rpm (an independent float64
+    # study of this model)
     assert 9600 < float(data.crossings[0, 2]) < 9800
