@@ -106,6 +106,8 @@ from ._stiffness import (
 )
 from ._sweep import (
     MOTION_NAMES as MOTION_NAMES,
+    Diffrax as Diffrax,
+    Queue as Queue,
     load_sweep as load_sweep,
     parameter_names as parameter_names,
     save_sweep as save_sweep,

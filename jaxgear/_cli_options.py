@@ -26,15 +26,16 @@ SetOption = Annotated[
 
 def cpu_xla_flags(flags: str, *, one_device_per_core: bool = True) -> str:
     """`flags` (an `XLA_FLAGS` value) with one XLA host device per core (so a sweep is
-    sharded over them) and 512-bit vectors where the CPU has them (the sweep's right-hand
-    side runs about 20 % faster on AVX-512 than at the default 256), each unless `flags`
-    already sets it."""
+    sharded over them), unless `flags` already sets it.
+
+    (512-bit vectors, `--xla_cpu_prefer_vector_width=512`, made the sweep's right-hand side
+    about 20 % faster on AVX-512, but XLA then miscompiles some fused geometry under `vmap`:
+    the contact ratio of a batch of helix angles came out 4.07 instead of 1.72. They are not
+    set; `tests/test_cli.py` checks the geometry under the flags this function gives.)"""
     import os
 
     if one_device_per_core and "xla_force_host_platform_device_count" not in flags:
         flags += f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
-    if "xla_cpu_prefer_vector_width" not in flags:
-        flags += " --xla_cpu_prefer_vector_width=512"
     return flags.strip()
 
 

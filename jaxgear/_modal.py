@@ -61,7 +61,12 @@ def linear_matrices(model: HelicalPairDynamics) -> tuple[Array, Array, Array]:
 
 def modes(model: HelicalPairDynamics) -> Modes:
     """The linear modes of `model` about its static equilibrium (mean stiffness, teeth in
-    contact). Differentiable (a symmetric eigenproblem)."""
+    contact). Differentiable (a symmetric eigenproblem). A `GearTrain` gets
+    `jaxgear.train_modes` (per-mesh energy shares)."""
+    from ._train import GearTrain, train_modes
+
+    if isinstance(model, GearTrain):
+        return train_modes(model)
     mass, damping, stiffness = linear_matrices(model)
     scale = 1 / jnp.sqrt(jnp.diag(mass))
     reduced = stiffness * scale[:, None] * scale[None, :]

@@ -187,6 +187,9 @@ class HelicalPairDynamics(eqx.Module):
     - `dead_zone`: `"exact"` (reference runs) or `"smooth"` (gradients).
     - `mesh_damping`: `"paper"` (viscous mesh damping always acts, as the paper writes it)
       or `"contact"` (gated by `contact_gate`, so the mesh pulls no tension in the gap).
+    - `stiffness_from_pair`: whether `stiffness` is the pair's TVMS (static; set by
+      `from_pair`), so that a sweep or design over a pair field recomputes it; a stiffness
+      the user gave is kept.
 
     **Raises:** `ValueError` naming the field when the values are concrete (not traced)
     and one is not finite, breaks a bound of `checked`, or the pitch-line speed exceeds
@@ -212,6 +215,7 @@ class HelicalPairDynamics(eqx.Module):
     smoothing_width: Scalar = eqx.field(converter=jnp.asarray, default=1e-7)
     dead_zone: DeadZone = eqx.field(static=True, default="smooth")
     mesh_damping: MeshDamping = eqx.field(static=True, default="paper")
+    stiffness_from_pair: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         if self.dead_zone not in ("exact", "smooth"):
@@ -286,11 +290,14 @@ class HelicalPairDynamics(eqx.Module):
         (`mesh_stiffness_series(pair, n_harmonics, direction="normal")`); differentiable
         in the pair's fields. `parameters` are the other fields of this class."""
         stiffness = _normal_stiffness_series(pair, n_harmonics)
-        return cls(pair, stiffness, **parameters)
+        return cls(pair, stiffness, **parameters, stiffness_from_pair=True)
 
     def restiffened(self, n_harmonics: int | None = None) -> HelicalPairDynamics:
         """This model with its mesh stiffness recomputed from its pair (as `from_pair`;
-        by default with as many harmonics as now), after a pair or gear field changed."""
+        by default with as many harmonics as now), after a pair or gear field changed. A
+        stiffness the user gave (`stiffness_from_pair` false) is kept as it is."""
+        if not self.stiffness_from_pair:
+            return self
         n = self.stiffness.n_harmonics if n_harmonics is None else n_harmonics
         stiffness = _normal_stiffness_series(self.pair, n)
         return eqx.tree_at(lambda m: m.stiffness, self, stiffness)

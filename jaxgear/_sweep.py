@@ -57,7 +57,25 @@ from ._train import GearTrain
 from ._train_parameters import TrainParameter, parse_train_parameter
 
 
-Engine = Literal["queue", "diffrax"]
+@dataclasses.dataclass(frozen=True)
+class Queue:
+    """The work-queue engine (`jaxgear._queue`): each device steps a pool of `lanes` points
+    at a time, state-major, and a lane that finishes takes the next point, longest first."""
+
+    lanes: int = 32
+
+    name = "queue"
+
+
+@dataclasses.dataclass(frozen=True)
+class Diffrax:
+    """`jax.vmap` of `diffrax.diffeqsolve` over each chunk (every lane steps until the
+    slowest point of the chunk finishes)."""
+
+    name = "diffrax"
+
+
+Engine = Queue | Diffrax
 Mode = Literal["independent", "continuation"]
 Direction = Literal["up", "down", "both"]
 
@@ -845,8 +863,8 @@ def sweep(
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     max_steps: int | None = None,
-    engine: Engine = "queue",
-    lanes: int = 32,
+    engine: Engine | Literal["queue", "diffrax"] = Queue(),
+    lanes: int | None = None,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
     process_index: int | None = None,
@@ -890,11 +908,12 @@ def sweep(
     - `solver`, `stepsize_controller`, `max_steps`: as in `simulate` (the queue engine
       takes an explicit first-same-as-last Runge-Kutta solver and the `rtol`/`atol` of a
       `PIDController`).
-    - `engine`: `"queue"` (default): each device steps a pool of `lanes` points at a time,
-      state-major, and a lane that finishes takes the next point, longest first
-      (`jaxgear._queue`); `"diffrax"`: `vmap` of `diffrax.diffeqsolve` over the chunk
+    - `engine`: `Queue(lanes=32)` (default): each device steps a pool of `lanes` points at a
+      time, state-major, and a lane that finishes takes the next point, longest first
+      (`jaxgear._queue`); `Diffrax()`: `vmap` of `diffrax.diffeqsolve` over the chunk
       (every lane steps until the slowest point finishes). Both give the same results to
-      the solver tolerance.
+      the solver tolerance. The names `"queue"` and `"diffrax"` are shorthands for these
+      objects, and `lanes=` for `Queue(lanes=...)`.
     - `store`: a `SweepStore` or a directory path: finished chunks are written there and
       found again when the same sweep is rerun (resume). A store holding another sweep,
       written by another jaxgear version or in use by another process (other than the
@@ -955,8 +974,20 @@ def sweep(
         raise ValueError("need transient_periods >= 0, kept_periods >= 2, samples_per_period >= 1")
     if lyapunov_periods < 0 or lyapunov_transient < 0:
         raise ValueError("lyapunov_periods and lyapunov_transient must be >= 0")
-    if engine not in ("queue", "diffrax"):
-        raise ValueError(f"engine must be 'queue' or 'diffrax', got {engine!r}")
+    if isinstance(engine, str):
+        if engine not in ("queue", "diffrax"):
+            raise ValueError(
+                f"engine must be Queue(), Diffrax(), 'queue' or 'diffrax', got {engine!r}"
+            )
+        engine = Queue(32 if lanes is None else int(lanes)) if engine == "queue" else Diffrax()
+    elif not isinstance(engine, (Queue, Diffrax)):
+        raise ValueError(f"engine must be Queue(lanes=...) or Diffrax(), got {engine!r}")
+    elif lanes is not None:
+        if not isinstance(engine, Queue):
+            raise ValueError("lanes= is an option of the queue engine, Queue(lanes=...)")
+        engine = Queue(int(lanes))
+    lanes = engine.lanes if isinstance(engine, Queue) else 32
+    engine = engine.name
     if engine == "queue":
         tableau_of(solver)  # refuses a solver the queue engine cannot run
         if not isinstance(stepsize_controller, diffrax.PIDController):

@@ -334,7 +334,7 @@ class GearTrain(eqx.Module):
             model.pair,
             0,
             1,
-            FourierMeshStiffness(model.stiffness, from_geometry=True),
+            FourierMeshStiffness(model.stiffness, from_geometry=model.stiffness_from_pair),
             backlash=model.backlash,
             damping_ratio=model.mesh_damping_ratio,
             error_amplitudes=amplitudes,

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -172,3 +173,28 @@ def test_help_texts_read_as_paragraphs():
         first = paragraphs[0]
         assert len(first) < 90, (name, first)
         assert any(name in line and first in line for line in result.stdout.splitlines()), name
+
+
+def test_the_commands_xla_flags_compute_the_geometry_right():
+    """Under the XLA flags the commands set for themselves, a batch of pairs (helix angles,
+    `vmap`) has the contact ratios of the pairs one by one: 512-bit vectors once made XLA
+    miscompile this (4.07 instead of 1.72)."""
+    from jaxgear._cli_options import cpu_xla_flags
+
+    code = (
+        "import jax; jax.config.update('jax_enable_x64', True)\n"
+        "import equinox as eqx, jax.numpy as jnp, numpy as np, jaxgear as jg\n"
+        "pair = jg.gear_pair_from_config(jg.load_config('zhang2025'))\n"
+        "helix = jnp.deg2rad(jnp.linspace(5.0, 35.0, 16))\n"
+        "ratio = lambda b: eqx.tree_at(lambda p: p.helix_angle, pair, b).geometry().contact_ratio\n"
+        "batch = np.asarray(eqx.filter_jit(jax.vmap(ratio))(helix))\n"
+        "one = np.asarray([float(ratio(b)) for b in helix])\n"
+        "np.testing.assert_allclose(batch, one, rtol=1e-12)\n"
+        "print('ok', one.min(), one.max())\n"
+    )
+    env = {**os.environ, "XLA_FLAGS": cpu_xla_flags("")}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.startswith("ok")

@@ -2,6 +2,7 @@
 computes its share of the chunks into a shared store and both return the dataset of a
 single-process run."""
 
+import os
 import socket
 import subprocess
 import sys
@@ -60,6 +61,8 @@ def test_two_processes_share_a_sweep(tmp_path):
     script = tmp_path / "worker.py"
     script.write_text(WORKER)
     store, port = tmp_path / "store", str(_free_port())
+    # the workers compile the same programs as this process: no XLA flags of their own
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     procs = [
         subprocess.Popen(
             [sys.executable, str(script), port, str(i), str(store), str(tmp_path / f"out{i}.nc")],
@@ -67,6 +70,7 @@ def test_two_processes_share_a_sweep(tmp_path):
             stderr=subprocess.PIPE,
             text=True,
             cwd=ROOT,
+            env=env,
         )
         for i in range(2)
     ]

@@ -439,3 +439,34 @@ def test_cli_simulate_two_stage_at_12000_rpm(tmp_path):
     for k in range(2):
         static = float(lam[k] / g[k, 8 + k])
         assert data["meshes"][k]["mesh_force_mean"] == pytest.approx(static, rel=1e-3)
+
+
+def test_a_users_stiffness_is_kept_when_a_pair_field_changes():
+    """A sweep or design over a pair field rebuilds the TVMS of a model built from the pair,
+    and keeps a stiffness the user gave (the pair and a train alike)."""
+    from _dynamics_reference import hand_stiffness
+
+    from jaxgear._sweep import parse_parameter
+
+    model = preset_model()
+    mine = jg.HelicalPairDynamics(model.pair, hand_stiffness(), 10000.0, 20.0)
+    for m, rebuilt in ((model, True), (mine, False)):
+        changed = parse_parameter(m, "helix_angle").set(m, jnp.asarray(0.45))
+        same = np.array_equal(changed.stiffness.cos, m.stiffness.cos)
+        assert same is not rebuilt
+    train = GearTrain.from_pair(mine)
+    changed = parse_parameter(train, "meshes[0].helix_angle").set(train, jnp.asarray(0.45))
+    np.testing.assert_array_equal(
+        changed.meshes[0].stiffness.series.cos, train.meshes[0].stiffness.series.cos
+    )
+    assert isinstance(jg.modes(ev_train()), jg.TrainModes)
+
+
+def test_periodic_orbit_of_the_one_mesh_train_is_the_pairs():
+    model = _pair_at(3000.0)
+    a = jg.periodic_response(model, transient_periods=100)
+    b = jg.periodic_response(GearTrain.from_pair(model), transient_periods=100)
+    assert bool(a.successful) and bool(b.successful)
+    scale = float(jnp.max(jnp.abs(a.state[:5])))
+    np.testing.assert_allclose(b.state[:5], a.state[:5], atol=1e-9 * scale)
+    np.testing.assert_allclose(jnp.abs(b.multipliers), jnp.abs(a.multipliers), atol=1e-8)

@@ -75,7 +75,8 @@ def test_two_stage_sweep_equals_simulate_and_the_engines_agree():
         np.testing.assert_allclose(ds.poincare_y_p1.values[i], y, rtol=1e-7)
         delta, _ = jg.mesh_deflection_and_force(r)
         np.testing.assert_allclose(ds.dte_rms.values[i], np.std(np.asarray(delta), 0), rtol=1e-6)
-    other = sweep(train, "speed", speeds, engine="diffrax", **kw)
+    kw.pop("lanes")
+    other = sweep(train, "speed", speeds, engine=jg.Diffrax(), **kw)
     np.testing.assert_allclose(other.poincare_y_p1.values, ds.poincare_y_p1.values, rtol=1e-7)
     np.testing.assert_allclose(other.dte_rms.values, ds.dte_rms.values, rtol=1e-6)
 
