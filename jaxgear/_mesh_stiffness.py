@@ -44,8 +44,13 @@ class AbstractMeshStiffness(eqx.Module):
     """The mesh stiffness `k(phase)` of one mesh, N/m, periodic with period one mesh cycle.
 
     Subclasses give `mean`, `evaluate` and `divided`; `jump_phases` (default none) and
-    `rebuilt` (default: unchanged) where they apply.
+    `rebuilt` (default: unchanged) where they apply. `cycles` is the period of `k` in mesh
+    cycles (1 here; a model of a faulty tooth, which repeats once per revolution of its
+    gear, would set it to that gear's tooth count): the train's section period takes it
+    into account.
     """
+
+    cycles = 1
 
     @property
     @abc.abstractmethod
@@ -225,8 +230,17 @@ class TabulatedMeshStiffness(AbstractMeshStiffness):
     for the solvers (`jump_phases`). Read and write with `from_csv` and `to_csv`.
     """
 
-    phase: Float[Array, " row"] = eqx.field(converter=jnp.asarray)
-    stiffness: Float[Array, " row"] = eqx.field(converter=jnp.asarray)
+    phase: Float[Array, " row"]
+    stiffness: Float[Array, " row"]
+    jump_rows: tuple[int, ...] = eqx.field(static=True)
+
+    def __init__(self, phase, stiffness, jump_rows: tuple[int, ...] | None = None):
+        self.phase = jnp.asarray(phase)
+        self.stiffness = jnp.asarray(stiffness)
+        if jump_rows is None:  # the second row of each repeated phase (found on the host)
+            p = np.asarray(phase)
+            jump_rows = tuple(int(i) + 1 for i in np.flatnonzero(np.diff(p) == 0))
+        self.jump_rows = jump_rows
 
     def __check_init__(self):
         if jnp.ndim(self.phase) != 1 or jnp.shape(self.phase) != jnp.shape(self.stiffness):
@@ -256,20 +270,22 @@ class TabulatedMeshStiffness(AbstractMeshStiffness):
     @property
     def mean(self) -> Array:
         p, k = self._closed()
-        return jnp.sum((p[1:] - p[:-1]) * (k[1:] + k[:-1]) / 2)
+        return jnp.sum((p[1:] - p[:-1]) * (k[1:] + k[:-1]) / 2, 0)
 
     def evaluate(self, phase, cos_sin):
         p, k = self._closed()
         start = self.phase[0]
         r = jnp.mod(jnp.asarray(phase) - start, 1.0) + start
-        return jnp.interp(r, p, k)
+        if p.ndim == 1:
+            return jnp.interp(r, p, k)
+        # a state-major batch: a table per lane along the trailing axis
+        return jax.vmap(jnp.interp, in_axes=(-1, -1, -1), out_axes=-1)(r, p, k)
 
     def divided(self, reference):
-        return TabulatedMeshStiffness(self.phase, self.stiffness / reference)
+        return TabulatedMeshStiffness(self.phase, self.stiffness / reference, self.jump_rows)
 
     def jump_phases(self):
-        p = self.phase
-        return p[1:][p[1:] == p[:-1]] if not isinstance(p, jax.core.Tracer) else p[:0]
+        return self.phase[np.asarray(self.jump_rows, dtype=np.int64)]
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> TabulatedMeshStiffness:

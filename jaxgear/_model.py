@@ -423,6 +423,7 @@ class HelicalPairDynamics(eqx.Module):
         else:
             eps = self.smoothing_width
             a = jnp.abs(s)
+            a = jnp.where(a > 0, a, eps)  # no torque: f_eps(0) = 0, so delta = 0 (sign 0)
             delta = sign * (self.backlash + a + eps * jnp.log1p(-jnp.exp(-a / eps)))
         translations = -g[:4] * force / kb
         x = (delta + self.error_mean - jnp.dot(g[:4], translations)) / beta_c

@@ -219,6 +219,8 @@ def solve_queue(
         if next_jump is not None:
             jump = next_jump(p, tau)
             to_sample = target <= jump
+            # a jump at the sample time (to rounding) is landed on too: k1 is taken again
+            on_jump = jump <= target + 64 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(target), 1.0)
             target = jnp.minimum(target, jump)
         remaining = target - tau
         clipped = h >= remaining
@@ -243,13 +245,14 @@ def solve_queue(
         tau1 = jnp.where(clipped, target, tau + dt)
         hit = active & accept & clipped
         if next_jump is not None:
-            landed = hit & ~to_sample  # on a jump, not a sample
+            landed = hit & on_jump  # on a jump (perhaps also a sample)
             hit = hit & to_sample
         tau = jnp.where(accept, tau1, tau)
         y = jnp.where(accept[None], y1, y)
         k1 = jnp.where(accept[None], ks[-1], k1)
         if next_jump is not None:  # the far side of the jump, a rounding past it
-            past = tau + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(tau), 1.0)
+            past = jnp.maximum(tau, jump)
+            past = past + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(past), 1.0)
             k1 = jnp.where(landed[None], field(p, past, y), k1)
 
         stats = lane["stats"]

@@ -52,7 +52,13 @@ from ._analysis import (
 from ._geometry import PAIR_FIELDS
 from ._model import HelicalPairDynamics
 from ._queue import solve_queue, tableau_of
-from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT, simulate
+from ._solve import (
+    DEFAULT_SOLVER,
+    DEFAULT_STEPSIZE_CONTROLLER,
+    STEPS_PER_PERIOD_LIMIT,
+    landing_on_jumps,
+    simulate,
+)
 from ._train import GearTrain
 from ._train_parameters import TrainParameter, parse_train_parameter
 
@@ -265,7 +271,7 @@ TRACE_COUNT = [0]
 the same shape does not retrace)."""
 
 
-def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
+def _lyapunov(model, system, u0, tau0, period, numerics: _Numerics):
     """Largest Lyapunov exponent (per unit tau) by Benettin's method with `jax.jvp`, from
     `u0` at `tau0`, renormalised once per mesh period; `throw=False` so a failure only
     marks the point. Returns `(exponent, successful)`."""
@@ -280,6 +286,10 @@ def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
         numerics.max_steps // max(numerics.transient_periods + numerics.kept_periods, 1), 1
     )
 
+    horizon = numerics.transient_periods + numerics.kept_periods
+    horizon += numerics.lyapunov_transient + numerics.lyapunov_periods
+    controller = landing_on_jumps(model, system, horizon, numerics.stepsize_controller)
+
     def step(carry, k):
         u, v, ok = carry
         start = tau0 + k * period
@@ -290,7 +300,7 @@ def _lyapunov(system, u0, tau0, period, numerics: _Numerics):
             t1=start + period,
             dt0=period / 64,
             y0=(u, v),
-            stepsize_controller=numerics.stepsize_controller,
+            stepsize_controller=controller,
             max_steps=per_period,
             throw=False,
         )
@@ -336,12 +346,13 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
         else:
             sampled[name] = r.poincare_ys[:, model.state_names().index(name)]
     period = poincare_period(r, tolerance=numerics.period_tolerance, max_period=numerics.max_period)
+    period = _no_period_unless_periodic_forcing(model, period)
     system = r.model.nondimensional()
     tau_period = system.time_scale * r.mesh_period
     if numerics.lyapunov_periods > 0:
         tau_end = r.ts[-1] * system.time_scale
         exponent, lyap_ok = _lyapunov(
-            system, system.to_nondimensional(r.final_state), tau_end, tau_period, numerics
+            r.model, system, system.to_nondimensional(r.final_state), tau_end, tau_period, numerics
         )
         per_period = jnp.where(lyap_ok, exponent * tau_period, jnp.nan)
     else:
@@ -360,6 +371,14 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
         final_state=r.final_state,
     )
     return out, r.final_state, ok
+
+
+def _no_period_unless_periodic_forcing(model, period: Array) -> Array:
+    """A train whose forcing is not periodic at its section (`Excitation.periodic` false)
+    has no period-n motion there: its points are classified as aperiodic."""
+    if isinstance(model, GearTrain) and not model.excitation().periodic:
+        return jnp.zeros_like(period)
+    return period
 
 
 def _mesh_first(model, x: Array) -> Array:
@@ -507,6 +526,7 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
         tolerance=numerics.period_tolerance,
         max_period=numerics.max_period,
     )
+    period = _no_period_unless_periodic_forcing(base, period)
 
     def signal(rows, unit):
         """`SignalStats` of the rows (point, mesh) in SI, the pair's mesh axis dropped."""

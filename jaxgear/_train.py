@@ -158,7 +158,8 @@ class Mesh(eqx.Module):
     - `contact`: `SmoothDeadZone(width)` or `ExactDeadZone()`.
     - `damping`: `ViscousMeshDamping()` or `ContactMeshDamping()`.
     - `hand`: `+1` or `-1`, the sign of the axial component of the mesh force on the
-      driver (static).
+      driven gear (the driver gets the opposite; static). Each body has its own axial
+      bearing in this model, so the hand changes only the sign of the axial motions.
     """
 
     pair: GearPair
@@ -185,7 +186,11 @@ class Mesh(eqx.Module):
                 "stiffness must be a mesh-stiffness model (SliceMeshStiffness, "
                 f"FourierMeshStiffness, ...), got {type(self.stiffness).__name__}"
             )
-        n = jnp.shape(self.error_amplitudes)[-1:] if jnp.ndim(self.error_amplitudes) else (0,)
+        n = (
+            (int(jnp.size(self.error_amplitudes)),)
+            if jnp.ndim(self.error_amplitudes) <= 1
+            else (jnp.shape(self.error_amplitudes)[-1],)
+        )
         if jnp.size(self.error_phases) and jnp.shape(self.error_phases)[-1:] != n:
             raise ValueError(
                 f"error_phases must have one phase per harmonic ({n[0]}), got shape "
@@ -294,8 +299,16 @@ class GearTrain(eqx.Module):
                 f"the meshes and shafts must connect the {n} bodies as a tree "
                 f"({n - 1} connections, every body reached), got {len(links)}"
             )
+        if not -n <= self.input_body < n:
+            raise ValueError(
+                f"input_body must be a body index in [-{n}, {n}), got {self.input_body}"
+            )
         if not -n <= self.output_body < n or self._output == self._input:
             raise ValueError("output_body must be a body other than the input body")
+        if self.names is not None and len(set(self.names)) != n:
+            raise ValueError(f"names must differ, got {self.names}")
+        if self.max_section_periods < 1:
+            raise ValueError(f"max_section_periods must be >= 1, got {self.max_section_periods}")
         if _is_concrete(self.speed) and not np.all(np.asarray(self.speed) > 0):
             raise ValueError(f"speed (rpm) must be positive, got {np.asarray(self.speed)}")
 
@@ -434,7 +447,7 @@ class GearTrain(eqx.Module):
         """The section period of the forcing (see `Excitation`). A mesh whose stiffness
         model repeats over several cycles (`cycles`) counts with that period."""
         orders = self.mesh_orders()
-        cycles = [Fraction(getattr(m.stiffness, "cycles", 1)) for m in self.meshes]
+        cycles = [Fraction(m.stiffness.cycles) for m in self.meshes]
         periods = [c / o for c, o in zip(cycles, orders, strict=True)]  # in input revolutions
         common = Fraction(
             math.lcm(*(p.numerator for p in periods)), math.gcd(*(p.denominator for p in periods))
@@ -658,7 +671,8 @@ class GearTrain(eqx.Module):
             if isinstance(m.contact, SmoothDeadZone):
                 eps = m.contact.width
                 size = jnp.abs(s)
-                delta = sign * (m.backlash + size + eps * jnp.log1p(-jnp.exp(-size / eps)))
+                safe = jnp.where(size > 0, size, eps)  # f_eps(0) = 0: no force, no deflection
+                delta = sign * (m.backlash + safe + eps * jnp.log1p(-jnp.exp(-safe / eps)))
             else:
                 delta = s + sign * m.backlash
             moved = jnp.dot(jnp.stack([g[k, i] for i in idx]), jnp.stack([q[i] for i in idx]))

@@ -470,3 +470,16 @@ def test_periodic_orbit_of_the_one_mesh_train_is_the_pairs():
     scale = float(jnp.max(jnp.abs(a.state[:5])))
     np.testing.assert_allclose(b.state[:5], a.state[:5], atol=1e-9 * scale)
     np.testing.assert_allclose(jnp.abs(b.multipliers), jnp.abs(a.multipliers), atol=1e-8)
+
+
+def test_zero_torque_equilibrium_and_bad_trains_are_refused():
+    train = eqx.tree_at(lambda t: t.torque, ev_train(), jnp.asarray(0.0))
+    y = np.asarray(train.static_equilibrium())
+    assert np.all(np.isfinite(y)) and np.all(y == 0.0)
+    pair = eqx.tree_at(lambda m: m.torque, preset_model(), jnp.asarray(0.0))
+    assert np.all(np.isfinite(np.asarray(pair.static_equilibrium())))
+    t = ev_train()
+    with pytest.raises(ValueError, match="input_body"):
+        GearTrain(t.bodies, t.meshes, t.shafts, t.speed, t.torque, input_body=7)
+    with pytest.raises(ValueError, match="names must differ"):
+        GearTrain(t.bodies, t.meshes, t.shafts, t.speed, t.torque, ("a", "a", "b", "c"))

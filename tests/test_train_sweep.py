@@ -175,3 +175,68 @@ def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
         )
         y = np.asarray(r.poincare_ys[:, 0])
         np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=1e-7 * np.abs(y).max())
+
+
+def test_a_table_with_a_jump_sweeps_on_the_queue_engine_like_simulate():
+    """A user's table with a repeated phase (a jump): the jump is declared, the queue engine
+    runs the table per lane and lands on the jump, and agrees with `simulate`."""
+    import diffrax
+
+    from jaxgear._dynamics_config import dynamics_from_config
+
+    cfg = jg.load_config("zhang2025", overrides=["helix_angle=0", "speed=3000"])
+    model = dynamics_from_config(cfg)
+    exact = jg.SliceMeshStiffness.from_pair(model.pair)
+    jump = float(np.unique(np.asarray(exact.jump_phases()))[1])
+    grid = np.linspace(0.0, 1.0, 257)[:-1]
+    grid = np.sort(np.concatenate([grid[np.abs(grid - jump) > 1e-3], [jump, jump]]))
+    values = np.array(exact(jnp.asarray(grid)))
+    i = int(np.flatnonzero(grid == jump)[0])
+    values[i] = float(exact(jnp.asarray(jump - 1e-12)))  # the value from the left
+    table = jg.TabulatedMeshStiffness(grid, values)
+    np.testing.assert_allclose(table.jump_phases(), [jump])
+    train = eqx.tree_at(lambda t: t.meshes[0].stiffness, jg.GearTrain.from_pair(model), table)
+    kw = dict(transient_periods=20, kept_periods=4, samples_per_period=4)
+    # a linear table has a slope kink at every row, which costs an adaptive solver steps
+    controller = diffrax.PIDController(rtol=1e-9, atol=1e-11)
+    speeds = np.asarray([3000.0, 3500.0])
+    ds = sweep(
+        train,
+        "speed",
+        speeds,
+        lyapunov_periods=0,
+        max_period=2,
+        stepsize_controller=controller,
+        max_steps=400_000,
+        **kw,
+    )
+    for i, v in enumerate(speeds):
+        r = jg.simulate(
+            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
+            stepsize_controller=controller,
+            max_steps=400_000,
+            **kw,
+        )
+        y = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=1e-6 * np.abs(y).max())
+
+
+def test_a_train_whose_forcing_has_no_short_common_period():
+    train = ev_train()
+    short = jg.GearTrain(
+        train.bodies,
+        train.meshes,
+        train.shafts,
+        train.speed,
+        train.torque,
+        train.names,
+        max_section_periods=10,
+    )
+    section = short.excitation()
+    assert not section.periodic and section.input_mesh_periods == 1
+    with pytest.raises(ValueError, match="not periodic at its section"):
+        jg.periodic_response(short, transient_periods=0)
+    from jaxgear._sweep import _no_period_unless_periodic_forcing
+
+    assert int(_no_period_unless_periodic_forcing(short, jnp.asarray(1))) == 0
+    assert int(_no_period_unless_periodic_forcing(train, jnp.asarray(1))) == 1
