@@ -542,17 +542,23 @@ class GearTrain(eqx.Module):
         t[self._output] = -self.torque / float(ratios[self._output])
         return jnp.stack(t)
 
+    def mesh_dofs(self) -> tuple[tuple[int, ...], ...]:
+        """The five coordinates each mesh's deflection depends on: `y`, `z` of the driver
+        and of the driven body, then the mesh's relative coordinate (static)."""
+        n_t = 2 * self.n_bodies
+        return tuple(
+            (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1, n_t + k)
+            for k, m in enumerate(self.meshes)
+        )
+
     def mesh_directions(self) -> Array:
         """`g_m = d delta_m / d q`, shape `(mesh, dof)`."""
-        n_t = 2 * self.n_bodies
         rows = []
-        for k, m in enumerate(self.meshes):
+        for m, dofs in zip(self.meshes, self.mesh_dofs(), strict=True):
             beta_b = pair_geometry(m.pair).base_helix_angle
             c, s = jnp.cos(beta_b), m.hand * jnp.sin(beta_b)
             row = jnp.zeros(self.n_dof, c.dtype)
-            idx = jnp.asarray([2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1])
-            row = row.at[idx].set(jnp.stack([c, s, -c, -s]))
-            rows.append(row.at[n_t + k].set(c))
+            rows.append(row.at[jnp.asarray(dofs)].set(jnp.stack([c, s, -c, -s, c])))
         return jnp.stack(rows)
 
     def mass_matrix(self) -> Array:
@@ -658,14 +664,14 @@ class GearTrain(eqx.Module):
         lam = self.connection_forces()
         q = [jnp.zeros_like(lam[0])] * self.n_dof
         forces = []
-        for k, m in enumerate(self.meshes):
+        dofs = self.mesh_dofs()
+        for k in range(n_m):
             force = lam[k] / g[k, n_t + k]
             forces.append(force)
-            for i in (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1):
+            for i in dofs[k][:4]:
                 q[i] = -g[k, i] * force / k_s[i]
         for k, m in enumerate(self.meshes):
-            a, b = 2 * m.driver, 2 * m.driven
-            idx = (a, a + 1, b, b + 1)
+            idx = dofs[k][:4]
             s = forces[k] / m.stiffness.mean  # f(delta) at equilibrium
             sign = jnp.sign(s)
             if isinstance(m.contact, SmoothDeadZone):
@@ -709,10 +715,7 @@ class GearTrain(eqx.Module):
             )
         smooth = contacts == {SmoothDeadZone}
         errors = [m.error_coefficients() for m in self.meshes]
-        dofs = tuple(
-            (2 * m.driver, 2 * m.driver + 1, 2 * m.driven, 2 * m.driven + 1, n_t + k)
-            for k, m in enumerate(self.meshes)
-        )
+        dofs = self.mesh_dofs()
         trans_mesh = [n_m] * n_t  # n_m: no mesh
         for k, d in enumerate(dofs):
             for i in d[:4]:

@@ -141,6 +141,30 @@ def test_cli_sweeps_the_two_stage_preset(tmp_path):
     assert (tmp_path / "s.png").stat().st_size > 10_000
 
 
+def _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, *, atol, max_steps=None):
+    """The queue engine's Poincare samples of `y1` equal `simulate`'s at each speed, to
+    `atol` of their largest value."""
+    ds = sweep(
+        train,
+        "speed",
+        speeds,
+        lyapunov_periods=0,
+        max_period=2,
+        stepsize_controller=controller,
+        max_steps=max_steps,
+        **kw,
+    )
+    for i, v in enumerate(speeds):
+        r = jg.simulate(
+            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
+            stepsize_controller=controller,
+            max_steps=max_steps,
+            **kw,
+        )
+        y = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=atol * np.abs(y).max())
+
+
 def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
     """A spur pair with its exact (jumping) stiffness: the queue engine ends its steps on the
     jumps as `simulate` does (diffrax jump times), and the two agree to the tolerance."""
@@ -158,23 +182,7 @@ def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
     speeds = np.asarray([3000.0, 4000.0])
     kw = dict(transient_periods=30, kept_periods=4, samples_per_period=4)
     controller = diffrax.PIDController(rtol=1e-10, atol=1e-12)
-    ds = sweep(
-        train,
-        "speed",
-        speeds,
-        lyapunov_periods=0,
-        max_period=2,
-        stepsize_controller=controller,
-        **kw,
-    )
-    for i, v in enumerate(speeds):
-        r = jg.simulate(
-            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
-            stepsize_controller=controller,
-            **kw,
-        )
-        y = np.asarray(r.poincare_ys[:, 0])
-        np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=1e-7 * np.abs(y).max())
+    _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, atol=1e-7)
 
 
 def test_a_table_with_a_jump_sweeps_on_the_queue_engine_like_simulate():
@@ -200,25 +208,7 @@ def test_a_table_with_a_jump_sweeps_on_the_queue_engine_like_simulate():
     # a linear table has a slope kink at every row, which costs an adaptive solver steps
     controller = diffrax.PIDController(rtol=1e-9, atol=1e-11)
     speeds = np.asarray([3000.0, 3500.0])
-    ds = sweep(
-        train,
-        "speed",
-        speeds,
-        lyapunov_periods=0,
-        max_period=2,
-        stepsize_controller=controller,
-        max_steps=400_000,
-        **kw,
-    )
-    for i, v in enumerate(speeds):
-        r = jg.simulate(
-            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
-            stepsize_controller=controller,
-            max_steps=400_000,
-            **kw,
-        )
-        y = np.asarray(r.poincare_ys[:, 0])
-        np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=1e-6 * np.abs(y).max())
+    _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, atol=1e-6, max_steps=400_000)
 
 
 def test_a_train_whose_forcing_has_no_short_common_period():
