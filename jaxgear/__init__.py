@@ -184,6 +184,11 @@ from ._profile import (
     SpeedRamp as SpeedRamp,
 )
 from ._runup import (
+    AbstractRunUpOutput as AbstractRunUpOutput,
+    AccelerationOutput as AccelerationOutput,
+    BearingForceOutput as BearingForceOutput,
+    DTEOutput as DTEOutput,
+    MeshForceOutput as MeshForceOutput,
     RunUpResponse as RunUpResponse,
     RunUpSystem as RunUpSystem,
     load_runup as load_runup,

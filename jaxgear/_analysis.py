@@ -72,8 +72,12 @@ def bearing_forces(response: Response) -> Array:
     body, along the line of action (`y`) and along the axis (`z`), `k q + c dq/dt` of its
     bearings (the static part included). For a `HelicalPairDynamics` the bodies are the
     pinion and the gear; for a `GearTrain` its bodies in order."""
-    model = response.model
-    y = response.ys
+    return bearing_forces_at(response.model, response.ys)
+
+
+def bearing_forces_at(model, y: Array) -> Array:
+    """`bearing_forces` of the SI states `y` (`(..., state)`) of `model` (a pair or a
+    `GearTrain`), `(..., body, 2)`."""
     if hasattr(model, "support_matrices"):  # a GearTrain
         k, c = model.support_matrices()
         n_t, n = 2 * model.n_bodies, model.n_dof

@@ -48,6 +48,16 @@ def runup(
         Path | None,
         typer.Option(help="A torque profile: CSV, time (s) and input torque (N m) columns."),
     ] = None,
+    output: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--output",
+            help="What to save and analyse: dte, mesh_force, bearing_force, acceleration "
+            "(the housing-acceleration proxy); repeat the option or separate by commas. "
+            "Default: dte and mesh_force.",
+            show_default=False,
+        ),
+    ] = None,
     max_order: Annotated[
         float, typer.Option(min=1, help="Highest mesh order resolved and shown.")
     ] = 4.0,
@@ -68,9 +78,9 @@ def runup(
 
     A linear ramp --from A --to B over --duration T (or --profile FILE.csv) loads the pair
     or train with its torque (or --torque-profile). The mesh phase follows the rotation
-    angle. Writes the netCDF dataset (--out) and the figure (--plot): the order map with
-    the natural frequencies as lines order x speed = f_n, the spectrogram and the tracked
-    mesh orders against speed (docs/runup.md).
+    angle. Writes the netCDF dataset (--out) and the figures (--plot): for each --output
+    and channel, the order map with the natural frequencies as lines order x speed = f_n,
+    the spectrogram and the tracked mesh orders against speed (docs/runup.md).
     """
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
@@ -99,7 +109,16 @@ def runup(
     jax.config.update("jax_enable_x64", True)
     import diffrax
 
-    from ._runup import runup as run, save_runup
+    from ._runup import RUNUP_OUTPUTS, runup as run, save_runup
+
+    names = [n.strip() for o in output or ["dte,mesh_force"] for n in o.split(",") if n.strip()]
+    unknown = [n for n in names if n not in RUNUP_OUTPUTS]
+    if unknown or not names:
+        raise ValueError(
+            f"--output {', '.join(unknown) or '(none)'}: choose from {', '.join(RUNUP_OUTPUTS)}"
+        )
+    if len(set(names)) != len(names):
+        raise ValueError(f"--output: each output once, got {', '.join(names)}")
 
     model = _model(preset, config, overrides)
     meter = diffrax.NoProgressMeter() if quiet else _meter()
@@ -108,6 +127,7 @@ def runup(
         model,
         speed,
         torque=torque,
+        outputs=[RUNUP_OUTPUTS[n]() for n in names],
         max_order=max_order,
         window_revolutions=window_revolutions,
         overlap=overlap,
@@ -123,18 +143,34 @@ def runup(
         f"over {float(speed.duration):.6g} s: {ds.attrs['num_steps']} steps, solve "
         f"{ds.attrs['solve_seconds']:.1f} s, {elapsed:.1f} s in all"
     )
-    for k, z in enumerate(ds["mesh_order"].values):
-        tracked = ds["dte_tracked"].values[k]
-        for j, h in enumerate(ds["harmonic"].values[:3]):
-            i = int(tracked[:, j].argmax())
-            typer.echo(
-                f"mesh {k + 1} order {h} ({h * z:g}/rev): largest DTE amplitude "
-                f"{tracked[i, j] * 1e6:.4g} um at {ds['window_speed'].values[i]:.0f} rpm"
-            )
+    for name in names:
+        _summary(ds, name)
     typer.echo(f"wrote {out}")
     if plot is not None:
-        write_runup_figure(ds, plot)
-        typer.echo(f"wrote {plot}")
+        for path in write_runup_figure(ds, plot):
+            typer.echo(f"wrote {path}")
+
+
+def _summary(ds, name: str) -> None:
+    """The largest tracked amplitude of mesh orders 1 to 3 of each mesh in `name`."""
+    import numpy as np
+
+    from ._plot_runup import _scaled, channel_labels
+
+    tracked, unit = _scaled(ds, f"{name}_tracked")
+    speeds = ds["window_speed"].values
+    labels = channel_labels(ds, name)
+    per_mesh = ds[f"{name}_tracked"].ndim == 3
+    for k, z in enumerate(ds["mesh_order"].values):
+        for j, h in enumerate(ds["harmonic"].values[:3]):
+            # each mesh's own channel, or the largest over the channels
+            values = tracked[k, :, j][None] if per_mesh else tracked[:, :, k, j]
+            c, i = np.unravel_index(int(values.argmax()), values.shape)
+            where = "" if per_mesh else f" ({labels[c]})"
+            typer.echo(
+                f"mesh {k + 1} order {h} ({h * z:g}/rev): largest {name} amplitude "
+                f"{values[c, i]:.4g} {unit}{where} at {speeds[i]:.0f} rpm"
+            )
 
 
 def _meter():
@@ -147,26 +183,34 @@ def _meter():
     return diffrax.TqdmProgressMeter()
 
 
-def write_runup_figure(ds, path: Path, *, output: str = "dte") -> None:
-    """Draw the run-up figure of `ds` (each mesh's, stacked for a train) to `path`."""
+def write_runup_figure(ds, path: Path) -> list[Path]:
+    """Draw the run-up figures of `ds`, one for each stored output and channel: the first
+    output's first channel to `path`, the others to `NAME[.OUTPUT][.CHANNEL].SUFFIX` (the
+    output named unless it is the first, the channel unless it is the first: `.mesh2` for
+    mesh 2, `.1y` for body 1 along the line of action). **Returns:** the paths written."""
+    import re
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ._plot_runup import plot_runup
+    from ._plot_runup import channel_labels, plot_runup, stored_outputs
 
-    meshes = [int(m) for m in ds["mesh"].values]
-    if len(meshes) == 1:
-        fig = plot_runup(ds, output=output)
-        fig.savefig(path, dpi=130)
-        plt.close(fig)
-        return
+    path = Path(path)
     stem, suffix = path.with_suffix(""), path.suffix
-    fig = plot_runup(ds, output=output, mesh=meshes[0])
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    for m in meshes[1:]:
-        fig = plot_runup(ds, output=output, mesh=m)
-        fig.savefig(f"{stem}.mesh{m}{suffix}", dpi=130)
-        plt.close(fig)
+    written = []
+    outputs = stored_outputs(ds)
+    for n, output in enumerate(outputs):
+        per_mesh = ds[f"{output}_order_map"].dims[0] == "mesh"
+        for c, label in enumerate(channel_labels(ds, output)):
+            if per_mesh:
+                fig, tag = plot_runup(ds, output=output, mesh=int(label)), f"mesh{label}"
+            else:
+                fig, tag = plot_runup(ds, output=output, channel=label), label
+            parts = ([output] if n else []) + ([re.sub(r"[^A-Za-z0-9_-]", "", tag)] if c else [])
+            target = Path(".".join([str(stem), *parts]) + suffix)
+            fig.savefig(target, dpi=130)
+            plt.close(fig)
+            written.append(target)
+    return written

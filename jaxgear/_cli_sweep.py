@@ -131,7 +131,7 @@ def sweep(
     check_writable(plot, "--plot", figure=True)
     import jax
 
-    use_all_cores()
+    programs = use_all_cores()
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
@@ -192,6 +192,7 @@ def sweep(
         devices=devices,
         store=store,
         progress=not quiet,
+        program_cache=programs,
         **options,
     )
     elapsed = time.perf_counter() - t0
@@ -251,8 +252,8 @@ def plot(
     if ds.attrs.get("kind") == "runup":  # written by `jaxgear runup` (`_cli_runup.py`)
         from ._cli_runup import write_runup_figure
 
-        write_runup_figure(ds, out or dataset.with_suffix(".png"))
-        typer.echo(f"wrote {out or dataset.with_suffix('.png')}")
+        for path in write_runup_figure(ds, out or dataset.with_suffix(".png")):
+            typer.echo(f"wrote {path}")
         return
     if "parameter" not in ds.attrs or "motion" not in ds:
         raise ValueError(f"{dataset}: not a sweep dataset written by jaxgear sweep")

@@ -15,15 +15,19 @@ of the nondimensional system is the train's `omega_n` (it does not depend on spe
 equilibrium at the start speed and torque (the profile holds its first values before
 `t = 0`), so that the start transient has decayed when the profile begins; it ends its
 steps at the stiffness models' declared jumps and kinks and at the profile's kinks. It
-saves the mesh deflections and forces at uniform times and, separately, at the times
-where the input has turned by `1 / samples_per_revolution` of a revolution (the exact
-angle-domain signal: the inverse of the profile's integral, no interpolation).
+saves its outputs (`AbstractRunUpOutput`: the mesh deflections and forces by default, the
+bearing forces and a housing-acceleration proxy on request) at uniform times and,
+separately, at the times where the input has turned by `1 / samples_per_revolution` of a
+revolution (the exact angle-domain signal: the inverse of the profile's integral, no
+interpolation).
 """
 
+import abc
 import json
 import math
 import time as _time
 from collections.abc import Sequence
+from typing import ClassVar
 
 import diffrax
 import equinox as eqx
@@ -32,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from ._analysis import bearing_forces_at
 from ._model import HelicalPairDynamics
 from ._order_map import short_time_order_spectrum, spectrogram, tracked_orders, window_starts
 from ._profile import AbstractProfile
@@ -116,34 +121,152 @@ class RunUpSystem(eqx.Module):
         return self._loaded(tau)._rates(u, force, True)
 
 
+class AbstractRunUpOutput(eqx.Module):
+    """A signal that a run-up saves and analyses: SI values of some channels at a state.
+
+    **Class attributes:** `name` (the dataset's variable and the command line's
+    `--output`), `units`, `dim` (the dataset's channel dimension; `"mesh"`: one channel a
+    mesh, whose own harmonics are tracked).
+    """
+
+    name: ClassVar[str]
+    units: ClassVar[str]
+    dim: ClassVar[str]
+
+    @abc.abstractmethod
+    def channels(self, train: GearTrain) -> tuple[str, ...]:
+        """The channels' labels."""
+
+    @abc.abstractmethod
+    def __call__(self, train: GearTrain, run: RunUpSystem, tau, u) -> Array:
+        """The channels' values at nondimensional time `tau` and state `u`, `(channel,)`."""
+
+
+def _mesh_labels(train: GearTrain) -> tuple[str, ...]:
+    return tuple(str(k + 1) for k in range(train.n_meshes))
+
+
+class DTEOutput(AbstractRunUpOutput):
+    """Each mesh's dynamic transmission error (its deflection along the normal), m."""
+
+    name: ClassVar[str] = "dte"
+    units: ClassVar[str] = "m"
+    dim: ClassVar[str] = "mesh"
+
+    def channels(self, train):
+        return _mesh_labels(train)
+
+    def __call__(self, train, run, tau, u):
+        return run.mesh(tau, u)[0] * run.system.length_scale
+
+
+class MeshForceOutput(AbstractRunUpOutput):
+    """Each mesh's dynamic mesh force, N."""
+
+    name: ClassVar[str] = "mesh_force"
+    units: ClassVar[str] = "N"
+    dim: ClassVar[str] = "mesh"
+
+    def channels(self, train):
+        return _mesh_labels(train)
+
+    def __call__(self, train, run, tau, u):
+        return run.mesh(tau, u)[1] * run.system.force_scale
+
+
+class BearingForceOutput(AbstractRunUpOutput):
+    """The bearing forces of every body (`jaxgear.bearing_forces`: `k q + c dq/dt`, the
+    static part included), along the line of action (`y`) and the axis (`z`), N; the
+    channels `body:y`, `body:z` in the train's body order."""
+
+    name: ClassVar[str] = "bearing_force"
+    units: ClassVar[str] = "N"
+    dim: ClassVar[str] = "bearing"
+
+    def channels(self, train):
+        return tuple(f"{b}:{d}" for b in train.body_names() for d in "yz")
+
+    def __call__(self, train, run, tau, u):
+        return jnp.reshape(bearing_forces_at(train, run.system.to_si(u)), (-1,))
+
+
+class AccelerationOutput(AbstractRunUpOutput):
+    """The housing-acceleration proxy of `jaxgear.housing_acceleration`: the sum of the
+    bodies' bearing forces along the line of action over `housing_mass` (kg), m/s^2 (its
+    static part included; each order window removes its mean)."""
+
+    housing_mass: float = 20.0
+    name: ClassVar[str] = "acceleration"
+    units: ClassVar[str] = "m/s^2"
+    dim: ClassVar[str] = "housing"
+
+    def __check_init__(self):
+        if not (isinstance(self.housing_mass, (int, float)) and self.housing_mass > 0):
+            raise ValueError(f"housing_mass must be a positive number, got {self.housing_mass}")
+
+    def channels(self, train):
+        return ("housing",)
+
+    def __call__(self, train, run, tau, u):
+        force = bearing_forces_at(train, run.system.to_si(u))
+        return jnp.sum(force[:, 0], keepdims=True) / self.housing_mass
+
+
+RUNUP_OUTPUTS: dict[str, type[AbstractRunUpOutput]] = {
+    o.name: o for o in (DTEOutput, MeshForceOutput, BearingForceOutput, AccelerationOutput)
+}
+"""The run-up outputs by name (the command line's `--output`)."""
+DEFAULT_OUTPUTS = (DTEOutput(), MeshForceOutput())
+
+
+def _checked_outputs(outputs) -> tuple[AbstractRunUpOutput, ...]:
+    outputs = tuple(outputs)
+    bad = [o for o in outputs if not isinstance(o, AbstractRunUpOutput)]
+    if bad or not outputs:
+        raise ValueError(
+            "outputs must be one or more run-up outputs (DTEOutput(), MeshForceOutput(), "
+            f"BearingForceOutput(), AccelerationOutput()), got {outputs!r}"
+        )
+    names = [o.name for o in outputs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"each output once: got {', '.join(names)}")
+    return outputs
+
+
 class RunUpResponse(eqx.Module):
     """The saved response of `simulate_runup` (SI).
 
     **Fields:**
 
     - `ts`: uniform sample times, s, `(time,)`, from 0 to the profile's end.
-    - `dte`, `mesh_force`: mesh deflection (m) and force (N) at `ts`, `(time, mesh)`.
+    - `signals`: each output's values at `ts` by its name (`"dte"`, ...), `(time,
+      channel)`, SI.
     - `angle_ts`: the times at which the input has turned `k / samples_per_revolution`
       revolutions, `(angle,)`.
-    - `dte_angle`, `mesh_force_angle`: the same at `angle_ts`, `(angle, mesh)`.
+    - `angle_signals`: the same at `angle_ts`, `(angle, channel)`.
     - `result`, `num_steps`: the diffrax result code and the steps taken.
-    - `train`, `speed`, `torque`: what was solved. `samples_per_revolution`,
-      `samples_per_second`: static.
+    - `train`, `speed`, `torque`, `outputs`: what was solved and saved.
+    - static: `samples_per_revolution`, `samples_per_second`, `max_order` and
+      `window_revolutions` (as given to `simulate_runup`), `lead_in` (input-mesh
+      periods), `solver` (the solver and the step-size controller, as text).
     """
 
     ts: Float[Array, " time"]
-    dte: Float[Array, "time mesh"]
-    mesh_force: Float[Array, "time mesh"]
+    signals: dict[str, Float[Array, "time channel"]]
     angle_ts: Float[Array, " angle"]
-    dte_angle: Float[Array, "angle mesh"]
-    mesh_force_angle: Float[Array, "angle mesh"]
+    angle_signals: dict[str, Float[Array, "angle channel"]]
     result: diffrax.RESULTS
     num_steps: Int[Array, ""]
     train: GearTrain
     speed: AbstractProfile
     torque: AbstractProfile | None
+    outputs: tuple[AbstractRunUpOutput, ...]
     samples_per_revolution: int = eqx.field(static=True)
     samples_per_second: float = eqx.field(static=True)
+    max_order: float = eqx.field(static=True)
+    window_revolutions: int = eqx.field(static=True)
+    lead_in: float = eqx.field(static=True)
+    solver: str = eqx.field(static=True)
 
     @property
     def successful(self) -> Array:
@@ -175,9 +298,32 @@ def _jump_times(run: RunUpSystem, train: GearTrain, t0, t1, n_cycles: int) -> Ar
     return every * scale
 
 
+class _Plan(eqx.Module):
+    """The static settings of one run-up solve (host numbers)."""
+
+    outputs: tuple[AbstractRunUpOutput, ...]
+    n_time: int
+    n_angle: int
+    samples_per_revolution: int
+    samples_per_second: float
+    n_cycles: int
+    lead_in: float
+    max_order: float
+    window_revolutions: int
+    solver: diffrax.AbstractSolver
+    controller: diffrax.AbstractStepSizeController
+    max_steps: int
+
+
 @eqx.filter_jit
-def _solve(train, speed, torque, sizes, sample_rate, lead_in, solver, controller, max_steps, meter):
-    n_time, n_angle, n_per_rev, n_cycles = sizes
+def _solve(train, speed, torque, plan: _Plan, meter):
+    n_per_rev, sample_rate, lead_in = (
+        plan.samples_per_revolution,
+        plan.samples_per_second,
+        plan.lead_in,
+    )
+    controller = plan.controller
+    solver_text = f"{type(plan.solver).__name__}, {controller!r}"
     train = train.checked()
     run = RunUpSystem.from_train(train, speed, torque)
     dtype = train.speed.dtype
@@ -189,13 +335,12 @@ def _solve(train, speed, torque, sizes, sample_rate, lead_in, solver, controller
     if torque is not None:
         start = eqx.tree_at(lambda t: t.torque, start, torque.value(t0))
     u0 = run.system.to_nondimensional(start.static_equilibrium())
-    ts = jnp.minimum(jnp.arange(n_time, dtype=dtype) / sample_rate, t1)
-    revolutions = jnp.arange(n_angle, dtype=dtype) / n_per_rev
+    ts = jnp.minimum(jnp.arange(plan.n_time, dtype=dtype) / sample_rate, t1)
+    revolutions = jnp.arange(plan.n_angle, dtype=dtype) / n_per_rev
     angle_ts = jnp.minimum(speed.time_at_revolutions(revolutions), t1)
 
     def outputs(tau, u, args):
-        delta, force = run.mesh(tau, u)
-        return delta * run.system.length_scale, force * run.system.force_scale
+        return {o.name: o(train, run, tau, u) for o in plan.outputs}
 
     saveat = diffrax.SaveAt(
         subs=[
@@ -203,7 +348,7 @@ def _solve(train, speed, torque, sizes, sample_rate, lead_in, solver, controller
             diffrax.SubSaveAt(ts=angle_ts * scale, fn=outputs),
         ]
     )
-    jumps = _jump_times(run, train, t0, t1, n_cycles)
+    jumps = _jump_times(run, train, t0, t1, plan.n_cycles)
     if isinstance(controller, diffrax.AbstractAdaptiveStepSizeController) and not isinstance(
         controller, diffrax.ClipStepSizeController
     ):
@@ -211,32 +356,35 @@ def _solve(train, speed, torque, sizes, sample_rate, lead_in, solver, controller
     period = 1 / (run.orders[0] * start_speed / 60)
     solution = diffrax.diffeqsolve(
         diffrax.ODETerm(run),
-        solver,
+        plan.solver,
         t0=t0 * scale,
         t1=t1 * scale,
         dt0=period * scale / 64,
         y0=u0,
         saveat=saveat,
         stepsize_controller=controller,
-        max_steps=max_steps,
+        max_steps=plan.max_steps,
         progress_meter=meter,
         throw=False,
     )
-    (dte, force), (dte_a, force_a) = solution.ys
+    signals, angle_signals = solution.ys
     return RunUpResponse(
         ts=ts,
-        dte=dte,
-        mesh_force=force,
+        signals=signals,
         angle_ts=angle_ts,
-        dte_angle=dte_a,
-        mesh_force_angle=force_a,
+        angle_signals=angle_signals,
         result=solution.result,
         num_steps=solution.stats["num_steps"],
         train=train,
         speed=speed,
         torque=torque,
+        outputs=plan.outputs,
         samples_per_revolution=n_per_rev,
         samples_per_second=sample_rate,
+        max_order=plan.max_order,
+        window_revolutions=plan.window_revolutions,
+        lead_in=lead_in,
+        solver=solver_text,
     )
 
 
@@ -288,11 +436,38 @@ def _checked_profiles(train: GearTrain, speed, torque, window_revolutions: int):
     return revolutions, cycles
 
 
+def _plan(
+    train, speed, torque, outputs, max_order, samples_per_second, samples_per_revolution,
+    lead_in, window_revolutions, solver, controller, max_steps,
+) -> _Plan:  # fmt: skip
+    """The checked settings of one run (see `simulate_runup`)."""
+    _, cycles = _checked_profiles(train, speed, torque, window_revolutions)
+    rate, per_rev = _sampling(train, speed, max_order, samples_per_second, samples_per_revolution)
+    if not lead_in >= 0:
+        raise ValueError(f"lead_in must be >= 0 input-mesh periods, got {lead_in}")
+    n_cycles = math.ceil(cycles + lead_in) + 1
+    return _Plan(
+        outputs=_checked_outputs(outputs),
+        n_time=math.floor(float(speed.duration) * rate * (1 + 1e-12)) + 1,
+        n_angle=math.floor(float(speed.revolutions(speed.duration)) * per_rev * (1 + 1e-12)) + 1,
+        samples_per_revolution=per_rev,
+        samples_per_second=rate,
+        n_cycles=n_cycles,
+        lead_in=float(lead_in),
+        max_order=float(max_order),
+        window_revolutions=int(window_revolutions),
+        solver=solver,
+        controller=controller,
+        max_steps=STEPS_PER_CYCLE_LIMIT * n_cycles if max_steps is None else int(max_steps),
+    )
+
+
 def simulate_runup(
     model: HelicalPairDynamics | GearTrain,
     speed: AbstractProfile,
     *,
     torque: AbstractProfile | None = None,
+    outputs: Sequence[AbstractRunUpOutput] = DEFAULT_OUTPUTS,
     max_order: float = 4.0,
     samples_per_second: float | None = None,
     samples_per_revolution: int | None = None,
@@ -312,12 +487,15 @@ def simulate_runup(
     - `model`: a `HelicalPairDynamics` or a `GearTrain` (its `speed` is not used).
     - `speed`, `torque`: `AbstractProfile`s (`SpeedRamp`, `PiecewiseLinearProfile`,
       `CallableProfile`, `ConstantProfile`).
+    - `outputs`: what to save (`AbstractRunUpOutput`s, each once): `DTEOutput()`,
+      `MeshForceOutput()` (the default), `BearingForceOutput()`, `AccelerationOutput()`.
     - `max_order`: the highest mesh order to resolve (of the fastest mesh); sets the
       default sampling (2.5 samples a period of that order).
     - `samples_per_second`: uniform time samples a second. `samples_per_revolution`:
       angle samples a revolution of the input (static).
     - `lead_in`: input-mesh periods solved at the start speed before `t = 0`.
-    - `window_revolutions`: only checked here (the profile must cover one window).
+    - `window_revolutions`: checked here (the profile must cover one window) and kept as
+      the default of `runup_dataset`.
     - `solver`, `stepsize_controller`, `max_steps`, `progress_meter`: diffrax's (default
       `Dopri8`, PID at `rtol = 1e-8`, `STEPS_PER_CYCLE_LIMIT` a mesh cycle, none).
     - `throw`: raise `SimulationError` if the solver fails; else see `result`.
@@ -325,33 +503,15 @@ def simulate_runup(
     **Returns:** a `RunUpResponse`.
 
     **Raises:** `ValueError` for a profile that reaches zero or negative speed, a duration
-    shorter than one input-mesh period or one order window, or sampling too coarse for
-    `max_order`; `SimulationError` as above.
+    shorter than one input-mesh period or one order window, sampling too coarse for
+    `max_order`, or outputs that are not run-up outputs; `SimulationError` as above.
     """
     train = as_train(model)
-    _, cycles = _checked_profiles(train, speed, torque, window_revolutions)
-    rate, per_rev = _sampling(train, speed, max_order, samples_per_second, samples_per_revolution)
-    if not lead_in >= 0:
-        raise ValueError(f"lead_in must be >= 0 input-mesh periods, got {lead_in}")
-    duration = float(speed.duration)
-    revolutions = float(speed.revolutions(speed.duration))
-    n_time = math.floor(duration * rate * (1 + 1e-12)) + 1
-    n_angle = math.floor(revolutions * per_rev * (1 + 1e-12)) + 1
-    n_cycles = math.ceil(cycles + lead_in) + 1
-    if max_steps is None:
-        max_steps = STEPS_PER_CYCLE_LIMIT * n_cycles
-    response = _solve(
-        train,
-        speed,
-        torque,
-        (n_time, n_angle, per_rev, n_cycles),
-        rate,
-        float(lead_in),
-        solver,
-        stepsize_controller,
-        max_steps,
-        progress_meter,
-    )
+    plan = _plan(
+        train, speed, torque, outputs, max_order, samples_per_second, samples_per_revolution,
+        lead_in, window_revolutions, solver, stepsize_controller, max_steps,
+    )  # fmt: skip
+    response = _solve(train, speed, torque, plan, progress_meter)
     if throw and not bool(np.all(np.asarray(response.successful))):
         raise SimulationError(
             f"the run-up solve failed ({response.result}) at {train.describe()} after "
@@ -383,10 +543,10 @@ def _spectra(response: RunUpResponse, tracked, centre_rev, frame_t, statics) -> 
     }
     if response.torque is not None:
         out["torque"] = response.torque.value(ts)
-    for name in ("dte", "mesh_force"):
-        x_t = getattr(response, name).T  # (mesh, sample)
-        x_a = getattr(response, f"{name}_angle").T
-        windows = dict(window_revolutions=window_revolutions, overlap=overlap)
+    windows = dict(window_revolutions=window_revolutions, overlap=overlap)
+    for name in response.signals:
+        x_t = response.signals[name].T  # (channel, sample)
+        x_a = response.angle_signals[name].T
         out["orders"], _, out[f"{name}_order_map"] = short_time_order_spectrum(
             x_a, per_rev, **windows
         )
@@ -398,16 +558,56 @@ def _spectra(response: RunUpResponse, tracked, centre_rev, frame_t, statics) -> 
     return out
 
 
+def _output_variables(output: AbstractRunUpOutput, spectra: dict, n_mesh: int, n_windows: int):
+    """The dataset's variables of one output: its signals, order map, tracked orders and
+    spectrogram."""
+    name, unit, dim = output.name, output.units, output.dim
+    attrs = {"units": unit, **{k: v for k, v in vars(output).items() if not k.startswith("_")}}
+    track = spectra[f"{name}_tracked"]
+    track = track.reshape(track.shape[0], n_windows, n_mesh, -1)
+    if dim == "mesh":  # each mesh's own harmonics
+        track = np.stack([track[k, :, k, :] for k in range(n_mesh)])
+        tracked = ((dim, "window", "harmonic"), track, {**attrs, "long_name": (
+            f"amplitude of each mesh's harmonics of its {name}")})  # fmt: skip
+    else:
+        tracked = ((dim, "window", "mesh", "harmonic"), track, {**attrs, "long_name": (
+            f"amplitude of each mesh's harmonics in each {dim} channel's {name}")})  # fmt: skip
+    return {
+        name: ((dim, "time"), spectra[name], attrs),
+        f"{name}_angle": (
+            (dim, "revolution"),
+            spectra[f"{name}_angle"],
+            {**attrs, "long_name": f"{name} sampled uniformly in input angle"},
+        ),
+        f"{name}_order_map": (
+            (dim, "window", "order"),
+            spectra[f"{name}_order_map"],
+            {**attrs, "long_name": f"{name} amplitude against input shaft order"},
+        ),
+        f"{name}_tracked": tracked,
+        f"{name}_spectrogram": (
+            (dim, "frame", "frequency"),
+            spectra[f"{name}_spectrogram"],
+            {**attrs, "long_name": f"{name} amplitude against frequency"},
+        ),
+    }
+
+
 def runup_dataset(
     response: RunUpResponse,
     *,
-    max_order: float = 4.0,
-    window_revolutions: int = 8,
+    window_revolutions: int | None = None,
     overlap: float = 0.5,
     spectrogram_window: int | None = None,
     attrs: dict | None = None,
 ):
-    """The order analysis of a run-up as an `xarray.Dataset` (see `runup`)."""
+    """The order analysis of a run-up as an `xarray.Dataset` (see `runup`).
+
+    **Arguments:** `response` (`simulate_runup`'s); `window_revolutions`: input
+    revolutions per order window (default: the response's); `overlap`: the fraction of a
+    window (and of a spectrogram frame) shared with the next, in `[0, 1)`;
+    `spectrogram_window`: samples a frame (default about 300 frames at half overlap);
+    `attrs`: more attributes."""
     import xarray as xr
 
     from ._sweep import model_attributes, model_fingerprint
@@ -415,6 +615,9 @@ def runup_dataset(
 
     train = response.train
     per_rev = response.samples_per_revolution
+    max_order = response.max_order
+    if window_revolutions is None:
+        window_revolutions = response.window_revolutions
     orders_m = np.asarray([float(o) for o in train.mesh_orders()])
     n_mesh = orders_m.size
     harmonics = np.arange(1, math.floor(max_order) + 1)
@@ -439,30 +642,11 @@ def runup_dataset(
     )
     spectra = jax.tree_util.tree_map(np.asarray, spectra)
     data = {}
-    for name, unit in (("dte", "m"), ("mesh_force", "N")):
-        track = spectra[f"{name}_tracked"].reshape(n_mesh, starts.size, n_mesh, harmonics.size)
-        track = np.stack([track[k, :, k, :] for k in range(n_mesh)])  # each mesh's own
-        data[name] = (("mesh", "time"), spectra[name], {"units": unit})
-        data[f"{name}_angle"] = (
-            ("mesh", "revolution"),
-            spectra[f"{name}_angle"],
-            {"units": unit, "long_name": f"{name} sampled uniformly in input angle"},
-        )
-        data[f"{name}_order_map"] = (
-            ("mesh", "window", "order"),
-            spectra[f"{name}_order_map"],
-            {"units": unit, "long_name": f"{name} amplitude against input shaft order"},
-        )
-        data[f"{name}_tracked"] = (
-            ("mesh", "window", "harmonic"),
-            track,
-            {"units": unit, "long_name": f"amplitude of each mesh's harmonics of its {name}"},
-        )
-        data[f"{name}_spectrogram"] = (
-            ("mesh", "frame", "frequency"),
-            spectra[f"{name}_spectrogram"],
-            {"units": unit, "long_name": f"{name} amplitude against frequency"},
-        )
+    coords = {}
+    for output in response.outputs:
+        data.update(_output_variables(output, spectra, n_mesh, starts.size))
+        if output.dim != "mesh":
+            coords[output.dim] = (output.dim, np.asarray(output.channels(train)))
     orders, freqs, centre_t = spectra["orders"], spectra["frequencies"], spectra["window_time"]
     f_n = spectra["natural_frequency"]
     data["speed"] = (("time",), spectra["speed"], {"units": "rpm"})
@@ -485,7 +669,7 @@ def runup_dataset(
         {"units": "rpm", "long_name": "input speed at the frame's centre"},
     )
     data["natural_frequency"] = (("mode",), f_n, {"units": "Hz"})
-    coords = {
+    coords |= {
         "time": ("time", ts, {"units": "s"}),
         "revolution": ("revolution", np.arange(angle_ts.size) / per_rev, {"units": "rev"}),
         "window": ("window", np.arange(starts.size)),
@@ -508,6 +692,7 @@ def runup_dataset(
         "kind": "runup",
         "jaxgear_version": jaxgear_version(),
         "profiles": json.dumps(profile, sort_keys=True),
+        "outputs": ",".join(o.name for o in response.outputs),
         "samples_per_revolution": per_rev,
         "samples_per_second": rate,
         "window": "periodic Hann, mean removed, amplitude-corrected",
@@ -517,6 +702,8 @@ def runup_dataset(
         "spectrogram_window_samples": spectrogram_window,
         "spectrogram_resolution_hz": rate / spectrogram_window,
         "max_order": max_order,
+        "solver": response.solver,
+        "lead_in_mesh_periods": response.lead_in,
         "num_steps": int(response.num_steps),
         "successful": int(bool(response.successful)),
         "model_fingerprint": model_fingerprint(train),
@@ -542,68 +729,41 @@ def runup(
     model: HelicalPairDynamics | GearTrain,
     speed: AbstractProfile,
     *,
-    torque: AbstractProfile | None = None,
-    max_order: float = 4.0,
-    samples_per_second: float | None = None,
-    samples_per_revolution: int | None = None,
-    window_revolutions: int = 8,
     overlap: float = 0.5,
     spectrogram_window: int | None = None,
-    lead_in: float = 200.0,
-    solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
-    max_steps: int | None = None,
-    progress_meter: diffrax.AbstractProgressMeter = diffrax.NoProgressMeter(),
-    throw: bool = True,
+    **options,
 ):
     """A run-up and its order analysis: one adaptive solve over the profile
     (`simulate_runup`), the signals resampled to the input angle, the short-time order
     spectrum (`short_time_order_spectrum`: periodic Hann windows of `window_revolutions`
     input revolutions, `overlap` shared), the amplitude of each mesh's harmonics
     `1..floor(max_order)` per window (`tracked_orders`) against the speed at the window's
-    centre, and the spectrogram (`spectrogram`), for the DTE and the mesh force.
+    centre, and the spectrogram (`spectrogram`), for each output (default the DTE and the
+    mesh force).
 
-    **Arguments:** as `simulate_runup`, and `overlap` (in `[0, 1)`) and
-    `spectrogram_window` (samples; default about 300 frames).
+    **Arguments:** `model`, `speed` and the keyword `options` (`torque`, `outputs`,
+    `max_order`, `samples_per_second`, `samples_per_revolution`, `window_revolutions`,
+    `lead_in`, `solver`, `stepsize_controller`, `max_steps`, `progress_meter`, `throw`):
+    as `simulate_runup`. `overlap`, `spectrogram_window`: as `runup_dataset`.
 
-    **Returns:** an `xarray.Dataset` with `speed(time)`, `dte(mesh, time)`,
-    `mesh_force(mesh, time)`, their angle-domain signals `*_angle(mesh, revolution)`,
-    order maps `*_order_map(mesh, window, order)`, tracked amplitudes
-    `*_tracked(mesh, window, harmonic)` with `window_speed(window)`, spectrograms
-    `*_spectrogram(mesh, frame, frequency)` with `frame_speed(frame)`, the linear
-    `natural_frequency(mode)`, and provenance attributes (the model, the profiles, the
-    windows, the solver's steps). Save it with `save_runup`.
+    **Returns:** an `xarray.Dataset` with `speed(time)`; for each output `X` (`dte`,
+    `mesh_force`, `bearing_force`, `acceleration`) on its channel dimension `C` (`mesh`,
+    `bearing`, `housing`): `X(C, time)`, its angle-domain signal `X_angle(C, revolution)`,
+    order map `X_order_map(C, window, order)`, tracked amplitudes `X_tracked(mesh,
+    window, harmonic)` (each mesh's own harmonics) or `X_tracked(C, window, mesh,
+    harmonic)` (every mesh's, for the other outputs) with `window_speed(window)`,
+    spectrogram `X_spectrogram(C, frame, frequency)` with `frame_speed(frame)`; the
+    linear `natural_frequency(mode)`, and provenance attributes (the model, the profiles,
+    the outputs, the windows, the solver's steps). Save it with `save_runup`.
     """
     started = _time.perf_counter()
-    response = simulate_runup(
-        model,
-        speed,
-        torque=torque,
-        max_order=max_order,
-        samples_per_second=samples_per_second,
-        samples_per_revolution=samples_per_revolution,
-        lead_in=lead_in,
-        window_revolutions=window_revolutions,
-        solver=solver,
-        stepsize_controller=stepsize_controller,
-        max_steps=max_steps,
-        progress_meter=progress_meter,
-        throw=throw,
-    )
-    response.dte.block_until_ready()
-    solve_seconds = _time.perf_counter() - started
+    response = simulate_runup(model, speed, **options)
+    jax.block_until_ready(response.signals)
     return runup_dataset(
         response,
-        max_order=max_order,
-        window_revolutions=window_revolutions,
         overlap=overlap,
         spectrogram_window=spectrogram_window,
-        attrs={
-            "solver": type(solver).__name__,
-            "stepsize_controller": repr(stepsize_controller),
-            "lead_in_mesh_periods": lead_in,
-            "solve_seconds": solve_seconds,
-        },
+        attrs={"solve_seconds": _time.perf_counter() - started},
     )
 
 
@@ -612,6 +772,7 @@ def simulate_runups(
     speeds: Sequence[AbstractProfile],
     *,
     torques: Sequence[AbstractProfile | None] | None = None,
+    outputs: Sequence[AbstractRunUpOutput] = DEFAULT_OUTPUTS,
     max_order: float = 4.0,
     samples_per_second: float | None = None,
     samples_per_revolution: int | None = None,
@@ -626,7 +787,7 @@ def simulate_runups(
     options; values such as backlash or damping differ) and so must the profiles (the
     same kind, as many nodes). Each run is sampled as `simulate_runup` would sample it
     with the common rates (the densest run's); the shorter runs are cut to their own
-    length.
+    length. The keywords are `simulate_runup`'s.
 
     **Returns:** a `RunUpResponse` per run.
     """
@@ -642,57 +803,58 @@ def simulate_runups(
             f"{len(models)}, {len(speeds)}, {len(torques)}"
         )
     trains = [as_train(m) for m in models]
-    sizes = []
-    for train, speed, torque in zip(trains, speeds, torques, strict=True):
-        _, cycles = _checked_profiles(train, speed, torque, window_revolutions)
-        sizes.append(
-            (
-                cycles,
-                *_sampling(train, speed, max_order, samples_per_second, samples_per_revolution),
-            )
-        )
-    rate = max(s[1] for s in sizes)
-    per_rev = max(s[2] for s in sizes)
-    durations = [float(s.duration) for s in speeds]
-    revolutions = [float(s.revolutions(s.duration)) for s in speeds]
-    n_times = [math.floor(d * rate * (1 + 1e-12)) + 1 for d in durations]
-    n_angles = [math.floor(r * per_rev * (1 + 1e-12)) + 1 for r in revolutions]
-    n_cycles = math.ceil(max(s[0] for s in sizes) + lead_in) + 1
-    if max_steps is None:
-        max_steps = STEPS_PER_CYCLE_LIMIT * n_cycles
+    runs = list(zip(trains, speeds, torques, strict=True))
+
+    def plans(rate, per_rev):
+        return [
+            _plan(
+                train,
+                speed,
+                torque,
+                outputs,
+                max_order,
+                rate,
+                per_rev,
+                lead_in,
+                window_revolutions,
+                solver,
+                stepsize_controller,
+                max_steps,
+            )  # fmt: skip
+            for train, speed, torque in runs
+        ]
+
+    alone = plans(samples_per_second, samples_per_revolution)
+    each = plans(
+        max(p.samples_per_second for p in alone), max(p.samples_per_revolution for p in alone)
+    )
+    plan = eqx.tree_at(
+        lambda p: (p.n_time, p.n_angle, p.n_cycles, p.max_steps),
+        each[0],
+        tuple(
+            max(getattr(p, f) for p in each) for f in ("n_time", "n_angle", "n_cycles", "max_steps")
+        ),
+    )
     stack = lambda items: jax.tree_util.tree_map(lambda *x: jnp.stack(x), *items)  # noqa: E731
     batch = (stack(trains), stack(speeds), None if torques[0] is None else stack(torques))
 
     @eqx.filter_vmap
     def solve(train, speed, torque):
-        return _solve(
-            train,
-            speed,
-            torque,
-            (max(n_times), max(n_angles), per_rev, n_cycles),
-            rate,
-            float(lead_in),
-            solver,
-            stepsize_controller,
-            max_steps,
-            diffrax.NoProgressMeter(),
-        )
+        return _solve(train, speed, torque, plan, diffrax.NoProgressMeter())
 
     out = solve(*batch)
     responses = []
-    for i in range(n):
+    for i, p in enumerate(each):
         one = jax.tree_util.tree_map(lambda x, i=i: x[i] if eqx.is_array(x) else x, out)
-        cut_t, cut_a = slice(0, n_times[i]), slice(0, n_angles[i])
+        cut = lambda tree, k: jax.tree_util.tree_map(lambda x: x[:k], tree)  # noqa: E731
         one = eqx.tree_at(
-            lambda r: (r.ts, r.dte, r.mesh_force, r.angle_ts, r.dte_angle, r.mesh_force_angle),
+            lambda r: (r.ts, r.signals, r.angle_ts, r.angle_signals),
             one,
             (
-                one.ts[cut_t],
-                one.dte[cut_t],
-                one.mesh_force[cut_t],
-                one.angle_ts[cut_a],
-                one.dte_angle[cut_a],
-                one.mesh_force_angle[cut_a],
+                one.ts[: p.n_time],
+                cut(one.signals, p.n_time),
+                one.angle_ts[: p.n_angle],
+                cut(one.angle_signals, p.n_angle),
             ),
         )
         responses.append(one)
