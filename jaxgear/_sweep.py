@@ -25,9 +25,9 @@ import functools
 import hashlib
 import json
 import math
+import os
 import re
 import sys
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, Literal
@@ -715,8 +715,8 @@ def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has
     return outs, carry, carry_ok
 
 
-@eqx.filter_jit
-def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
+def _chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
+    """The compiled chunk: `_block` over `n_devices` devices (`jax.shard_map`)."""
     TRACE_COUNT[0] += 1
     body = lambda b, v, r, c, ck, y, h: _block(b, parameters, numerics, v, r, c, ck, y, h)
     if n_devices > 1:
@@ -731,6 +731,29 @@ def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, ca
             check_vma=False,
         )
     return body(base, values, restart, carry, carry_ok, y0, has_y0)
+
+
+_run_chunk = eqx.filter_jit(_chunk)
+
+
+def _chunk_program(programs, base, parameters, numerics, n_devices, arrays):
+    """The chunk compiled for `arrays` (values, restart, carry, carry_ok, y0, has_y0),
+    from `programs` (a `ProgramCache`), which keeps it for a later process; called as
+    `_run_chunk`. `None` when the chunk's static parts have no reliable name (a function
+    among them): it is then traced as usual."""
+    from ._programs import describes_reliably
+
+    leaves, treedef = jax.tree_util.tree_flatten(base)
+    key = repr((str(treedef), parameters, numerics, n_devices))
+    if not describes_reliably(key):
+        return None
+
+    def flat(leaves, *arrays):
+        model = jax.tree_util.tree_unflatten(treedef, leaves)
+        return _chunk(model, parameters, numerics, n_devices, *arrays)
+
+    compiled = programs.compiled("sweep_chunk", key, flat, leaves, *arrays)
+    return lambda base, *arrays: compiled(jax.tree_util.tree_leaves(base), *arrays)
 
 
 # ----------------------------------------------------------------------------------------
@@ -834,35 +857,43 @@ def _continuation_plan(
 
 
 class Progress:
-    """Points done and the rate, on one line of `stream` (stderr by default); uses tqdm
-    if it is installed and `tqdm=True`."""
+    """A progress bar of the points done on `stream` (stderr by default), with the rate,
+    the time taken and the time left (`rich.progress`; on a stream that is not a terminal,
+    one line when it closes)."""
 
     def __init__(self, total: int, *, done: int = 0, stream=None, label: str = "sweep"):
-        self.total, self.done, self.start_done = total, done, done
-        self.stream = sys.stderr if stream is None else stream
-        self.label = label
-        self.t0 = time.perf_counter()
-        self._show()
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress as Bar,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        resumed = f" ({done} from store)" if done else ""
+        self._bar = Bar(
+            TextColumn(f"{label}{resumed}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("points, {task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+            console=Console(file=sys.stderr if stream is None else stream),
+        )
+        self._task = self._bar.add_task(label, total=total, completed=done, rate="")
+        self._bar.start()
 
     def update(self, n: int) -> None:
-        self.done += n
-        self._show()
-
-    def _show(self) -> None:
-        elapsed = time.perf_counter() - self.t0
-        new = self.done - self.start_done
-        rate = new / elapsed if elapsed > 0 and new else 0.0
-        eta = (self.total - self.done) / rate if rate else float("nan")
-        resumed = f" ({self.start_done} from store)" if self.start_done else ""
-        text = f"\r{self.label}: {self.done}/{self.total} points{resumed}"
-        if rate:
-            text += f", {rate:.3g} points/s, {elapsed:.1f} s, eta {eta:.0f} s"
-        self.stream.write(text + " " * 4)
-        self.stream.flush()
+        """`n` more points done."""
+        self._bar.advance(self._task, n)
+        speed = self._bar.tasks[0].speed
+        self._bar.update(self._task, rate=f"{speed:.3g} points/s" if speed else "")
 
     def close(self) -> None:
-        self.stream.write("\n")
-        self.stream.flush()
+        self._bar.stop()
 
 
 # ----------------------------------------------------------------------------------------
@@ -960,6 +991,7 @@ def sweep(
     progress: bool | Callable[[int, int], None] = False,
     process_index: int | None = None,
     process_count: int | None = None,
+    program_cache: str | os.PathLike | None = None,
 ):
     """Sweep one model parameter (or a grid of two) and analyse the motion at each point.
 
@@ -1019,6 +1051,11 @@ def sweep(
       With several processes a store is required; each process computes chunks
       `process_index::process_count` and the dataset is assembled once all are in the
       store (every process waits for it). Independent mode only.
+    - `program_cache`: a directory where the compiled chunk program is kept
+      (`jaxgear._programs.ProgramCache`), so that a later process running a sweep of the
+      same shape and options loads it instead of tracing and compiling it again (the CLI
+      uses `JAXGEAR_CACHE`). Default none: the chunk is traced in every process (JAX's
+      persistent compilation cache, where it is enabled, still skips compiling it).
 
     **Returns:** an `xarray.Dataset` (see `docs/sweeps.md` for its variables).
 
@@ -1026,6 +1063,7 @@ def sweep(
     or not finite, values the model refuses, or a store that holds another sweep, was
     written by another version or is in use.
     """
+    from ._programs import ProgramCache
     from ._sweep_store import SweepStore
 
     parameters = [parse_parameter(model, parameter)]
@@ -1193,6 +1231,7 @@ def sweep(
             progress,
             process_index,
             process_count,
+            None if program_cache is None else ProgramCache(program_cache),
         )
     finally:
         if store is not None:
@@ -1213,8 +1252,10 @@ def _compute(
     progress,
     process_index,
     process_count,
+    programs=None,
 ):
-    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts."""
+    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts. The
+    chunk program comes from `programs` (a `ProgramCache`) when it is given."""
     lanes = plan.index.shape[2]
     kept_per_chunk = plan.keep.reshape(plan.n_chunks, -1).sum(1)
     total = int(kept_per_chunk.sum())
@@ -1230,6 +1271,7 @@ def _compute(
     carry_ok = np.zeros(lanes, dtype=bool)
     base = jax.tree_util.tree_map(jnp.asarray, model)
     params = tuple(parameters)
+    run = None
     try:
         for k in mine:
             if k in have:
@@ -1240,18 +1282,13 @@ def _compute(
                 continue
             values = jnp.asarray(grid_values[plan.index[k]])  # (steps, lanes, p)
             restart = jnp.asarray(plan.restart[k])
-            outs, carry_j, carry_ok_j = _run_chunk(
-                base,
-                params,
-                numerics,
-                n_devices,
-                values,
-                restart,
-                jnp.asarray(carry),
-                jnp.asarray(carry_ok),
-                jnp.asarray(y0),
-                jnp.asarray(has_y0),
-            )
+            arrays = (values, restart, jnp.asarray(carry), jnp.asarray(carry_ok))
+            arrays += (jnp.asarray(y0), jnp.asarray(has_y0))
+            if run is None:  # the compiled chunk, from `programs` if it is given
+                if programs is not None:
+                    run = _chunk_program(programs, base, params, numerics, n_devices, arrays)
+                run = run or (lambda b, *a: _run_chunk(b, params, numerics, n_devices, *a))
+            outs, carry_j, carry_ok_j = run(base, *arrays)
             chunk = {key: np.asarray(v) for key, v in outs.items()}
             carry, carry_ok = np.asarray(carry_j), np.asarray(carry_ok_j)
             chunk["_carry"], chunk["_carry_ok"] = carry, carry_ok

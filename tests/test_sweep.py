@@ -117,6 +117,18 @@ def test_second_sweep_does_not_recompile(speed_sweep, model):
     assert not np.allclose(other["poincare_y1"].values, speed_sweep["poincare_y1"].values)
 
 
+def test_a_kept_chunk_program_gives_the_same_sweep_without_tracing(speed_sweep, model, tmp_path):
+    speeds = np.linspace(3000.0, 16000.0, 5)
+    kw = dict(outputs=("y1", "dte", "dx"), program_cache=tmp_path, **QUICK)
+    first = sweep(model, "speed", speeds, **kw)
+    assert len(list(tmp_path.glob("sweep_chunk-*.pickle"))) == 1
+    before = _sweep.TRACE_COUNT[0]
+    again = sweep(model, "speed", speeds, **kw)  # loads it from the directory, as a new process
+    assert _sweep.TRACE_COUNT[0] == before
+    for ds in (first, again):
+        xr.testing.assert_identical(ds, speed_sweep)
+
+
 def test_points_equal_simulate(speed_sweep, model):
     for i in (0, 3):
         point = eqx_set(model, "speed", float(speed_sweep["speed"][i]))
