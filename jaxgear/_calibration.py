@@ -44,7 +44,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._screening import DesignPoints, Horizon, Queue, evaluate_points
-from ._sweep import DTE_ORDERS, MOTION_NAMES, MOTION_PERIODIC, _check_values, parse_parameter
+from ._sweep import (
+    DTE_ORDERS,
+    MOTION_NAMES,
+    MOTION_PERIODIC,
+    _check_values,
+    parse_parameter,
+    set_parameters,
+)
 
 
 CURVE_OUTPUTS = (
@@ -1025,12 +1032,10 @@ def _sensitivity_candidates(problem, best: np.ndarray) -> np.ndarray:
 def _with_inputs(model, problem, values, at):
     """`model` with the unknowns set to `values (unknown,)` (traceable) and the held
     values `at` set."""
-    for u, v in zip(problem.unknowns, values, strict=True):
-        model = parse_parameter(model, u.name).set(model, v)
-    for name, v in at.items():
-        if name != "speed":
-            model = parse_parameter(model, name).set(model, jnp.asarray(v))
-    return model
+    held = [(name, jnp.asarray(v)) for name, v in at.items() if name != "speed"]
+    names = [u.name for u in problem.unknowns] + [name for name, _ in held]
+    parameters = [parse_parameter(model, name) for name in names]
+    return set_parameters(model, parameters, [*values, *(v for _, v in held)])
 
 
 _ORBIT_MEASURES = (

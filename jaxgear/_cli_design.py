@@ -46,9 +46,17 @@ def parse_speeds(text: str) -> list[float]:
     return speeds
 
 
+def _field(name: str) -> str:
+    """The field a design variable names: `"backlash"` of `"meshes[1].backlash"`, and the
+    mesh damping ratio under either of its names."""
+    field = name.rpartition(".")[2].strip()
+    return "mesh_damping_ratio" if field == "damping_ratio" and "meshes[" in name else field
+
+
 def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[float]]:
-    """Bounds of each varied name: `DEFAULT_BOUNDS`, overridden by `name=low:high` items
-    (SI; a `deg` suffix for angles)."""
+    """Bounds of each varied name: `DEFAULT_BOUNDS` (by the field, so that a train's
+    `meshes[1].backlash` has the backlash's), overridden by `name=low:high` items (SI; a
+    `deg` suffix for angles)."""
     from ._config import _parse_angle
 
     given = {}
@@ -62,8 +70,8 @@ def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[
     for name in names:
         if name in given:
             lo, hi = given[name]
-        elif name in DEFAULT_BOUNDS:
-            lo, hi = DEFAULT_BOUNDS[name]
+        elif _field(name) in DEFAULT_BOUNDS:
+            lo, hi = DEFAULT_BOUNDS[_field(name)]
         else:
             raise ValueError(f"no default bounds for {name!r}: give --bounds {name}=LOW:HIGH")
         lower.append(lo)
@@ -72,8 +80,54 @@ def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[
 
 
 def _show(name: str, value: float) -> str:
-    unit, factor = _UNITS.get(name, ("", 1.0))
+    unit, factor = _UNITS.get(_field(name), ("", 1.0))
     return f"{value * factor:.5g} {unit}".rstrip()
+
+
+def _design_model(preset, config, overrides):
+    """The model to design (a pair, or a train for a source with `[[meshes]]`) and, for a
+    train, the numerics its file gives in section periods: the orbit solves'
+    `transient_periods` and `samples_per_period`, and the screening's `horizon`.
+
+    **Raises:** `ValueError` for a model without the smooth dead zone that derivatives
+    need."""
+    from ._train_config import is_train_source
+
+    if not is_train_source(preset, config):
+        from ._config import config_from_options
+        from ._dynamics_config import dynamics_from_config
+
+        model = dynamics_from_config(config_from_options(preset, config, overrides))
+        if model.dead_zone != "smooth":
+            raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
+        return model, {}
+    from ._screening import Horizon
+    from ._train import SmoothDeadZone
+    from ._train_config import load_train_config, train_from_config
+
+    cfg = load_train_config(preset, config, overrides or [])
+    model = train_from_config(cfg)
+    exact = [k for k, m in enumerate(model.meshes) if not isinstance(m.contact, SmoothDeadZone)]
+    if exact:
+        raise ValueError(
+            f"optimize needs the smooth dead zone on every mesh (--set "
+            f"meshes[{exact[0]}].dead_zone=smooth)"
+        )
+    transient = int(cfg.get("transient_periods", 8))
+    kept = int(cfg.get("kept_periods", 8))
+    samples = int(cfg.get("samples_per_period", 16 * model.section_mesh_periods))
+    horizon = Horizon(
+        transient=transient,
+        kept=kept,
+        samples_per_period=samples,
+        lyapunov=int(cfg.get("lyapunov_periods", 4)),
+        lyapunov_transient=1,
+    )
+    return model, {
+        "transient_periods": transient,
+        "samples_per_period": samples,
+        "horizon": horizon,
+    }
 
 
 def optimize(
@@ -118,9 +172,19 @@ def optimize(
         float | None, typer.Option(help="Penalise a pinion axial bearing force above this, N.")
     ] = None,
     transient_periods: Annotated[
-        int, typer.Option(help="Mesh periods simulated to start the orbit solves.")
-    ] = 300,
-    samples_per_period: Annotated[int, typer.Option(help="Samples per mesh period.")] = 32,
+        int | None,
+        typer.Option(
+            help="Periods simulated to start the orbit solves (default 300 mesh periods; "
+            "for a train its file's transient_periods, in section periods)."
+        ),
+    ] = None,
+    samples_per_period: Annotated[
+        int | None,
+        typer.Option(
+            help="Samples per period (default 32 a mesh period; for a train its file's "
+            "samples_per_period a section period)."
+        ),
+    ] = None,
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="Write the history (JSON).")
     ] = None,
@@ -145,10 +209,9 @@ def optimize(
     import numpy as np
     import optax
 
-    from ._config import config_from_options
     from ._design import DesignSpace, max_axial_force as axial_limit, optimize as run
-    from ._dynamics_config import dynamics_from_config
     from ._objectives import IrregularMotionError
+    from ._screening import DEFAULT_HORIZON
     from ._sweep import _check_values, parse_parameter
 
     if not 0 < margin < 1:
@@ -158,9 +221,21 @@ def optimize(
     names = [n.strip() for n in vary.split(",") if n.strip()]
     band = parse_speeds(speeds)
     lower, upper = parse_bounds(names, bounds or [])
-    model = dynamics_from_config(config_from_options(preset, config, overrides))
-    if model.dead_zone != "smooth":
-        raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
+    model, numerics = _design_model(preset, config, overrides)
+    horizon = numerics.pop("horizon", DEFAULT_HORIZON)
+    numerics = {
+        "transient_periods": 300,
+        "samples_per_period": 32,
+        **numerics,
+        **{
+            k: v
+            for k, v in (
+                ("transient_periods", transient_periods),
+                ("samples_per_period", samples_per_period),
+            )
+            if v is not None
+        },
+    }
     for v in (min(band), max(band)):
         try:
             eqx.tree_at(lambda m: m.speed, model, jnp.asarray(v)).check_values()
@@ -201,8 +276,8 @@ def optimize(
             constraints=constraints,
             callback=progress,
             progress=not as_json,
-            transient_periods=transient_periods,
-            samples_per_period=samples_per_period,
+            horizon=horizon,
+            **numerics,
         )
     except IrregularMotionError as error:
         typer.echo(f"error: {error}", err=True)

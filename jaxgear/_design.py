@@ -2,12 +2,17 @@
 margin and penalty constraints, a global screening and a projected optax loop that
 returns its history as data.
 
-The optimiser works on the design scaled to the unit box, `u = (x - lower) / (upper -
-lower)`, and each step is projected back onto the box (`optax.projections.projection_box`),
-so a variable can sit exactly on its bound; the result names the active bounds. Pair
-fields (`helix_angle`, `face_width`, ...) rebuild the mesh stiffness from the pair
-(`HelicalPairDynamics.from_pair`), so a helix angle moves the overlap ratio, the TVMS, the
-base helix angle of the force projection and the inertias.
+The model is a pair (`HelicalPairDynamics`) or a gear train (`GearTrain`), and the
+design variables are named as a sweep names its parameters (`parse_parameter`): bare
+names for a pair, paths such as `meshes[1].backlash` for a train. The optimiser works on
+the design scaled to the unit box, `u = (x - lower) / (upper - lower)`, and each step is
+projected back onto the box (`optax.projections.projection_box`), so a variable can sit
+exactly on its bound; the result names the active bounds. A geometry field (a helix
+angle, a face width) rebuilds each mesh stiffness that derives from the pair, so a helix
+angle moves the overlap ratio, the TVMS and the base helix angle of the force
+projection; inertias that the model gives stay as given. For a train the vibration
+measures combine its meshes (`combine_meshes`: the RMS over the meshes) and a period is
+the train's section period.
 
 Gradients: `method="periodic"` differentiates the periodic steady state by the implicit
 function theorem in forward mode (one tangent per design variable, `jax.jacfwd`);
@@ -33,7 +38,6 @@ import optax
 from jaxtyping import Array, ArrayLike, Float
 
 from ._custom_types import Scalar
-from ._geometry import PAIR_FIELDS
 from ._model import HelicalPairDynamics
 from ._objectives import (
     BandResponse,
@@ -43,55 +47,41 @@ from ._objectives import (
     band_response,
 )
 from ._screening import DEFAULT_HORIZON, Horizon, Screening, evaluate_designs, screen
-
-
-"""Fields of the `GearPair` that a design may vary by their bare name; gear fields are
-named `pinion.<field>` or `gear.<field>` (e.g. `pinion.mass`)."""
-
-
-def _getter(name: str) -> Callable[[HelicalPairDynamics], Array]:
-    if name in PAIR_FIELDS:
-        return lambda m: getattr(m.pair, name)
-    head, dot, tail = name.partition(".")
-    if dot and head in ("pinion", "gear"):
-        return lambda m: getattr(getattr(m.pair, head), tail)
-    return lambda m: getattr(m, name)
-
-
-def _is_pair_field(name: str) -> bool:
-    return name in PAIR_FIELDS or name.partition(".")[0] in ("pinion", "gear")
+from ._sweep import parse_parameter, set_parameters
+from ._train import GearTrain
 
 
 class DesignSpace(eqx.Module):
-    """Named, bounded design variables of a `HelicalPairDynamics`.
+    """Named, bounded design variables of a model: a `HelicalPairDynamics` or a
+    `GearTrain`.
 
     **Arguments:**
 
     - `base`: the model whose other fields stay fixed.
-    - `names`: the varied fields, e.g. `("helix_angle", "backlash",
-      "mesh_damping_ratio")`: scalar float fields of the model, of its `GearPair`
-      (`PAIR_FIELDS`) or of a gear (`"pinion.mass"`). Static.
+    - `names`: the varied parameters, by the names a sweep takes (`parse_parameter`):
+      for a pair e.g. `("helix_angle", "backlash", "mesh_damping_ratio")` or
+      `"pinion.mass"`; for a train paths such as `"meshes[1].backlash"` or
+      `"meshes[0].helix_angle"`. Each must be one scalar value. Static.
     - `lower`, `upper`: bounds of each, SI (rad for angles), shape `(var,)`.
-    - `n_harmonics`: harmonics of the TVMS rebuilt when a pair field varies (static).
 
-    **Raises:** `ValueError` for an unknown or non-scalar field, or bounds of the wrong
+    A geometry field (helix angle, face width, a tooth field) rebuilds each mesh stiffness
+    that derives from the pair, as in a sweep: the overlap ratio, the TVMS and the base
+    helix angle of the force projection follow it; inertias that the model gives stay.
+
+    **Raises:** `ValueError` for an unknown or non-scalar parameter, or bounds of the wrong
     shape or not increasing (concrete).
     """
 
-    base: HelicalPairDynamics
+    base: HelicalPairDynamics | GearTrain
     names: tuple[str, ...] = eqx.field(static=True)
     lower: Float[Array, " var"] = eqx.field(converter=jnp.asarray)
     upper: Float[Array, " var"] = eqx.field(converter=jnp.asarray)
-    n_harmonics: int = eqx.field(static=True, default=24)
 
     def __check_init__(self):
         if not self.names:
             raise ValueError("a design space needs at least one variable")
-        for name in self.names:
-            try:
-                value = _getter(name)(self.base)
-            except AttributeError:
-                raise ValueError(f"unknown design variable {name!r}") from None
+        for name, p in zip(self.names, self.parameters(), strict=True):
+            value = p.value(self.base)
             if not isinstance(value, (jax.Array, np.ndarray)) or jnp.ndim(value) != 0:
                 raise ValueError(f"design variable {name!r} must be a scalar array field")
         shape = (len(self.names),)
@@ -105,13 +95,25 @@ class DesignSpace(eqx.Module):
         ):
             raise ValueError("each upper bound must exceed its lower bound")
 
+    def parameters(self) -> tuple:
+        """The parsed parameters (`parse_parameter`), in the order of `names`.
+
+        **Raises:** `ValueError` naming an unknown parameter."""
+        parameters = []
+        for name in self.names:
+            try:
+                parameters.append(parse_parameter(self.base, name))
+            except ValueError as error:
+                raise ValueError(f"design variable {name!r}: {error}") from None
+        return tuple(parameters)
+
     @property
     def size(self) -> int:
         return len(self.names)
 
     def initial(self) -> Float[Array, " var"]:
         """The base model's values of the design variables, SI, shape `(var,)`."""
-        return jnp.stack([jnp.asarray(_getter(n)(self.base)) for n in self.names])
+        return jnp.stack([jnp.asarray(p.value(self.base)) for p in self.parameters()])
 
     def to_values(self, unit: Float[Array, " var"]) -> Float[Array, " var"]:
         """Design values `lower + (upper - lower) unit`, SI, of the design scaled to the
@@ -147,16 +149,15 @@ class DesignSpace(eqx.Module):
                 out[name] = "upper"
         return out
 
-    def model(self, values: Float[Array, " var"]) -> HelicalPairDynamics:
-        """The base model with the design variables set to `values` (SI), the mesh
-        stiffness rebuilt from the pair when a pair field is among them."""
-        model = self.base
-        for i, name in enumerate(self.names):
-            value = jnp.asarray(values[i], _getter(name)(model).dtype)
-            model = eqx.tree_at(_getter(name), model, value)
-        if any(_is_pair_field(n) for n in self.names):
-            model = model.restiffened(self.n_harmonics)
-        return model
+    def model(self, values: Float[Array, " var"]) -> HelicalPairDynamics | GearTrain:
+        """The base model with the design variables set to `values` (SI), each mesh
+        stiffness that derives from a changed geometry rebuilt (`set_parameters`)."""
+        parameters = self.parameters()
+        values = [
+            jnp.asarray(values[i], jnp.result_type(p.value(self.base)))
+            for i, p in enumerate(parameters)
+        ]
+        return set_parameters(self.base, parameters, values)
 
 
 # --- constraints -----------------------------------------------------------------------
@@ -188,10 +189,9 @@ def max_axial_force(limit: float) -> Constraint:
 def min_field(name: str, limit: float) -> Constraint:
     """A design field (e.g. `"backlash"`, SI) at least `limit` (a soft lower bound
     beside the hard `DesignSpace` bounds)."""
-    getter = _getter(name)
 
     def violation(model, band):
-        return 1 - getter(model) / limit
+        return 1 - parse_parameter(model, name).value(model) / limit
 
     return violation
 
@@ -398,7 +398,7 @@ class Evaluation(eqx.Module):
     fallback: Float[Array, " speed"]
     lyapunov: Float[Array, " speed"]
     spectral_radius: Scalar
-    guesses: Float[Array, "speed 10"]
+    guesses: Float[Array, "speed state"]
     seconds: float = eqx.field(static=True)
 
     @property
@@ -862,7 +862,7 @@ def grid_check(
     points: int = 3,
     measure: Measure = "dte_rms",
     weights: Float[ArrayLike, " speed"] | None = None,
-    guesses: Float[Array, "speed 10"] | None = None,
+    guesses: Float[Array, "speed state"] | None = None,
     **band_options,
 ) -> tuple[Float[Array, "grid var"], Float[Array, " grid"], Array]:
     """Brute-force check of an optimum: the band objective (periodic method) on the full

@@ -31,7 +31,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from ._analysis import CHAOS_THRESHOLD, largest_lyapunov_exponent
 from ._custom_types import Scalar
-from ._model import HelicalPairDynamics
+from ._model import N_STATES, HelicalPairDynamics
 from ._periodic import (
     ORBIT_STEPSIZE_CONTROLLER,
     STABILITY_LABELS,
@@ -41,6 +41,7 @@ from ._periodic import (
     periodic_response,
 )
 from ._solve import simulate
+from ._train import GearTrain
 
 
 MEASURES = (
@@ -84,15 +85,34 @@ class VibrationMeasures(eqx.Module):
 
 
 def _rms(x):
-    return jnp.sqrt(jnp.mean((x - jnp.mean(x, -1, keepdims=True)) ** 2, -1))
+    """RMS about the mean along the leading (time) axis."""
+    return jnp.sqrt(jnp.mean((x - jnp.mean(x, 0, keepdims=True)) ** 2, 0))
+
+
+def combine_meshes(values: ArrayLike, *, largest: bool = False) -> Array:
+    """One figure of a train from per-mesh figures (mesh axis last): the root mean square
+    over the meshes, or with `largest` their maximum (for a largest absolute value). A
+    pair's figures (no mesh axis) pass unchanged, so a one-mesh train and its pair give
+    the same number. The single place where jaxgear's band objectives, screenings and
+    calibrations reduce the meshes of a train."""
+    values = jnp.asarray(values)
+    if values.ndim == 0:
+        return values
+    return jnp.max(values, -1) if largest else jnp.sqrt(jnp.mean(values**2, -1))
 
 
 def vibration_measures(
-    model: HelicalPairDynamics, ts: Float[Array, " time"], ys: Float[Array, "time 10"]
+    model: HelicalPairDynamics | GearTrain,
+    ts: Float[Array, " time"],
+    ys: Float[Array, "time state"],
 ) -> VibrationMeasures:
     """`VibrationMeasures` of SI states `ys` at times `ts` (s), uniformly sampled over a
-    whole number of mesh periods, end point excluded (so means and RMS are unbiased).
-    Differentiable in the model and the states."""
+    whole number of mesh periods (section periods for a train), end point excluded (so
+    means and RMS are unbiased). Differentiable in the model and the states.
+
+    For a `GearTrain` each mesh's figure is combined by `combine_meshes` (RMS over the
+    meshes; the dynamic factor the largest), the "pinion" is the input body, and its
+    acceleration and axial force are those of the input body's bearings."""
     system = model.nondimensional()
     taus = ts * system.time_scale
     u = system.to_nondimensional(ys)
@@ -100,15 +120,24 @@ def vibration_measures(
     dte = delta * system.length_scale
     mesh_force = force * system.force_scale
     rate = jax.vmap(system)(taus, u)
-    acceleration = rate[:, 5] * system.length_scale * system.time_scale**2
-    static_force = model.static_load()[4] / model.mesh_direction()[0]
-    kz, cz = model.bearing_stiffness[1], model.bearing_damping()[1]
-    axial = kz * ys[:, 1] + cz * ys[:, 6]
+    if isinstance(model, GearTrain):
+        n_dof, y_in = model.n_dof, 2 * (model.input_body % model.n_bodies)
+        n_t, n_m = 2 * model.n_bodies, model.n_meshes
+        k_s, c_s = model.support_matrices()
+        kz, cz = k_s[y_in + 1], c_s[y_in + 1]
+        lam = model.connection_forces()[:n_m]
+        static_force = lam / model.mesh_directions()[jnp.arange(n_m), n_t + jnp.arange(n_m)]
+    else:
+        n_dof, y_in = N_STATES // 2, 0
+        static_force = model.static_load()[4] / model.mesh_direction()[0]
+        kz, cz = model.bearing_stiffness[1], model.bearing_damping()[1]
+    acceleration = rate[:, n_dof + y_in] * system.length_scale * system.time_scale**2
+    axial = kz * ys[:, y_in + 1] + cz * ys[:, n_dof + y_in + 1]
     return VibrationMeasures(
-        dte_rms=_rms(dte),
-        dte_peak_to_peak=jnp.max(dte) - jnp.min(dte),
-        mesh_force_rms=_rms(mesh_force),
-        dynamic_factor=jnp.max(mesh_force) / static_force,
+        dte_rms=combine_meshes(_rms(dte)),
+        dte_peak_to_peak=combine_meshes(jnp.max(dte, 0) - jnp.min(dte, 0)),
+        mesh_force_rms=combine_meshes(_rms(mesh_force)),
+        dynamic_factor=combine_meshes(jnp.max(mesh_force, 0) / static_force, largest=True),
         pinion_acceleration_rms=_rms(acceleration),
         axial_force_max_abs=jnp.max(jnp.abs(axial)),
     )
@@ -123,14 +152,14 @@ class BandResponse(eqx.Module):
     - `measures`: `VibrationMeasures`, each of shape `(speed,)`.
     - `values`: the per-speed value of the chosen measure, shape `(speed,)`.
     - `states`: an SI state on the attractor at a multiple of the mesh period, shape
-      `(speed, 10)`: the orbit point (periodic) or the last Poincare sample (transient);
+      `(speed, state)`: the orbit point (periodic) or the last Poincare sample (transient);
       a warm start for the next design.
     - `regular`: the response can be differentiated meaningfully (periodic: orbit found
       and stable; transient: the solve succeeded and, where computed, the Lyapunov
       exponent is not positive), shape `(speed,)`.
     - `stability_code`: see `jaxgear._periodic.STABILITY_LABELS`, shape `(speed,)`
       (transient: -1).
-    - `multipliers`: Floquet multipliers, shape `(speed, 10)` (transient: NaN).
+    - `multipliers`: Floquet multipliers, shape `(speed, state)` (transient: NaN).
     - `successful`: the orbit solve (or the simulation) succeeded, shape `(speed,)`.
     - `spectral_radius`: the largest multiplier modulus, differentiable in the model
       (`spectral_radius`), shape `(speed,)` (transient: NaN).
@@ -139,7 +168,7 @@ class BandResponse(eqx.Module):
     speeds: Float[Array, " speed"]
     measures: VibrationMeasures
     values: Float[Array, " speed"]
-    states: Float[Array, "speed 10"]
+    states: Float[Array, "speed state"]
     regular: Array
     stability_code: Array
     multipliers: Array
@@ -186,7 +215,7 @@ def band_response(
     *,
     measure: Measure = "dte_rms",
     method: str = "periodic",
-    guesses: Float[Array, "speed 10"] | None = None,
+    guesses: Float[Array, "speed state"] | None = None,
     transient_periods: int = 300,
     kept_periods: int = 20,
     samples_per_period: int = 32,
@@ -206,7 +235,7 @@ def band_response(
       model at one speed and its SI states `ys` at times `ts` (s) over whole mesh
       periods (a user objective).
     - `method`: `"periodic"` or `"transient"`.
-    - `guesses`: SI states near the orbits, shape `(speed, 10)` (periodic; e.g. the
+    - `guesses`: SI states near the orbits, shape `(speed, state)` (periodic; e.g. the
       `states` of a previous `BandResponse`); default `transient_periods` of simulation.
     - `transient_periods`: periods simulated before the orbit solve (periodic, without
       `guesses`) or discarded (transient). `kept_periods`: periods kept (transient).
@@ -281,7 +310,7 @@ def band_response(
             **options,
         )
         measures, value = evaluate(r.model, r.ts[:-1], r.ys[:-1])
-        nan = jnp.full((10,), jnp.nan + 0j)
+        nan = jnp.full((model.n_states,), jnp.nan + 0j)
         return (
             measures,
             value,

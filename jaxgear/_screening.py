@@ -28,6 +28,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._analysis import CHAOS_THRESHOLD, MAX_PERIOD
+from ._objectives import combine_meshes
 from ._solve import DEFAULT_SOLVER, STEPS_PER_PERIOD_LIMIT
 from ._sweep import (
     DTE_ORDERS,
@@ -73,7 +74,7 @@ class DesignPoints(eqx.Module):
     `mesh_force_max_abs` (N), `motion` (`jaxgear._sweep.MOTION_NAMES`), `period` (mesh
     periods, 0 aperiodic), `lyapunov_per_period` (largest exponent per mesh period),
     `status` (0 successful), `final_state` (SI state at the end, a multiple of the mesh
-    period, shape `(design, speed, 10)`)."""
+    period, shape `(design, speed, state)`)."""
 
     dte_rms: Float[Array, "design speed"]
     dte_peak_to_peak: Float[Array, "design speed"]
@@ -267,7 +268,9 @@ def evaluate_points(
         src = np.stack([c[key][0] for c in chunks])[keep]
         out = np.full((n_points, *src.shape[1:]), fill, dtype=src.dtype)
         out[index] = src
-        return _first_mesh(out) if key != "final_state" else out
+        if key == "final_state" or out.ndim == 1:
+            return out
+        return np.asarray(combine_meshes(out, largest=key.endswith("max_abs")))
 
     return DesignPoints(
         dte_rms=gather("dte_rms", np.nan),
@@ -281,12 +284,6 @@ def evaluate_points(
         status=gather("status", -1),
         final_state=gather("final_state", np.nan),
     )
-
-
-def _first_mesh(values: np.ndarray) -> np.ndarray:
-    """A point variable of a train has a mesh axis last: keep the first mesh (the input
-    stage, whose section defines the period), so pair and train points look alike."""
-    return values[:, 0] if values.ndim == 2 else values
 
 
 def band_score(

@@ -122,6 +122,8 @@ def _order_amplitudes(means: Array) -> Array:
     order`, then the order axis)."""
     n = len(DTE_ORDERS)
     return 2 * jnp.hypot(means[:n], means[n:])
+
+
 """Derived quantities that may be sampled on the Poincare section besides the states:
 the dynamic transmission error (mesh deflection along the normal in the plane of
 action) and the dynamic mesh force."""
@@ -351,7 +353,7 @@ def _lyapunov(model, system, u0, tau0, period, numerics: _Numerics):
 def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart, y0, has_y0):
     """One sweep point: set the parameters, integrate from the carried state (or restart
     from `y0` / the static equilibrium), analyse. Returns `(outputs, final_state, ok)`."""
-    model = _with_values(base, parameters, values)
+    model = set_parameters(base, parameters, values)
     r = simulate(
         model,
         _start_state(model, y_start, restart, y0, has_y0),
@@ -509,7 +511,7 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     integration, samples and analysis. Returns `(outputs, final_states, ok)`."""
 
     def setup(v, ys, rs):
-        model = _with_values(base, parameters, v)
+        model = set_parameters(base, parameters, v)
         system = model.nondimensional()
         u0 = system.to_nondimensional(_start_state(model, ys, rs, y0, has_y0))
         return system, u0, system.time_scale * model.mesh_period, model.mesh_period
@@ -684,10 +686,25 @@ def _start_state(model, y_start, restart, y0, has_y0):
     return jnp.where(restart, initial, y_start)
 
 
-def _with_values(model, parameters, values):
-    """`model` with the swept `parameters` set to `values (p,)`."""
+def set_parameters(model, parameters, values):
+    """`model` (a pair or a `GearTrain`) with the parsed `parameters` (`parse_parameter`)
+    set to `values (p,)`; a stiffness that derives from the geometry is rebuilt once, after
+    all of them are set, for every mesh a pair or tooth field among them touches."""
     for k, p in enumerate(parameters):
-        model = p.set(model, values[k])
+        bare = (
+            dataclasses.replace(p, rebuild=())
+            if isinstance(p, TrainParameter)
+            else dataclasses.replace(p, restiffen=False)
+        )
+        model = bare.set(model, values[k])
+    if isinstance(model, GearTrain):
+        for k in sorted({k for p in parameters for k in p.rebuild}):
+            mesh = model.meshes[k]
+            model = eqx.tree_at(
+                lambda t, k=k: t.meshes[k].stiffness, model, mesh.stiffness.rebuilt(mesh.pair)
+            )
+    elif any(p.restiffen for p in parameters):
+        model = model.restiffened()
     return model
 
 

@@ -54,7 +54,7 @@ def test_bounds_by_projection(space):
         assert np.all(x >= np.asarray(LOWER)) and np.all(x <= np.asarray(UPPER))
     x = jnp.asarray(START)
     np.testing.assert_allclose(space.to_values(space.to_unit(x)), x, rtol=1e-12)
-    with pytest.raises(ValueError, match="unknown design variable"):
+    with pytest.raises(ValueError, match="design variable .no_such_field."):
         DesignSpace(space.base, ("no_such_field",), jnp.zeros(1), jnp.ones(1))
     with pytest.raises(ValueError, match="upper bound"):
         DesignSpace(space.base, ("backlash",), jnp.ones(1), jnp.zeros(1))
