@@ -39,23 +39,19 @@ def cpu_xla_flags(flags: str, *, one_device_per_core: bool = True) -> str:
     return flags.strip()
 
 
-def use_all_cores() -> Path | None:
+def use_all_cores() -> None:
     """Before JAX starts its backend: set `XLA_FLAGS` by `cpu_xla_flags`; and keep compiled
     programs in a persistent cache (`JAXGEAR_CACHE`, default `~/.cache/jaxgear/xla`; empty
-    to disable), so that a rerun of the same command skips compilation. Returns the
-    directory where a command may keep whole compiled programs (`jaxgear._programs`,
-    `programs/` in the cache), or `None` when the cache is disabled."""
+    to disable), so that a rerun of the same command skips compilation."""
     import os
 
     import jax
 
     os.environ["XLA_FLAGS"] = cpu_xla_flags(os.environ.get("XLA_FLAGS", ""))
     cache = os.environ.get("JAXGEAR_CACHE", os.path.expanduser("~/.cache/jaxgear/xla"))
-    if not cache:
-        return None
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    return Path(cache) / "programs"
+    if cache:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")

@@ -131,7 +131,7 @@ def sweep(
     check_writable(plot, "--plot", figure=True)
     import jax
 
-    programs = use_all_cores()
+    use_all_cores()
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
@@ -192,7 +192,6 @@ def sweep(
         devices=devices,
         store=store,
         progress=not quiet,
-        program_cache=programs,
         **options,
     )
     elapsed = time.perf_counter() - t0

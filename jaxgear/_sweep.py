@@ -25,7 +25,6 @@ import functools
 import hashlib
 import json
 import math
-import os
 import re
 import sys
 import warnings
@@ -732,8 +731,8 @@ def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has
     return outs, carry, carry_ok
 
 
-def _chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
-    """The compiled chunk: `_block` over `n_devices` devices (`jax.shard_map`)."""
+@eqx.filter_jit
+def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
     TRACE_COUNT[0] += 1
     body = lambda b, v, r, c, ck, y, h: _block(b, parameters, numerics, v, r, c, ck, y, h)
     if n_devices > 1:
@@ -748,29 +747,6 @@ def _chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_
             check_vma=False,
         )
     return body(base, values, restart, carry, carry_ok, y0, has_y0)
-
-
-_run_chunk = eqx.filter_jit(_chunk)
-
-
-def _chunk_program(programs, base, parameters, numerics, n_devices, arrays):
-    """The chunk compiled for `arrays` (values, restart, carry, carry_ok, y0, has_y0),
-    from `programs` (a `ProgramCache`), which keeps it for a later process; called as
-    `_run_chunk`. `None` when the chunk's static parts have no reliable name (a function
-    among them): it is then traced as usual."""
-    from ._programs import describes_reliably
-
-    leaves, treedef = jax.tree_util.tree_flatten(base)
-    key = repr((str(treedef), parameters, numerics, n_devices))
-    if not describes_reliably(key):
-        return None
-
-    def flat(leaves, *arrays):
-        model = jax.tree_util.tree_unflatten(treedef, leaves)
-        return _chunk(model, parameters, numerics, n_devices, *arrays)
-
-    compiled = programs.compiled("sweep_chunk", key, flat, leaves, *arrays)
-    return lambda base, *arrays: compiled(jax.tree_util.tree_leaves(base), *arrays)
 
 
 # ----------------------------------------------------------------------------------------
@@ -1008,7 +984,6 @@ def sweep(
     progress: bool | Callable[[int, int], None] = False,
     process_index: int | None = None,
     process_count: int | None = None,
-    program_cache: str | os.PathLike | None = None,
 ):
     """Sweep one model parameter (or a grid of two) and analyse the motion at each point.
 
@@ -1068,11 +1043,6 @@ def sweep(
       With several processes a store is required; each process computes chunks
       `process_index::process_count` and the dataset is assembled once all are in the
       store (every process waits for it). Independent mode only.
-    - `program_cache`: a directory where the compiled chunk program is kept
-      (`jaxgear._programs.ProgramCache`), so that a later process running a sweep of the
-      same shape and options loads it instead of tracing and compiling it again (the CLI
-      uses `JAXGEAR_CACHE`). Default none: the chunk is traced in every process (JAX's
-      persistent compilation cache, where it is enabled, still skips compiling it).
 
     **Returns:** an `xarray.Dataset` (see `docs/sweeps.md` for its variables).
 
@@ -1080,7 +1050,6 @@ def sweep(
     or not finite, values the model refuses, or a store that holds another sweep, was
     written by another version or is in use.
     """
-    from ._programs import ProgramCache
     from ._sweep_store import SweepStore
 
     parameters = [parse_parameter(model, parameter)]
@@ -1248,7 +1217,6 @@ def sweep(
             progress,
             process_index,
             process_count,
-            None if program_cache is None else ProgramCache(program_cache),
         )
     finally:
         if store is not None:
@@ -1269,10 +1237,8 @@ def _compute(
     progress,
     process_index,
     process_count,
-    programs=None,
 ):
-    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts. The
-    chunk program comes from `programs` (a `ProgramCache`) when it is given."""
+    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts."""
     lanes = plan.index.shape[2]
     kept_per_chunk = plan.keep.reshape(plan.n_chunks, -1).sum(1)
     total = int(kept_per_chunk.sum())
@@ -1288,7 +1254,6 @@ def _compute(
     carry_ok = np.zeros(lanes, dtype=bool)
     base = jax.tree_util.tree_map(jnp.asarray, model)
     params = tuple(parameters)
-    run = None
     try:
         for k in mine:
             if k in have:
@@ -1299,13 +1264,18 @@ def _compute(
                 continue
             values = jnp.asarray(grid_values[plan.index[k]])  # (steps, lanes, p)
             restart = jnp.asarray(plan.restart[k])
-            arrays = (values, restart, jnp.asarray(carry), jnp.asarray(carry_ok))
-            arrays += (jnp.asarray(y0), jnp.asarray(has_y0))
-            if run is None:  # the compiled chunk, from `programs` if it is given
-                if programs is not None:
-                    run = _chunk_program(programs, base, params, numerics, n_devices, arrays)
-                run = run or (lambda b, *a: _run_chunk(b, params, numerics, n_devices, *a))
-            outs, carry_j, carry_ok_j = run(base, *arrays)
+            outs, carry_j, carry_ok_j = _run_chunk(
+                base,
+                params,
+                numerics,
+                n_devices,
+                values,
+                restart,
+                jnp.asarray(carry),
+                jnp.asarray(carry_ok),
+                jnp.asarray(y0),
+                jnp.asarray(has_y0),
+            )
             chunk = {key: np.asarray(v) for key, v in outs.items()}
             carry, carry_ok = np.asarray(carry_j), np.asarray(carry_ok_j)
             chunk["_carry"], chunk["_carry_ok"] = carry, carry_ok

@@ -117,16 +117,28 @@ def test_second_sweep_does_not_recompile(speed_sweep, model):
     assert not np.allclose(other["poincare_y1"].values, speed_sweep["poincare_y1"].values)
 
 
-def test_a_kept_chunk_program_gives_the_same_sweep_without_tracing(speed_sweep, model, tmp_path):
-    speeds = np.linspace(3000.0, 16000.0, 5)
-    kw = dict(outputs=("y1", "dte", "dx"), program_cache=tmp_path, **QUICK)
-    first = sweep(model, "speed", speeds, **kw)
-    assert len(list(tmp_path.glob("sweep_chunk-*.pickle"))) == 1
-    before = _sweep.TRACE_COUNT[0]
-    again = sweep(model, "speed", speeds, **kw)  # loads it from the directory, as a new process
-    assert _sweep.TRACE_COUNT[0] == before
-    for ds in (first, again):
-        xr.testing.assert_identical(ds, speed_sweep)
+def test_progress_counts_every_point_once(speed_sweep, model):
+    """The callback sees the points done rise to the total, once a chunk; the bar (rich)
+    ends on the same count."""
+    import io
+
+    calls = []
+    sweep(
+        model,
+        "speed",
+        np.linspace(4000.0, 15000.0, 5),
+        outputs=("y1", "dte", "dx"),
+        progress=lambda done, total: calls.append((done, total)),
+        **QUICK,
+    )
+    done = [d for d, _ in calls]
+    assert len(calls) == 2  # one call a chunk: 5 points, at most 4 a chunk
+    assert done == sorted(set(done)) and done[-1] == 5 and {t for _, t in calls} == {5}
+    stream = io.StringIO()
+    bar = _sweep.Progress(5, done=1, stream=stream)
+    bar.update(4)
+    bar.close()
+    assert "5/5 points" in stream.getvalue() and "(1 from store)" in stream.getvalue()
 
 
 def test_points_equal_simulate(speed_sweep, model):
