@@ -16,11 +16,18 @@ DEFAULT_BOUNDS = {
     "helix_angle": (math.radians(15.0), math.radians(30.0)),
     "backlash": (5e-6, 30e-6),
     "mesh_damping_ratio": (0.03, 0.15),
+    **{f"{side}_tip_relief": (0.0, 30e-6) for side in ("pinion", "gear")},
 }
 """Practical bounds (SI) of the study's variables: helix angles of automotive reducers,
-half backlash of 5-30 um, lubricated steel mesh damping ratios."""
+half backlash of 5-30 um, lubricated steel mesh damping ratios, tip reliefs up to 30 um (a
+relief length has no default: it depends on the path of contact)."""
 
-_UNITS = {"helix_angle": ("deg", math.degrees(1.0)), "backlash": ("um", 1e6)}
+_UNITS = {
+    "helix_angle": ("deg", math.degrees(1.0)),
+    "backlash": ("um", 1e6),
+    **{key: ("um", 1e6) for key in ("tip_relief", "root_relief", "crowning")},
+    **{key: ("mm", 1e3) for key in ("tip_relief_length", "root_relief_length")},
+}
 
 
 def parse_speeds(text: str) -> list[float]:
@@ -53,6 +60,11 @@ def _field(name: str) -> str:
     return "mesh_damping_ratio" if field == "damping_ratio" and "meshes[" in name else field
 
 
+def _unit_of(name: str) -> tuple[str, float]:
+    field = _field(name)
+    return _UNITS.get(field, _UNITS.get(field.partition("_")[2], ("", 1.0)))
+
+
 def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[float]]:
     """Bounds of each varied name: `DEFAULT_BOUNDS` (by the field, so that a train's
     `meshes[1].backlash` has the backlash's), overridden by `name=low:high` items (SI; a
@@ -80,17 +92,46 @@ def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[
 
 
 def _show(name: str, value: float) -> str:
-    unit, factor = _UNITS.get(_field(name), ("", 1.0))
+    unit, factor = _unit_of(name)
     return f"{value * factor:.5g} {unit}".rstrip()
 
 
-def _design_model(preset, config, overrides):
-    """The model to design (a pair, or a train for a source with `[[meshes]]`) and, for a
-    train, the numerics its file gives in section periods: the orbit solves'
-    `transient_periods` and `samples_per_period`, and the screening's `horizon`.
+def _modified_pair(model, names: list[str]):
+    """A pair whose tooth modifications are designed, as its one-mesh train with the slice
+    stiffness and unmodified teeth to start from (`ModifiedMeshStiffness`), and the names
+    as that train's paths (`backlash` -> `meshes[0].backlash`, `pinion.mass` ->
+    `gears.1.mass`)."""
+    import equinox as eqx
+
+    from ._modifications import PairModification
+    from ._modified_mesh import ModifiedMeshStiffness
+    from ._train import GearTrain
+
+    train = GearTrain.from_pair(model)
+    stiffness = ModifiedMeshStiffness.from_pair(model.pair, PairModification())
+    train = eqx.tree_at(lambda t: t.meshes[0].stiffness, train, stiffness)
+    paths = []
+    for name in names:
+        owner, dot, field = name.partition(".")
+        if dot and owner in ("pinion", "gear"):
+            paths.append(f"gears.{'1' if owner == 'pinion' else '2'}.{field}")
+        elif name in ("speed", "torque"):
+            paths.append(name)
+        else:
+            paths.append(f"meshes[0].{name}")
+    return train, paths
+
+
+def _design_model(preset, config, overrides, names: list[str]):
+    """The model to design (a pair, or a train for a source with `[[meshes]]`; a pair whose
+    tooth modifications are varied becomes its one-mesh train, `_modified_pair`), the
+    design variables' names for it and, for a train, the numerics its file gives in section
+    periods: the orbit solves' `transient_periods` and `samples_per_period`, and the
+    screening's `horizon`.
 
     **Raises:** `ValueError` for a model without the smooth dead zone that derivatives
     need."""
+    from ._modifications import MODIFICATION_KEYS
     from ._train_config import is_train_source
 
     if not is_train_source(preset, config):
@@ -100,7 +141,10 @@ def _design_model(preset, config, overrides):
         model = dynamics_from_config(config_from_options(preset, config, overrides))
         if model.dead_zone != "smooth":
             raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
-        return model, {}
+        if not any(n in MODIFICATION_KEYS for n in names):
+            return model, names, {}
+        model, names = _modified_pair(model, names)
+        return model, names, {}
     from ._screening import Horizon
     from ._train import SmoothDeadZone
     from ._train_config import load_train_config, train_from_config
@@ -123,11 +167,15 @@ def _design_model(preset, config, overrides):
         lyapunov=int(cfg.get("lyapunov_periods", 4)),
         lyapunov_transient=1,
     )
-    return model, {
-        "transient_periods": transient,
-        "samples_per_period": samples,
-        "horizon": horizon,
-    }
+    return (
+        model,
+        names,
+        {
+            "transient_periods": transient,
+            "samples_per_period": samples,
+            "horizon": horizon,
+        },
+    )
 
 
 def optimize(
@@ -221,7 +269,7 @@ def optimize(
     names = [n.strip() for n in vary.split(",") if n.strip()]
     band = parse_speeds(speeds)
     lower, upper = parse_bounds(names, bounds or [])
-    model, numerics = _design_model(preset, config, overrides)
+    model, names, numerics = _design_model(preset, config, overrides, names)
     horizon = numerics.pop("horizon", DEFAULT_HORIZON)
     numerics = {
         "transient_periods": 300,

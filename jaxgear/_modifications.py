@@ -33,6 +33,11 @@ from ._tvms import Direction
 _AMOUNTS = ("tip_relief", "root_relief", "crowning")
 _LENGTHS = ("tip_relief_length", "root_relief_length")
 _EXPONENTS = ("tip_relief_exponent", "root_relief_exponent")
+MODIFICATION_KEYS = tuple(
+    f"{side}_{name}" for side in ("pinion", "gear") for name in (*_AMOUNTS, *_LENGTHS)
+)
+"""A mesh's modification values by side, as train files and parameter paths name them
+(`pinion_tip_relief`, `gear_crowning`, ...; m)."""
 
 
 class ToothModification(eqx.Module):

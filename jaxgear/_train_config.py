@@ -19,9 +19,12 @@ tables `[[meshes]]` and `[[shafts]]` that name the bodies they join:
     torsional_stiffness = 2.8e5     # N m/rad
 
 Overrides address a value by its path: `speed=9000`, `gears.p1.inertia=1e-4`,
-`meshes[1].backlash=2e-5`, `shafts[0].torsional_stiffness=3e5`. As in pair files, an angle
-takes the suffix `_deg` on its key or `deg` on its value. Unknown keys and bad values
-raise `ValueError` naming the path.
+`meshes[1].backlash=2e-5`, `shafts[0].torsional_stiffness=3e5`. A mesh with modified teeth
+names them by side: `pinion_tip_relief`, `pinion_tip_relief_length`, `gear_root_relief`,
+`pinion_crowning`, ... (m; `*_relief_exponent` 1 linear or 2 parabolic); its stiffness is
+then the slice model with the gaps the load must close (`ModifiedMeshStiffness`). As in
+pair files, an angle takes the suffix `_deg` on its key or `deg` on its value. Unknown keys
+and bad values raise `ValueError` naming the path.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from ._mesh_stiffness import (
     SliceMeshStiffness,
     TabulatedMeshStiffness,
 )
+from ._modifications import MODIFICATION_KEYS, PairModification, ToothModification
 from ._train import (
     Body,
     ContactMeshDamping,
@@ -92,6 +96,12 @@ MESH_KEYS: dict[str, str] = {
     "smoothing_width": "float",  # m
     "mesh_damping": "str",  # "paper" (always) | "contact"
     "hand": "int",  # +1 | -1
+    **{key: "float" for key in MODIFICATION_KEYS},  # m: pinion_tip_relief, gear_crowning, ...
+    **{
+        f"{side}_{part}_relief_exponent": "int"  # 1 linear | 2 parabolic
+        for side in ("pinion", "gear")
+        for part in ("tip", "root")
+    },
 }
 SHAFT_KEYS: dict[str, str] = {
     "a": "str",
@@ -202,7 +212,33 @@ def _override(cfg: dict[str, Any], item: str) -> None:
     target[plain] = _coerce(f"{key} (--set)", kind, value.strip(), degrees)
 
 
+def _modification(mesh: Mapping[str, Any], where: str) -> PairModification | None:
+    """The tooth modifications a mesh table gives (`pinion_tip_relief = 2e-5`, ...), or
+    `None` where it gives none."""
+    if not any(key.startswith(("pinion_", "gear_")) for key in mesh):
+        return None
+    sides = {}
+    for side in ("pinion", "gear"):
+        fields = {
+            key[len(side) + 1 :]: value for key, value in mesh.items() if key.startswith(side + "_")
+        }
+        try:
+            sides[side] = ToothModification(**fields)
+        except ValueError as error:
+            raise ValueError(f"{where}.{side}_{error}") from None
+    return PairModification(**sides)
+
+
 def _stiffness(spec: Any, pair: GearPair, mesh: Mapping[str, Any], where: str):
+    modification = _modification(mesh, where)
+    if modification is not None:
+        from ._modified_mesh import ModifiedMeshStiffness
+
+        if spec not in (None, "slice"):
+            raise ValueError(
+                f"{where}.stiffness: tooth modifications need the slice stiffness, got {spec!r}"
+            )
+        return ModifiedMeshStiffness.from_pair(pair, modification)
     if spec in (None, "slice"):
         return SliceMeshStiffness.from_pair(pair, n_nodes=int(mesh.get("stiffness_nodes", 16)))
     if spec == "fourier":

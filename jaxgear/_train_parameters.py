@@ -1,7 +1,8 @@
 """Parameters of a `GearTrain` by path, for sweeps: `speed`, `torque`,
 `meshes[1].backlash`, `meshes[0].helix_angle`, `meshes[0].error_amplitudes[0]`,
 `gears.p1.inertia` (or `bodies[0].inertia`), `gears.g2.bearing_stiffness[0]`,
-`shafts[0].torsional_stiffness`: the same paths as `--set` in train files.
+`shafts[0].torsional_stiffness`, `meshes[0].pinion_tip_relief` (a mesh with modified
+teeth): the same paths as `--set` in train files.
 
 A pair field of a mesh (`normal_module`, `normal_pressure_angle`, `helix_angle`,
 `face_width`) or a tooth field of a gear (`bore_radius`, the rack coefficients, the
@@ -21,6 +22,8 @@ import numpy as np
 from jaxtyping import Array
 
 from ._geometry import PAIR_FIELDS, Gear, GearPair
+from ._modifications import MODIFICATION_KEYS, ToothModification
+from ._modified_mesh import ModifiedMeshStiffness
 from ._train import GearTrain, SmoothDeadZone
 
 
@@ -35,6 +38,10 @@ _MESH = {
     "error_phases": ("error_phases", "rad"),
     "phase": ("phase", "cycles"),
     "smoothing_width": ("contact.width", "m"),
+}
+_MODIFICATION = {  # a mesh's tooth modifications, when its stiffness is modified
+    key: f"stiffness.modification.{key.partition('_')[0]}.{key.partition('_')[2]}"
+    for key in MODIFICATION_KEYS
 }
 _PAIR = {
     "normal_module": "m",
@@ -71,6 +78,8 @@ def train_parameter_names(train: GearTrain) -> list[str]:
     names = list(_TOP)
     for k in range(len(train.meshes)):
         names += [f"meshes[{k}].{f}" for f in (*_MESH, *_PAIR) if f != "damping_ratio"]
+        if isinstance(train.meshes[k].stiffness, ModifiedMeshStiffness):
+            names += [f"meshes[{k}].{f}" for f in _MODIFICATION]
     for name in train.body_names():
         names += [f"gears.{name}.{f}" for f in (*_BODY, *_TOOTH)]
     for k in range(len(train.shafts)):
@@ -137,7 +146,14 @@ class TrainParameter:
         """Host-side checks of `train` with this parameter at `value` (the parts' own
         checks, and the geometry's when it changes). **Raises:** `ValueError`."""
         changed = self.set(train, jnp.asarray(value)) if not self.rebuild else None
-        if self.rebuild:  # rebuild the pair from its fields, which runs its checks
+        if self.attribute.startswith("stiffness.modification."):
+            # the modification's own checks, then against the path of contact (rebuilt)
+            t = dataclasses.replace(self, rebuild=()).set(train, jnp.asarray(value))
+            side = t.meshes[self.number].stiffness.modification
+            for part in (side.pinion, side.gear):
+                ToothModification(**_init_fields(part))
+            changed = self.set(train, jnp.asarray(value))
+        elif self.rebuild:  # rebuild the pair from its fields, which runs its checks
             t = dataclasses.replace(self, rebuild=()).set(train, jnp.asarray(value))
             for k in self.rebuild:
                 pair = t.meshes[k].pair
@@ -209,10 +225,17 @@ def parse_train_parameter(train: GearTrain, name: str) -> TrainParameter:
             p = TrainParameter(name.strip(), "mesh", k, attribute, index, unit, ())
         elif field in _PAIR:
             p = TrainParameter(name.strip(), "mesh", k, f"pair.{field}", index, _PAIR[field], (k,))
+        elif field in _MODIFICATION:
+            if not isinstance(train.meshes[k].stiffness, ModifiedMeshStiffness):
+                raise ValueError(
+                    f"parameter {name!r}: mesh {k} has unmodified teeth; give it a "
+                    f"modification (e.g. {field} = 0 in its [[meshes]] table)"
+                )
+            p = TrainParameter(name.strip(), "mesh", k, _MODIFICATION[field], index, "m", (k,))
         else:
             raise ValueError(
                 f"parameter {name!r}: unknown field of a mesh; fields: "
-                f"{', '.join([*_MESH, *_PAIR])}"
+                f"{', '.join([*_MESH, *_PAIR, *_MODIFICATION])}"
             )
     elif group == "shafts":
         k = int(number)
