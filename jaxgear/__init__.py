@@ -113,6 +113,7 @@ from ._dynamics_config import (  # importing it registers the model's config key
 from ._faulty_tvms import (
     FaultyMeshStiffness as FaultyMeshStiffness,
     faulty_mesh_stiffness as faulty_mesh_stiffness,
+    faulty_train as faulty_train,
 )
 from ._fourier import FourierSeries as FourierSeries, fourier_fit as fourier_fit
 from ._geometry import (

@@ -10,9 +10,10 @@ from typing import Annotated
 
 import typer
 
-from ._cli_faults import FaultOption, faulty_train, parse_faults
+from ._cli_faults import FaultOption, parse_faults
 from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 from ._config import config_from_options
+from ._faulty_tvms import faulty_train
 
 
 def _is_train(preset, config) -> bool:

@@ -80,17 +80,6 @@ def parse_faults(specs: list[str] | None):
     return ToothConditions(**sides)
 
 
-def faulty_train(model, conditions):
-    """The one-mesh train of the pair `model` with the tooth `conditions` in its stiffness."""
-    import equinox as eqx
-
-    from ._faulty_tvms import FaultyMeshStiffness
-    from ._train import GearTrain
-
-    stiffness = FaultyMeshStiffness.from_pair(model.pair, conditions)
-    return eqx.tree_at(lambda t: t.meshes[0].stiffness, GearTrain.from_pair(model), stiffness)
-
-
 def tvms_with_faults(pair, conditions, out: Path | None, direction: str) -> dict:
     """The TVMS over one period of the faults, healthy and faulty: figures and a record."""
     import jax.numpy as jnp

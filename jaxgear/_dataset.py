@@ -31,12 +31,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._diagnostics import indicators, time_synchronous_average
-from ._faulty_tvms import FaultyMeshStiffness
+from ._faulty_tvms import faulty_train
 from ._geometry import pair_geometry
 from ._model import HelicalPairDynamics
 from ._stiffness import tooth_section
 from ._tooth_condition import ToothCondition, ToothConditions
-from ._train import GearTrain
 
 
 FAULTS = ("crack", "spall", "chip", "missing")
@@ -90,10 +89,7 @@ class _Point(eqx.Module):
         from ._solve import simulate
 
         model = eqx.tree_at(lambda m: m.speed, self.model, speed)
-        stiffness = FaultyMeshStiffness.from_pair(
-            model.pair, fault_conditions(model.pair, self.fault, severity, self.tooth)
-        )
-        train = eqx.tree_at(lambda t: t.meshes[0].stiffness, GearTrain.from_pair(model), stiffness)
+        train = faulty_train(model, fault_conditions(model.pair, self.fault, severity, self.tooth))
         response = simulate(
             train,
             transient_periods=self.transient,

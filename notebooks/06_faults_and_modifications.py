@@ -51,8 +51,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxgear as jg
-from jaxgear._cli_faults import faulty_train
 from jaxgear._dataset import fault_dataset
+from jaxgear._faulty_tvms import faulty_train
 
 
 QUICK = os.environ.get("JAXGEAR_QUICK") == "1"
