@@ -89,6 +89,9 @@ def simulate(
     summary = summarise(response)
     record = summary.as_dict()
     if out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
         from ._plot_response import response_figure
 
         response_figure(response, summary.motion).savefig(out, dpi=130)
@@ -171,6 +174,9 @@ def modes(
                 f"{primary[j]:19.0f}"
             )
     if out is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
         from ._plot_response import campbell_figure
 
         campbell_figure(data).savefig(out, dpi=130)

@@ -3,11 +3,6 @@ four-panel response figure and the Campbell chart."""
 
 from __future__ import annotations
 
-import matplotlib
-
-
-matplotlib.use("Agg", force=False)
-
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
