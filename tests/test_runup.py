@@ -389,10 +389,14 @@ def test_train_bearing_forces_against_simulate():
         window_revolutions=2,
         samples_per_revolution=per_rev,
     )
-    kept = 2 * train.section_mesh_periods  # 130 stage-1 periods, 46 stage-2 periods
-    response = jg.simulate(train, transient_periods=400, kept_periods=kept, samples_per_period=8)
+    # a train's periods are forcing periods: 6 (390 stage-1 mesh periods) to settle, 2
+    # kept (130 stage-1, 46 stage-2 periods) at 8 samples a stage-1 period
+    section = train.section_mesh_periods
+    response = jg.simulate(
+        train, transient_periods=6, kept_periods=2, samples_per_period=8 * section
+    )
     bins = [130, 260, 46, 92]  # mesh 1 harmonics 1, 2; mesh 2 harmonics 1, 2
-    n = 8 * kept
+    n = 16 * section
 
     def amplitudes(x):  # (sample, channel) over whole forcing periods
         x = np.asarray(x)[:n]
