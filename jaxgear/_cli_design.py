@@ -141,9 +141,8 @@ def _design_model(preset, config, overrides, names: list[str]):
         model = dynamics_from_config(config_from_options(preset, config, overrides))
         if model.dead_zone != "smooth":
             raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
-        if not any(n in MODIFICATION_KEYS for n in names):
-            return model, names, {}
-        model, names = _modified_pair(model, names)
+        if any(n in MODIFICATION_KEYS for n in names):
+            model, names = _modified_pair(model, names)
         return model, names, {}
     from ._screening import Horizon
     from ._train import SmoothDeadZone
@@ -183,7 +182,12 @@ def optimize(
     config: ConfigOption = None,
     overrides: SetOption = None,
     vary: Annotated[
-        str, typer.Option(help="Comma-separated design variables (model or pair fields).")
+        str,
+        typer.Option(
+            help="Comma-separated design variables, named as sweep parameters: model or "
+            "pair fields, a train's paths (meshes[1].backlash), tooth modifications "
+            "(pinion_tip_relief, pinion_tip_relief_length, ...)."
+        ),
     ] = "helix_angle,backlash,mesh_damping_ratio",
     speeds: Annotated[
         str, typer.Option(help="Speed band, rpm: START:STOP:COUNT or a list.")

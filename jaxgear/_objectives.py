@@ -210,7 +210,7 @@ def at_speed(model: HelicalPairDynamics, speed: ArrayLike) -> HelicalPairDynamic
 
 
 def band_response(
-    model: HelicalPairDynamics,
+    model: HelicalPairDynamics | GearTrain,
     speeds: Float[ArrayLike, " speed"],
     *,
     measure: Measure = "dte_rms",
@@ -229,7 +229,8 @@ def band_response(
 
     **Arguments:**
 
-    - `model`: a `HelicalPairDynamics` (`dead_zone="smooth"` for derivatives).
+    - `model`: a `HelicalPairDynamics` (`dead_zone="smooth"` for derivatives) or a
+      `GearTrain` (a `SmoothDeadZone` on each mesh; periods are its section periods).
     - `speeds`: pinion speeds, rpm, shape `(speed,)`.
     - `measure`: a name in `MEASURES`, or a callable `f(model, ts, ys) -> scalar` of the
       model at one speed and its SI states `ys` at times `ts` (s) over whole mesh

@@ -18,7 +18,12 @@ def ev_train():
     return jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
 
 
-@pytest.mark.parametrize("engine", ["queue", "diffrax"])
+@pytest.mark.parametrize(
+    "engine",
+    # the diffrax engine's form takes about 45 s and runs with -m slow; the default suite
+    # keeps the queue engine's form and the pair's own diffrax-engine sweep tests
+    ["queue", pytest.param("diffrax", marks=pytest.mark.slow)],
+)
 def test_one_mesh_train_sweeps_like_the_pair(engine):
     from _dynamics_reference import preset_model
 
