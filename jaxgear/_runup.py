@@ -142,33 +142,30 @@ class AbstractRunUpOutput(eqx.Module):
         """The channels' values at nondimensional time `tau` and state `u`, `(channel,)`."""
 
 
-def _mesh_labels(train: GearTrain) -> tuple[str, ...]:
-    return tuple(str(k + 1) for k in range(train.n_meshes))
+class _AbstractMeshOutput(AbstractRunUpOutput):
+    """An output with one channel a mesh (`"1"`, `"2"`, ...)."""
+
+    dim: ClassVar[str] = "mesh"
+
+    def channels(self, train):
+        return tuple(str(k + 1) for k in range(train.n_meshes))
 
 
-class DTEOutput(AbstractRunUpOutput):
+class DTEOutput(_AbstractMeshOutput):
     """Each mesh's dynamic transmission error (its deflection along the normal), m."""
 
     name: ClassVar[str] = "dte"
     units: ClassVar[str] = "m"
-    dim: ClassVar[str] = "mesh"
-
-    def channels(self, train):
-        return _mesh_labels(train)
 
     def __call__(self, train, run, tau, u):
         return run.mesh(tau, u)[0] * run.system.length_scale
 
 
-class MeshForceOutput(AbstractRunUpOutput):
+class MeshForceOutput(_AbstractMeshOutput):
     """Each mesh's dynamic mesh force, N."""
 
     name: ClassVar[str] = "mesh_force"
     units: ClassVar[str] = "N"
-    dim: ClassVar[str] = "mesh"
-
-    def channels(self, train):
-        return _mesh_labels(train)
 
     def __call__(self, train, run, tau, u):
         return run.mesh(tau, u)[1] * run.system.force_scale

@@ -31,6 +31,7 @@
 # %%
 # ruff: noqa: E402 (x64 is switched on before anything else is imported)
 import os
+import time
 
 import jax
 
@@ -63,13 +64,40 @@ print(np.round(np.asarray(m.resonance_speeds((1, 2, 3)))))
 
 # %%
 start, stop, duration = (4500.0, 5700.0, 0.4) if QUICK else (1000.0, 16000.0, 10.0)
-up = jg.runup(model, jg.SpeedRamp(start, stop, duration))
+outputs = (jg.DTEOutput(), jg.BearingForceOutput(), jg.AccelerationOutput())
+started = time.perf_counter()
+response = jg.simulate_runup(model, jg.SpeedRamp(start, stop, duration), outputs=outputs)
+up = jg.runup_dataset(response)  # 8-revolution windows, half overlap
 print(
     f"{start:.0f} -> {stop:.0f} rpm in {duration} s: {up.attrs['num_steps']} steps, "
-    f"{up.attrs['solve_seconds']:.1f} s (with compilation)"
+    f"{time.perf_counter() - started:.1f} s (with compilation)"
 )
 fig = jaxgear.plot.plot_runup(up)
 plt.show()
+
+# %% [markdown]
+# The same run saved the bearing forces and the housing-acceleration proxy (their sum along
+# the line of action over a 20 kg housing). To locate where order 2 meets the 3.6 kHz mode,
+# the same response is analysed again with shorter windows (4 revolutions, overlapping by
+# 3/4: finer in speed). The bearing force and the proxy peak within a percent of the speed
+# `modes` predicts (0.3 % at the 10 s ramp's 1,500 rpm/s; the quick run's ramp is twice as
+# fast, and a run-up sees a peak late), the DTE 1.2 to 1.5 % lower: the DTE sums that mode's
+# response with a large non-resonant part of the stiff mesh, which the time-varying mesh
+# stiffness changes (docs/runup.md, "Where the crossings lie").
+
+# %%
+fig = jaxgear.plot.plot_runup(up, output="acceleration")
+plt.show()
+fine = jg.runup_dataset(response, window_revolutions=4, overlap=0.75)
+crossing = 60 * float(m.frequencies[2]) / (2 * 21)  # rpm: order 2 meets the 3.6 kHz mode
+near = np.flatnonzero(np.abs(fine["window_speed"].values / crossing - 1) < 0.07)
+for name, curve in (
+    ("DTE", fine["dte_tracked"].values[0, :, 1]),
+    ("pinion bearing force", fine["bearing_force_tracked"].values[0, :, 0, 1]),
+    ("acceleration proxy", fine["acceleration_tracked"].values[0, :, 0, 1]),
+):
+    speed = fine["window_speed"].values[near[np.argmax(curve[near])]]
+    print(f"{name}: order 2 peaks at {speed:.0f} rpm ({100 * (speed / crossing - 1):+.2f} %)")
 
 # %% [markdown]
 # ## Against stationary solutions

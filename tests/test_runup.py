@@ -174,12 +174,13 @@ def test_torque_profile_scales_the_load(pair):
 # --- a linear run-up against the analytic steady state ---
 
 RAMPS = (2.0, 0.3, 0.1)  # s over the same speed range: slow, faster, fastest
-OUTPUTS = (jg.DTEOutput(), jg.MeshForceOutput(), jg.BearingForceOutput(), jg.AccelerationOutput())
+OUTPUTS = (jg.DTEOutput(), jg.BearingForceOutput(), jg.AccelerationOutput())
 
 
 @pytest.fixture(scope="module")
 def linear():
-    """The linear pair of `_runup_reference` (mesh mode at 1.85 kHz), every output saved.
+    """The linear pair of `_runup_reference` (mesh mode at 1.85 kHz), its DTE, bearing
+    forces and acceleration proxy saved.
     Four runs in one vmapped solve: the three ramps across that mode's crossing at the
     pair's torque, and the slow ramp again under a torque ramp from that torque to twice
     it (all torques as two-node tables, so that the runs share their structure)."""
@@ -377,7 +378,7 @@ def test_train_bearing_forces_against_simulate():
     revolutions of neither shaft) against `simulate` and `bearing_forces` at that speed,
     both by numpy's FFT at the harmonics of both meshes; and the tracked orders of every
     mesh (channel, window, mesh, harmonic) against the Hann-weighted Fourier sum of the
-    saved signal."""
+    saved signal. Measured: 7e-10 and 1e-9 of the largest amplitude."""
     train = jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
     train = eqx.tree_at(lambda t: t.speed, train, jnp.asarray(3000.0))
     per_rev = 168  # 8 a stage-1 mesh period: 520 samples a forcing period
@@ -404,10 +405,10 @@ def test_train_bearing_forces_against_simulate():
 
     ours = amplitudes(run.angle_signals["bearing_force"][per_rev:])
     reference = amplitudes(np.asarray(jg.bearing_forces(response)).reshape(n + 1, -1))
-    np.testing.assert_allclose(ours, reference, atol=1e-4 * reference.max())
+    np.testing.assert_allclose(ours, reference, atol=1e-7 * reference.max())
     ours = amplitudes(run.angle_signals["acceleration"][per_rev:])
     reference = amplitudes(np.asarray(jg.housing_acceleration(response))[:, None])
-    np.testing.assert_allclose(ours, reference, atol=1e-4 * reference.max())
+    np.testing.assert_allclose(ours, reference, atol=1e-7 * reference.max())
     ds = runup_dataset(run)
     assert ds["bearing_force_tracked"].dims == ("bearing", "window", "mesh", "harmonic")
     assert ds.sizes["bearing"] == 2 * train.n_bodies and ds.sizes["mesh"] == 2
