@@ -125,6 +125,7 @@ from ._geometry import (
     involute as involute,
     pair_geometry as pair_geometry,
 )
+from ._hybrid import METHOD_NAMES as METHOD_NAMES, hybrid_diagram as hybrid_diagram
 from ._iso6336 import IsoStiffness as IsoStiffness, iso_mesh_stiffness as iso_mesh_stiffness
 from ._mesh_stiffness import (
     AbstractMeshStiffness as AbstractMeshStiffness,

@@ -4,7 +4,8 @@
 `jaxgear sweep PARAM START STOP --points N --preset NAME --out FILE.nc [--plot FILE.png]`
 writes each finished chunk to `FILE.nc.chunks/` as it goes; rerunning the same command
 after an interruption resumes from there. The store is removed once the dataset is written
-(`--keep-store` keeps it).
+(`--keep-store` keeps it). `--method continuation` writes a hybrid diagram instead
+(`jaxgear.hybrid_diagram`; not resumable).
 """
 
 from __future__ import annotations
@@ -26,6 +27,11 @@ from ._config import config_from_options
 class EngineChoice(str, enum.Enum):
     queue = "queue"
     diffrax = "diffrax"
+
+
+class MethodChoice(str, enum.Enum):
+    brute_force = "brute-force"
+    continuation = "continuation"
 
 
 class DirectionChoice(str, enum.Enum):
@@ -119,12 +125,25 @@ def sweep(
         bool, typer.Option(help="Keep the chunk store after writing --out.")
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress line.")] = False,
+    method: Annotated[
+        MethodChoice,
+        typer.Option(
+            help="brute-force, or continuation: a hybrid diagram, shooting on the period-1 "
+            "stretches of a coarse brute-force pass (docs/continuation.md)."
+        ),
+    ] = MethodChoice.brute_force,
+    every: Annotated[
+        int, typer.Option(min=1, help="--method continuation: every N-th value brute force.")
+    ] = 5,
 ) -> None:
     """Sweep a model parameter, or a grid of two: the dataset and its diagram.
 
     Writes the netCDF dataset (--out) and the bifurcation diagram or 2-D map (--plot).
     Rerunning an interrupted command resumes it from its chunk store.
     """
+    hybrid = method is MethodChoice.continuation
+    if hybrid and (grid is not None or direction is not None):
+        raise ValueError("--method continuation: a 1-D sweep (no --grid, no --direction)")
     if out is None:
         out = Path(re.sub(r"[^\w.-]", "_", parameter) + ".nc")
     check_writable(out, "--out")
@@ -167,6 +186,39 @@ def sweep(
             name2,
             np.linspace(_value("--grid START", a), _value("--grid STOP", b), points2),
         )
+    if hybrid:
+        from ._hybrid import hybrid_diagram
+
+        t0 = time.perf_counter()
+        ds = hybrid_diagram(
+            model,
+            parameter,
+            values,
+            every=every,
+            outputs=[o.strip() for o in outputs.split(",") if o.strip()]
+            if outputs is not None
+            else [model.state_names()[0]],
+            lyapunov_periods=lyapunov_periods
+            if lyapunov_periods is not None
+            else int(cfg.get("lyapunov_periods", 50)),
+            **({"chunk_size": chunk_size} if chunk_size is not None else {}),
+            engine=engine.value,
+            lanes=lanes,
+            devices=devices,
+            progress=not quiet,
+            **options,
+        )
+        elapsed = time.perf_counter() - t0
+        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+        save_sweep(ds, tmp)
+        os.replace(tmp, out)
+        shots = int((ds["method"].values == 1).sum())
+        typer.echo(f"{ds['method'].size} points in {elapsed:.1f} s ({shots} by shooting)")
+        typer.echo(f"wrote {out}")
+        if plot is not None:
+            _write_plot(ds, plot)
+            typer.echo(f"wrote {plot}")
+        return
     store = SweepStore(default_store_path(out))
     if store.path.exists() and not store.path.is_dir():
         raise ValueError(f"the chunk store {store.path} of --out {out} is a file, not a directory")
