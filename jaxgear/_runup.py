@@ -564,11 +564,10 @@ def _output_variables(output: AbstractRunUpOutput, spectra: dict, n_mesh: int, n
     track = track.reshape(track.shape[0], n_windows, n_mesh, -1)
     if dim == "mesh":  # each mesh's own harmonics
         track = np.stack([track[k, :, k, :] for k in range(n_mesh)])
-        tracked = ((dim, "window", "harmonic"), track, {**attrs, "long_name": (
-            f"amplitude of each mesh's harmonics of its {name}")})  # fmt: skip
+        dims, what = (dim, "window", "harmonic"), f"each mesh's harmonics of its {name}"
     else:
-        tracked = ((dim, "window", "mesh", "harmonic"), track, {**attrs, "long_name": (
-            f"amplitude of each mesh's harmonics in each {dim} channel's {name}")})  # fmt: skip
+        dims, what = (dim, "window", "mesh", "harmonic"), f"each mesh's harmonics in {name}"
+    tracked = (dims, track, {**attrs, "long_name": f"amplitude of {what}"})
     return {
         name: ((dim, "time"), spectra[name], attrs),
         f"{name}_angle": (

@@ -80,8 +80,8 @@ plt.show()
 # the line of action over a 20 kg housing). To locate where order 2 meets the 3.6 kHz mode,
 # the same response is analysed again with shorter windows (4 revolutions, overlapping by
 # 3/4: finer in speed). The bearing force and the proxy peak within a percent of the speed
-# `modes` predicts (0.3 % at the 10 s ramp's 1,500 rpm/s; the quick run's ramp is twice as
-# fast, and a run-up sees a peak late), the DTE 1.2 to 1.5 % lower: the DTE sums that mode's
+# `modes` predicts (0.5 % at the 10 s ramp's 1,500 rpm/s; the quick run's ramp is twice as
+# fast, and a run-up sees a peak late), the DTE 1.2 to 1.6 % lower: the DTE sums that mode's
 # response with a large non-resonant part of the stiff mesh, which the time-varying mesh
 # stiffness changes (docs/runup.md, "Where the crossings lie").
 
