@@ -40,7 +40,7 @@ from ._custom_types import Scalar
 from ._elementary import cos_sin_turns, log1p_near_one
 from ._fourier import FourierSeries, harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
-from ._tvms import mesh_stiffness_series
+from ._tvms import _compiled_series
 
 
 LENGTH_SCALE = 1e-6
@@ -463,11 +463,10 @@ class HelicalPairDynamics(eqx.Module):
         )
 
 
-@eqx.filter_jit
 def _normal_stiffness_series(pair: GearPair, n_harmonics: int) -> FourierSeries:
-    """`mesh_stiffness_series` in the normal direction, compiled (op by op it takes
-    seconds; compiled, milliseconds after the first call)."""
-    return mesh_stiffness_series(pair, n_harmonics=n_harmonics, direction="normal")
+    """`mesh_stiffness_series` in the normal direction, compiled and kept by the persistent
+    compilation cache (`_compiled_series`)."""
+    return _compiled_series(pair, n_harmonics=n_harmonics, direction="normal")
 
 
 class NondimensionalSystem(eqx.Module):

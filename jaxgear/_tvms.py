@@ -32,11 +32,12 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._fourier import FourierSeries
-from ._geometry import GearPair, PairGeometry, pair_geometry
+from ._geometry import GearPair, PairGeometry, _is_concrete, pair_geometry
 from ._stiffness import StiffnessQuadrature, _gauss_legendre, slice_stiffness
 
 
 Direction = Literal["transverse", "normal"]
+OnError = Literal["raise", "nan"]
 
 
 class PathStiffness(eqx.Module):
@@ -146,14 +147,25 @@ def _line_stiffness(k: PathStiffness, front: Array, width: Array, tan_b: Array, 
     return jnp.where(spur, straight, helical)
 
 
-def _check_pairs(geo: PairGeometry, quadrature: StiffnessQuadrature) -> PairGeometry:
-    limit = quadrature.max_pairs - 1
-    return eqx.error_if(
-        geo,
-        (geo.contact_ratio < 1) | (geo.contact_ratio >= limit),
-        f"transverse contact ratio must lie in [1, {limit}) (raise "
-        "StiffnessQuadrature.max_pairs for larger ones)",
+def _bad_contact_ratio(contact_ratio, quadrature: StiffnessQuadrature):
+    """Where the transverse contact ratio lies outside `[1, max_pairs - 1)` (NumPy or JAX)."""
+    return (contact_ratio < 1) | (contact_ratio >= quadrature.max_pairs - 1)
+
+
+def _pairs_message(quadrature: StiffnessQuadrature) -> str:
+    return (
+        f"transverse contact ratio must lie in [1, {quadrature.max_pairs - 1}) (raise "
+        "StiffnessQuadrature.max_pairs for larger ones)"
     )
+
+
+def _check_pairs(
+    geo: PairGeometry, quadrature: StiffnessQuadrature, on_error: OnError = "raise"
+) -> PairGeometry:
+    """`geo`, through `eqx.error_if` on its contact ratio: `"raise"` a runtime error (a
+    host callback), or set it to NaN (`"nan"`, no callback)."""
+    bad = _bad_contact_ratio(geo.contact_ratio, quadrature)
+    return eqx.error_if(geo, bad, _pairs_message(quadrature), on_error=on_error)
 
 
 def mesh_stiffness(
@@ -175,7 +187,18 @@ def mesh_stiffness(
 
     **Returns:** the stiffness, shape of `phase`.
     """
-    geo = _check_pairs(pair_geometry(pair), quadrature)
+    return _mesh_stiffness(pair, phase, direction, quadrature, "raise")
+
+
+def _mesh_stiffness(
+    pair: GearPair,
+    phase: ArrayLike,
+    direction: Direction,
+    quadrature: StiffnessQuadrature,
+    on_error: OnError,
+) -> Array:
+    """`mesh_stiffness`, its contact-ratio check as `on_error` says (`_check_pairs`)."""
+    geo = _check_pairs(pair_geometry(pair), quadrature, on_error)
     k = path_stiffness(pair, quadrature=quadrature, geometry=geo)
     phase = jnp.asarray(phase, geo.path_start.dtype)
     p_bt, tan_b, b = geo.transverse_base_pitch, jnp.tan(geo.base_helix_angle), pair.face_width
@@ -294,15 +317,31 @@ def mesh_stiffness_series(
     kinks where contact lines meet the ends of the path, so the coefficients fall off like
     `1/k^2`.
     """
+    _check_samples(n_harmonics, n_samples)
+    return _series(pair, n_harmonics, n_samples, direction, quadrature, "raise")
+
+
+def _check_samples(n_harmonics: int, n_samples: int) -> None:
     if n_samples < 8 or n_samples <= 2 * n_harmonics:
         raise ValueError(f"need n_samples >= 8 and > 2 n_harmonics, got {n_samples}")
+
+
+def _series(
+    pair: GearPair,
+    n_harmonics: int,
+    n_samples: int,
+    direction: Direction,
+    quadrature: StiffnessQuadrature,
+    on_error: OnError,
+) -> FourierSeries:
+    """`mesh_stiffness_series`, its contact-ratio checks as `on_error` says."""
     dtype = pair.face_width.dtype
     ends = jnp.concatenate([kink_phases(pair), jnp.ones(1, dtype)])
     nodes, weights = (jnp.asarray(v, dtype) for v in _gauss_legendre(n_samples // 4))
     length = ends[1:] - ends[:-1]
     phase = (ends[:-1, None] + length[:, None] * nodes[None, :]).reshape(-1)
     weight = (length[:, None] * weights[None, :]).reshape(-1)
-    k = mesh_stiffness(pair, phase, direction=direction, quadrature=quadrature)
+    k = _mesh_stiffness(pair, phase, direction, quadrature, on_error)
     order = jnp.arange(1, n_harmonics + 1, dtype=dtype)
     angle = 2 * jnp.pi * order[:, None] * phase[None, :]
     mean = jnp.sum(weight * k)
@@ -310,9 +349,57 @@ def mesh_stiffness_series(
     sin = 2 * jnp.sum(weight[None, :] * k[None, :] * jnp.sin(angle), -1)
     grid = jnp.arange(n_samples, dtype=dtype) / n_samples
     series = FourierSeries(mean, cos, sin, jnp.asarray(jnp.nan, dtype))
-    exact = mesh_stiffness(pair, grid, direction=direction, quadrature=quadrature)
+    exact = _mesh_stiffness(pair, grid, direction, quadrature, on_error)
     error = jax.lax.stop_gradient(jnp.max(jnp.abs(series(grid) - exact)))
     return FourierSeries(mean, cos, sin, error)
+
+
+def _compiled_series(
+    pair: GearPair,
+    *,
+    n_harmonics: int = 24,
+    n_samples: int = 512,
+    direction: Direction = "transverse",
+    quadrature: StiffnessQuadrature = StiffnessQuadrature(),
+) -> FourierSeries:
+    """`mesh_stiffness_series`, compiled (op by op it takes seconds), in a program that
+    JAX's persistent compilation cache keeps from one process to the next when the pair
+    is concrete.
+
+    JAX never writes a program with a host callback to that cache, and the runtime error
+    of `eqx.error_if` is one. So for a concrete pair the compiled checks only set the
+    geometry to NaN (`on_error="nan"`) and the contact ratio the program returns is
+    checked here on the host (`ValueError`); a traced pair is checked by `eqx.error_if` as
+    in `mesh_stiffness_series`. Both programs take the geometry through the same
+    conditional, so their values agree bit for bit.
+    """
+    _check_samples(n_harmonics, n_samples)
+    if not _is_concrete(*jax.tree_util.tree_leaves(pair)):
+        return _series_program(pair, n_harmonics, n_samples, direction, quadrature, "raise")[0]
+    series, contact_ratio = _series_program(
+        pair, n_harmonics, n_samples, direction, quadrature, "nan"
+    )
+    if not _is_concrete(contact_ratio):  # a concrete pair inside an outer trace
+        bad = _bad_contact_ratio(contact_ratio, quadrature)
+        return eqx.error_if(series, bad, _pairs_message(quadrature))
+    value = np.asarray(contact_ratio)
+    if np.any(_bad_contact_ratio(value, quadrature)):
+        raise ValueError(f"{_pairs_message(quadrature)}, got {value}")
+    return series
+
+
+@eqx.filter_jit
+def _series_program(
+    pair: GearPair,
+    n_harmonics: int,
+    n_samples: int,
+    direction: Direction,
+    quadrature: StiffnessQuadrature,
+    on_error: OnError,
+) -> tuple[FourierSeries, Array]:
+    """`_series` and the pair's contact ratio, compiled."""
+    series = _series(pair, n_harmonics, n_samples, direction, quadrature, on_error)
+    return series, pair_geometry(pair).contact_ratio
 
 
 def sliced_mesh_stiffness(

@@ -278,3 +278,32 @@ def test_fourier_series_is_exact_and_smooth_in_the_helix_angle(helix_deg):
     step = 1e-6
     fd = (coefficients(beta + step) - coefficients(beta - step)) / (2 * step)
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * float(jnp.max(jnp.abs(fd))))
+
+
+def test_the_models_stiffness_program_has_no_host_callback():
+    """The series a model is built from (`_compiled_series`, concrete pair) compiles without
+    a host callback, so JAX's persistent compilation cache keeps it and a warm start
+    loads it; its contact-ratio check runs on the host instead. Under a trace the check
+    stays `eqx.error_if` (a callback), and the two programs agree bit for bit."""
+    from jaxgear import _tvms
+
+    pair = zhang_pair()
+    q = jg.StiffnessQuadrature(n_path=8, n_profile=8)
+    args = (8, 64, "normal", q)
+    assert "callback" not in _tvms._series_program.lower(pair, *args, "nan").as_text()
+    # what the test looks for is there when it should be
+    assert "callback" in _tvms._series_program.lower(pair, *args, "raise").as_text()
+
+    def series(p, quadrature=q):
+        return _tvms._compiled_series(
+            p, n_harmonics=8, n_samples=64, direction="normal", quadrature=quadrature
+        )
+
+    concrete, traced = series(pair), eqx.filter_jit(series)(pair)
+    for name in ("mean", "cos", "sin", "truncation_error"):
+        np.testing.assert_array_equal(getattr(concrete, name), getattr(traced, name))
+    two = jg.StiffnessQuadrature(n_path=8, n_profile=8, max_pairs=2)
+    with pytest.raises(ValueError, match=r"contact ratio must lie in \[1, 1\) .*, got 1\.5"):
+        series(pair, two)
+    with pytest.raises(eqx.EquinoxRuntimeError, match=r"contact ratio must lie in \[1, 1\)"):
+        jax.block_until_ready(eqx.filter_jit(series)(pair, two))
