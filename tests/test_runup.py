@@ -325,9 +325,10 @@ def test_faster_ramps_peak_later_and_lower(linear):
 @pytest.mark.slow
 def test_callable_profiles_give_the_ramps_response(linear):
     """The fastest ramp and its torque given as `CallableProfile`s of the same functions:
-    the same response as the ramp's and the table's, to the solver's tolerance (the
-    integral and its inverse come from quadrature and Newton instead of closed forms;
-    measured: 4e-10 of the largest value). Slow: its own compilation, 20 s."""
+    the same DTE, bearing forces and proxy as the ramp's and the table's, to the solver's
+    tolerance (the integral and its inverse come from quadrature and Newton instead of
+    closed forms; measured: 4e-10 of the largest value for the DTE, 1.2e-8 for the
+    proxy). Slow: its own compilation."""
     train, resonance, responses = linear
     ramp = responses[2]
     start, end, duration = 0.6 * resonance, 1.4 * resonance, RAMPS[2]
@@ -338,16 +339,17 @@ def test_callable_profiles_give_the_ramps_response(linear):
         train,
         speed,
         torque=held,
+        outputs=OUTPUTS,
         max_order=2,
         window_revolutions=2,
         samples_per_second=ramp.samples_per_second,
         samples_per_revolution=ramp.samples_per_revolution,
     )
     np.testing.assert_allclose(one.angle_ts, ramp.angle_ts, rtol=1e-13, atol=1e-15)
-    for name in ("dte", "mesh_force"):
+    for name in ("dte", "bearing_force", "acceleration"):
         scale = float(np.max(np.abs(one.angle_signals[name])))
         np.testing.assert_allclose(
-            one.angle_signals[name], ramp.angle_signals[name], atol=1e-8 * scale
+            one.angle_signals[name], ramp.angle_signals[name], atol=1e-7 * scale
         )
 
 
