@@ -48,7 +48,8 @@ def main(argv=None) -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--points", type=int, default=None)
     parser.add_argument("--every", type=int, default=5)
-    parser.add_argument("--batch", type=int, default=32)
+    parser.add_argument("--batch", type=int, default=64)
+    parser.add_argument("--chunk-size", type=int, default=None)
     parser.add_argument("--preset", default="zhang2025_v0")
     args = parser.parse_args(argv)
     lo, hi, n = (8000.0, 8400.0, 41) if args.quick else (8000.0, 11000.0, 301)
@@ -69,11 +70,28 @@ def main(argv=None) -> None:
     )
 
     def hybrid():
-        return jg.hybrid_diagram(model, "speed", speeds, every=args.every, batch=args.batch, **kw)
+        return jg.hybrid_diagram(
+            model,
+            "speed",
+            speeds,
+            every=args.every,
+            batch=args.batch,
+            chunk_size=args.chunk_size,
+            **kw,
+        )
+
+    def phases(ds):
+        return ", ".join(
+            f"{k[len('seconds_') :]} {v:.1f} s"
+            for k, v in ds.attrs.items()
+            if k.startswith("seconds_")
+        )
 
     h, t_hybrid = _timed("hybrid (compiling)", hybrid)
+    print(f"  {phases(h)}")
     b, t_brute = _timed("brute force (compiling)", lambda: jg.sweep(model, "speed", speeds, **kw))
-    _, t_hybrid_warm = _timed("hybrid again (compiled)", hybrid)
+    h2, t_hybrid_warm = _timed("hybrid again (compiled)", hybrid)
+    print(f"  {phases(h2)}")
     _, t_brute_warm = _timed(
         "brute force again (compiled)", lambda: jg.sweep(model, "speed", speeds, **kw)
     )

@@ -23,6 +23,7 @@ samples_per_period + 1` samples that the sweep takes, and its Lyapunov exponent 
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import diffrax
 import equinox as eqx
@@ -31,15 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ._continuation import (
-    ModelFamily,
-    _correct,
-    _from_si_many,
-    _Numerics,
-    _sorted_multipliers,
-)
+from ._continuation import ModelFamily, _sorted_multipliers
 from ._model import HelicalPairDynamics
-from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER
+from ._queue import solve_queue, tableau_of
+from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
 from ._sweep import DERIVED_OUTPUTS, MOTION_PERIODIC, sweep
 
 
@@ -56,7 +52,7 @@ def hybrid_diagram(
     values: ArrayLike,
     *,
     every: int = 5,
-    batch: int = 32,
+    batch: int = 64,
     outputs: Sequence[str] = ("y1",),
     transient_periods: int = 400,
     kept_periods: int = 200,
@@ -66,7 +62,7 @@ def hybrid_diagram(
     max_newton_steps: int = 8,
     newton_rtol: float = 1e-8,
     newton_atol: float = 1e-9,
-    chunk_size: int = 32,
+    chunk_size: int | None = None,
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     devices: int | None = None,
@@ -94,8 +90,11 @@ def hybrid_diagram(
       `1 - stability_tolerance`.
     - `max_newton_steps`, `newton_rtol`, `newton_atol`: Newton stops when `max|P(u) - u|
       <= atol + rtol max|u|` (nondimensional state, micrometres).
-    - `chunk_size`: points per brute-force chunk; both brute-force passes are padded to a
-      multiple of it, so they share one compiled chunk.
+    - `chunk_size`: points per brute-force chunk. Default `None`: each brute-force pass is
+      one sweep of its own points as `sweep` chunks them (the second compiles its own
+      chunk); a number pads both passes to a multiple of it, so that they share one
+      compiled chunk (compiled once, but up to `chunk_size - 1` points computed for
+      nothing in each pass, and small chunks keep the queue engine's lanes less busy).
 
     **Returns:** an `xarray.Dataset` with the variables of a `sweep` over `parameter`
     (`num_steps` is 0 at a shooting point), and `method` (codes of `METHOD_NAMES`),
@@ -120,7 +119,7 @@ def hybrid_diagram(
     steps = np.diff(values)
     if not (np.all(steps > 0) or np.all(steps < 0)):
         raise ValueError(f"values of {parameter!r} must be strictly monotonic")
-    if every < 1 or batch < 1 or chunk_size < 1:
+    if every < 1 or batch < 1 or (chunk_size is not None and chunk_size < 1):
         raise ValueError("need every >= 1, batch >= 1 and chunk_size >= 1")
     n = values.size
     n_local = len(jax.local_devices())
@@ -140,6 +139,8 @@ def hybrid_diagram(
     )
 
     def brute(index):
+        if chunk_size is None:
+            return sweep(model, parameter, values[index], **kw)
         padded = -(-index.size // chunk_size) * chunk_size
         picked = np.concatenate([index, np.full(padded - index.size, index[-1])])
         ds = sweep(model, parameter, values[picked], chunk_size=chunk_size, **kw)
@@ -176,7 +177,18 @@ def hybrid_diagram(
         parts.append((rest, brute(rest)))
     clock.append(time.perf_counter())
     sampled = {k: v[good] for k, v in shot.items()}
-    ds = _assemble(model, family, values, parts, accepted, sampled, outputs, kept_periods, every)
+    ds = _assemble(
+        model,
+        family,
+        values,
+        parts,
+        accepted,
+        sampled,
+        outputs,
+        kept_periods,
+        samples_per_period,
+        every,
+    )
     spans = zip(clock[:-1], clock[1:], strict=True)
     for key, (a, b) in zip(("coarse", "shooting", "brute_force"), spans, strict=True):
         ds.attrs[f"seconds_{key}"] = round(b - a, 3)
@@ -205,140 +217,186 @@ def _candidates(values, coarse, p1, final):
 
 
 def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, controller, **newton):
-    """Newton at each of `values (m,)` from SI `guesses (m, n)`, in batches of `batch`:
-    converged flags, Floquet multipliers, Jacobian evaluations, and the SI state and
-    samples over one period of the converged orbits (zeros elsewhere).
+    """Newton at each of `values (m,)` from SI `guesses (m, n)`: converged flags, Floquet
+    multipliers, Jacobian evaluations, and at the converged orbits (zeros elsewhere) the SI
+    state, the DTE and mesh force at the section (`dte_section`, ...) and their statistics
+    over one period of `samples` samples, both ends included (`dte_stats (m, 5)`: mean,
+    mean square, maximum, minimum, largest magnitude).
 
-    A vmapped Newton loop runs until its slowest lane converges, so each round stops a
-    batch after `ROUND` Jacobian evaluations (most orbits converge in the first) and the
-    rest continue from their last iterate, side by side, in the next round."""
+    Each Newton iteration integrates the orbit and its monodromy matrix (the variational
+    equations, `n + n^2` states) over one mesh period through the work-queue engine, all
+    points not yet converged side by side in chunks of `batch`; the update is solved on
+    the host. The last evaluation is at the accepted state, so its multipliers and
+    samples are the orbit's."""
     m, n = guesses.shape
     dtype = jnp.float64
-    numerics = _Numerics(
-        t0=jnp.asarray(0.0, dtype),
-        start=jnp.asarray(0.0, dtype),
-        scale=jnp.asarray(1.0, dtype),
-        sigma=jnp.asarray(1.0, dtype),
-        n_periods=1,
+    tableau_of(solver)  # refuses a solver the queue engine cannot run
+    settings = _QueueShooting(
         solver=solver,
-        controller=controller,
-        max_steps=100_000,
-        max_newton_steps=min(ROUND, newton["max_newton_steps"]),
-        rtol=newton["rtol"],
-        atol=newton["atol"],
+        rtol=float(controller.rtol),
+        atol=float(controller.atol),
+        samples=int(samples),
+        n_devices=int(n_devices),
     )
     out = {
-        "x": np.zeros((m, n + 1)),
-        "jacobian": np.zeros((m, n, n + 1)),
+        "state": np.zeros((m, n)),
+        "monodromy": np.zeros((m, n, n)),
         "newton_steps": np.zeros(m, np.int64),
         "converged": np.zeros(m, bool),
+        "section": np.zeros((m, 2)),
+        "stats": np.zeros((m, 2, 5)),
     }
-
-    def run(numerics, index, function, *inputs):
+    u = np.array(_to_nondimensional(family, jnp.asarray(values), jnp.asarray(guesses)))
+    todo = np.arange(m)
+    for _ in range(newton["max_newton_steps"]):
+        if not todo.size:
+            break
         pieces = []
-        for lo in range(0, index.size, batch):
-            count = min(batch, index.size - lo)
-            pad = index[np.r_[np.arange(lo, lo + count), np.full(batch - count, lo + count - 1)]]
-            args = [_sharded(jnp.asarray(a[pad], dtype), n_devices) for a in inputs]
-            result = function(family, numerics, *args)
-            pieces.append(jax.tree_util.tree_map(lambda v, c=count: np.asarray(v)[:c], result))
-        return jax.tree_util.tree_map(lambda *p: np.concatenate(p), *pieces)
-
-    x0 = np.asarray(_from_si_many(family, jnp.asarray(values, dtype), jnp.asarray(guesses)))
-    x0 = np.concatenate([x0, np.zeros((m, 1))], 1)
-    todo, left = np.arange(m), newton["max_newton_steps"]
-    while todo.size and left > 0:
-        x, jacobian, _, k, converged = run(numerics, todo, _newton_batch, values, x0)
-        out["x"][todo], out["jacobian"][todo] = x, jacobian
-        out["newton_steps"][todo] += k
-        out["converged"][todo] = converged
-        x0[todo] = x
-        left -= numerics.max_newton_steps
-        todo = todo[~converged & np.all(np.isfinite(x), 1)]
-    out["multipliers"] = np.stack([_sorted_multipliers(j[:, :n]) for j in out["jacobian"]]).reshape(
-        m, n
-    )
-    del out["jacobian"]
-    done = np.flatnonzero(out["converged"])
-    if done.size:
-        sample = lambda f, q, v, u: _orbit_batch(f, q, samples, v, u)  # noqa: E731
-        orbit = run(numerics, done, sample, values, out["x"][:, :n])
-        for key, value in orbit.items():
-            out[key] = np.zeros((m,) + value.shape[1:], value.dtype)
-            out[key][done] = value
+        for lo in range(0, todo.size, batch):
+            index = todo[lo : lo + batch]
+            pad = np.r_[index, np.full(batch - index.size, index[-1])]
+            result = _period_batch(
+                family, settings, jnp.asarray(values[pad], dtype), jnp.asarray(u[pad], dtype)
+            )
+            pieces.append([np.asarray(r)[: index.size] for r in result])
+        mapped, monodromy, section, stats, ok = (
+            np.concatenate(p) for p in zip(*pieces, strict=True)
+        )
+        residual = mapped - u[todo]
+        size = np.max(np.abs(residual), 1)
+        finite = ok & np.all(np.isfinite(monodromy), (1, 2)) & np.isfinite(size)
+        tolerance = newton["atol"] + newton["rtol"] * np.max(np.abs(u[todo]), 1)
+        converged = finite & (size <= tolerance)
+        out["newton_steps"][todo] += 1
+        done = todo[converged]
+        out["converged"][done] = True
+        out["state"][done] = u[done]
+        out["monodromy"][done] = monodromy[converged]
+        out["section"][done] = section[converged]
+        out["stats"][done] = stats[converged]
+        going = finite & ~converged
+        step = (
+            np.linalg.solve(monodromy[going] - np.eye(n), -residual[going][..., None])[..., 0]
+            if going.any()
+            else np.zeros((0, n))
+        )
+        u[todo[going]] += step
+        todo = todo[going]
+    mu = [_sorted_multipliers(a) for a in out.pop("monodromy")]
+    out["multipliers"] = np.asarray(mu, dtype=complex).reshape(m, n)
+    if not m:
+        return out
+    out["state"] = np.asarray(_to_si(family, jnp.asarray(values), jnp.asarray(out["state"])))
     return out
 
 
-def _sharded(x, n_devices: int):
-    """`x` split over its leading axis across `n_devices` local devices (the compiled batch
-    is then partitioned over them)."""
-    if n_devices == 1:
-        return x
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+class _QueueShooting(eqx.Module):
+    """Static settings of `_period_batch`."""
 
-    mesh = Mesh(np.asarray(jax.local_devices()[:n_devices]), ("x",))
-    return jax.device_put(x, NamedSharding(mesh, P("x")))
-
-
-@eqx.filter_jit
-def _newton_batch(family, numerics, values, x0):
-    """`_correct` at the fixed parameters `values (batch,)` from `x0 (batch, n + 1)`."""
-
-    def one(value, x):
-        at = eqx.tree_at(lambda m: m.start, numerics, value)
-        border = jnp.zeros_like(x).at[-1].set(1.0)
-        return _correct(family, at, x, border)
-
-    return jax.vmap(one)(values, x0)
+    solver: Any = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+    samples: int = eqx.field(static=True)
+    n_devices: int = eqx.field(static=True)
 
 
 @eqx.filter_jit
-def _orbit_batch(family, numerics, samples: int, values, u):
-    return jax.vmap(lambda v, z: _orbit(family, numerics, v, z, samples))(values, u)
+def _to_nondimensional(family, values, states):
+    return jax.vmap(family.from_si)(values, states)
 
 
-def _orbit(family, numerics, value, u, samples: int):
-    """The SI state at the section, the outputs (`dte`, `mesh_force`) and SI states at
-    `samples` times over one period, and the period (s) of the orbit through `u`."""
-    vector_field, period = family(value)
-    ts = numerics.t0 + period * jnp.arange(samples + 1, dtype=u.dtype) / samples
-    solution = diffrax.diffeqsolve(
-        diffrax.ODETerm(vector_field),
-        numerics.solver,
-        t0=numerics.t0,
-        t1=numerics.t0 + period,
-        dt0=period / 64,
-        y0=u,
-        saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=numerics.controller,
-        max_steps=numerics.max_steps,
-        throw=False,
-    )
-    us = solution.ys[:-1]
-    outputs = jax.vmap(lambda t, y: family.outputs(value, t, y))(ts[:-1], us)
-    si_states = jax.vmap(lambda t, y: family.to_si(value, t, y)[1])(ts[:-1], us)
-    return {"state": si_states[0], "states": si_states, **outputs}
+@eqx.filter_jit
+def _to_si(family, values, states):
+    return jax.vmap(lambda v, u: family.to_si(v, 0.0, u)[1])(values, states)
 
 
-def _stats(x: np.ndarray, kept: int) -> dict[str, np.ndarray]:
-    """Mean, RMS about the mean, peak-to-peak and largest magnitude over `kept` periods of
-    samples `x (point, sample)` of one period, both ends of the window included (the
-    section sample `kept + 1` times, each other `kept` times), as the sweep takes them."""
-    s = x.shape[1]
-    weight = np.full(s, float(kept))
-    weight[0] += 1.0
-    total = kept * s + 1
-    mean = (x * weight).sum(1) / total
-    square = (x**2 * weight).sum(1) / total
+@eqx.filter_jit
+def _period_batch(family, settings: _QueueShooting, values, u):
+    """The period map `P(u)`, its monodromy matrix `(point, n, n)`, the DTE and mesh force
+    at the section `(point, 2)` and their statistics over the period `(point, 2, 5)`, and
+    a success flag, for the nondimensional states `u (point, n)` at `values (point,)`."""
+
+    def body(values, u):
+        n = u.shape[1]
+
+        def setup(v):
+            model = family.at(v)
+            system = model.nondimensional()
+            return system, system.time_scale * model.mesh_period
+
+        systems, tau_period = jax.vmap(setup)(values)
+        eye = jnp.broadcast_to(jnp.eye(n, dtype=u.dtype).reshape(-1), (u.shape[0], n * n))
+
+        def field(p, tau, y):
+            x, tangents = y[:n], y[n:].reshape(n, n, -1)  # tangents[i, j] = dx_i / du_j
+            rates = jax.vmap(lambda v: p.linearised(tau, x, v)[1], in_axes=1, out_axes=1)
+            return jnp.concatenate([p(tau, x), rates(tangents).reshape(n * n, -1)])
+
+        def observe(p, tau, y):
+            delta, force = p.mesh(tau, y[:n])
+            signals = jnp.stack([delta, force])
+            return signals, signals
+
+        result = solve_queue(
+            field,
+            systems,
+            jnp.concatenate([u, eye], 1),
+            jnp.zeros_like(tau_period),
+            tau_period,
+            transient=0,
+            kept=1,
+            samples_per_period=settings.samples,
+            observe=observe,
+            tableau=tableau_of(settings.solver),
+            rtol=settings.rtol,
+            atol=settings.atol,
+            lanes=32,
+            max_steps=STEPS_PER_PERIOD_LIMIT,
+        )
+        scale = jnp.stack([systems.length_scale, systems.force_scale], 1)  # (point, 2)
+        monodromy = result.final[:, n:].reshape(-1, n, n)
+        ok = result.status == 0
+        return (
+            result.final[:, :n],
+            monodromy,
+            result.samples[:, 0] * scale,
+            result.stats * scale[..., None] ** jnp.asarray([[[1, 2, 1, 1, 1]]], u.dtype),
+            ok,
+        )
+
+    if settings.n_devices > 1:
+        from jax.sharding import Mesh, PartitionSpec as P
+
+        mesh = Mesh(np.asarray(jax.local_devices()[: settings.n_devices]), ("x",))
+        body = jax.shard_map(
+            body, mesh=mesh, in_specs=(P("x"), P("x")), out_specs=P("x"), check_vma=False
+        )
+    return body(values, u)
+
+
+def _stats(section, stats, kept: int, samples: int) -> dict[str, np.ndarray]:
+    """Mean, RMS about the mean, peak-to-peak and largest magnitude of a periodic signal
+    over `kept` periods of `samples` samples, both ends of the window included (the
+    section sample `kept + 1` times, each other `kept` times), as the sweep takes them,
+    from its value at the section `(point,)` and its statistics over one period, both ends
+    included, `(point, 5)` (mean, mean square, maximum, minimum, largest magnitude)."""
+    total = kept * samples + 1
+
+    def over_kept(mean, at_section):
+        one_period = (samples + 1) * mean - at_section  # the sum without the end sample
+        return (kept * one_period + at_section) / total
+
+    mean = over_kept(stats[:, 0], section)
+    square = over_kept(stats[:, 1], section**2)
     return {
         "mean": mean,
         "rms": np.sqrt(np.maximum(square - mean**2, 0.0)),
-        "peak_to_peak": x.max(1) - x.min(1),
-        "max_abs": np.abs(x).max(1),
+        "peak_to_peak": stats[:, 2] - stats[:, 3],
+        "max_abs": stats[:, 4],
     }
 
 
-def _assemble(model, family, values, parts, accepted, shot, outputs, kept, every):
+def _assemble(model, family, values, parts, accepted, shot, outputs, kept, samples, every):
     """The diagram: the brute-force points of `parts` (`(indices, dataset)`) and the shot
     orbits at `accepted`, with `method`, `newton_steps` and `spectral_radius`."""
     import xarray as xr
@@ -367,13 +425,14 @@ def _assemble(model, family, values, parts, accepted, shot, outputs, kept, every
             "num_steps": 0,
             "final_state": shot["state"],
         }
-        for signal in DERIVED_OUTPUTS:
-            for stat, value in _stats(shot[signal], kept).items():
+        for i, signal in enumerate(DERIVED_OUTPUTS):  # dte, mesh_force
+            stats = _stats(shot["section"][:, i], shot["stats"][:, i], kept, samples)
+            for stat, value in stats.items():
                 fill[f"{signal}_{stat}"] = value
         states = list(model.state_names())
         for output in outputs:
             section = (
-                shot[output][:, 0]
+                shot["section"][:, list(DERIVED_OUTPUTS).index(output)]
                 if output in DERIVED_OUTPUTS
                 else shot["state"][:, states.index(output)]
             )
