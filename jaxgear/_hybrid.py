@@ -7,13 +7,15 @@ orbit, a few Newton iterations on the stroboscopic map find it from a nearby sta
 about 3 x 11 trajectories of one period (the orbit and its tangents). `hybrid_diagram`:
 
 1. sweeps every `every`-th value by brute force (the queue engine of `jaxgear.sweep`);
-2. shoots (`jax.vmap` of the Newton corrector of `jaxgear._continuation`, in batches of a
-   fixed size, sharded over the devices) at every other value next to a coarse period-1
-   point, started from the state interpolated between the coarse neighbours (from the
-   period-1 one where only one is), and keeps an orbit when Newton converged and every
-   Floquet multiplier lies inside the unit circle by `stability_tolerance`;
+2. shoots at every other value next to a coarse period-1 point, started from the state
+   interpolated between the coarse neighbours (from the period-1 one where only one is):
+   Newton on `P(u) - u = 0`, each iteration one integration of the orbit and its monodromy
+   matrix (the variational equations) over one mesh period through the work-queue engine
+   (`jaxgear._queue`), every point not yet converged side by side in chunks of `batch`,
+   sharded over the devices; an orbit is kept when Newton converged and every Floquet
+   multiplier lies inside the unit circle by `stability_tolerance`;
 3. sweeps every value left (no period-1 neighbour, Newton failed, the orbit unstable) by
-   brute force, in the same compiled chunk shape as step 1.
+   brute force.
 
 A shooting point's sweep variables come from its orbit: the Poincare samples are its state
 at the section, its DTE and mesh-force statistics are over the same `kept_periods *

@@ -27,9 +27,7 @@ SPEEDS = np.linspace(10500.0, 11000.0, 32)  # period-1, then not, then period-1 
 @pytest.fixture(scope="module")
 def diagrams():
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
-    hybrid = jg.hybrid_diagram(
-        model, "speed", SPEEDS, every=4, batch=16, chunk_size=32, **SETTINGS
-    )
+    hybrid = jg.hybrid_diagram(model, "speed", SPEEDS, every=4, batch=16, chunk_size=32, **SETTINGS)
     brute = jg.sweep(model, "speed", SPEEDS, chunk_size=32, **SETTINGS)
     return hybrid, brute
 
@@ -109,7 +107,7 @@ def test_sweep_command_refuses_a_grid_with_continuation(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow  # ~1 min: compiles the preset's sweep chunk and shooting
+@pytest.mark.slow  # ~30 s: compiles the preset's sweep chunks and shooting
 def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     from typer.testing import CliRunner
 
