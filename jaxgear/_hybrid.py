@@ -44,9 +44,6 @@ from ._sweep import DERIVED_OUTPUTS, MOTION_PERIODIC, sweep
 METHOD_NAMES = ("brute force", "shooting")
 """The `method` variable of a hybrid diagram indexes these."""
 
-ROUND = 3
-"""Jacobian evaluations per round of the batched Newton (see `_shoot`)."""
-
 
 def hybrid_diagram(
     model: HelicalPairDynamics,
@@ -221,8 +218,8 @@ def _candidates(values, coarse, p1, final):
 def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, controller, **newton):
     """Newton at each of `values (m,)` from SI `guesses (m, n)`: converged flags, Floquet
     multipliers, Jacobian evaluations, and at the converged orbits (zeros elsewhere) the SI
-    state, the DTE and mesh force at the section (`dte_section`, ...) and their statistics
-    over one period of `samples` samples, both ends included (`dte_stats (m, 5)`: mean,
+    `state`, the DTE and mesh force at the section (`section (m, 2)`) and their statistics
+    over one period of `samples` samples, both ends included (`stats (m, 2, 5)`: mean,
     mean square, maximum, minimum, largest magnitude).
 
     Each Newton iteration integrates the orbit and its monodromy matrix (the variational
@@ -248,6 +245,9 @@ def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, contro
         "section": np.zeros((m, 2)),
         "stats": np.zeros((m, 2, 5)),
     }
+    if not m:
+        del out["monodromy"]
+        return out | {"multipliers": np.zeros((0, n), complex)}
     u = np.array(_to_nondimensional(family, jnp.asarray(values), jnp.asarray(guesses)))
     todo = np.arange(m)
     for _ in range(newton["max_newton_steps"]):
@@ -276,18 +276,17 @@ def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, contro
         out["monodromy"][done] = monodromy[converged]
         out["section"][done] = section[converged]
         out["stats"][done] = stats[converged]
-        going = finite & ~converged
-        step = (
-            np.linalg.solve(monodromy[going] - np.eye(n), -residual[going][..., None])[..., 0]
-            if going.any()
-            else np.zeros((0, n))
-        )
+        going = np.flatnonzero(finite & ~converged)
+        step = np.full((going.size, n), np.nan)
+        for k, j in enumerate(going):  # a singular M - I (at a fold) stops that point
+            try:
+                step[k] = np.linalg.solve(monodromy[j] - np.eye(n), -residual[j])
+            except np.linalg.LinAlgError:
+                pass
         u[todo[going]] += step
-        todo = todo[going]
+        todo = todo[going][np.all(np.isfinite(step), 1)]
     mu = [_sorted_multipliers(a) for a in out.pop("monodromy")]
     out["multipliers"] = np.asarray(mu, dtype=complex).reshape(m, n)
-    if not m:
-        return out
     out["state"] = np.asarray(_to_si(family, jnp.asarray(values), jnp.asarray(out["state"])))
     return out
 
