@@ -127,16 +127,18 @@ def test_a_two_stage_trains_measures_combine_its_meshes():
 
 
 def test_the_command_designs_a_train_with_its_files_numerics():
-    model, numerics = _design_model("ev_reducer_2stage", None, ["torque=15"])
+    names = ["meshes[1].backlash"]
+    model, paths, numerics = _design_model("ev_reducer_2stage", None, ["torque=15"], names)
+    assert paths == names
     assert isinstance(model, GearTrain) and float(model.torque) == 15.0
     h = numerics["horizon"]
     assert (h.transient, h.kept, h.samples_per_period, h.lyapunov) == (8, 8, 1040, 4)
     assert numerics["transient_periods"] == 8 and numerics["samples_per_period"] == 1040
     with pytest.raises(ValueError, match=r"smooth dead zone.*meshes\[1\]\.dead_zone"):
-        _design_model("ev_reducer_2stage", None, ["meshes[1].dead_zone=exact"])
+        _design_model("ev_reducer_2stage", None, ["meshes[1].dead_zone=exact"], names)
     lower, upper = parse_bounds(["meshes[1].backlash", "meshes[0].mesh_damping_ratio"], [])
     assert (lower, upper) == ([5e-6, 0.03], [30e-6, 0.15])
-    _, pair_numerics = _design_model("zhang2025", None, [])
+    _, _, pair_numerics = _design_model("zhang2025", None, [], ["backlash"])
     assert pair_numerics == {}
 
 
