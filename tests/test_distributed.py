@@ -10,6 +10,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import jaxgear as jg
 from jaxgear._sweep import sweep
@@ -57,6 +58,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # 33 s: two processes and their start-up
 def test_two_processes_share_a_sweep(tmp_path):
     script = tmp_path / "worker.py"
     script.write_text(WORKER)

@@ -22,11 +22,17 @@ def test_notebooks_are_found():
     assert len(NOTEBOOKS) >= 3, NOTEBOOKS
 
 
-SLOW = {"04_design_optimisation", "06_faults_and_modifications"}
-"""Run only with `-m slow`, to keep the default suite within its budget: the quick runs of
-notebooks 04 and 06 are compile-bound (about 50 and 70 s), what they run (screening and
-gradient design; the dataset generator and the indicators) has its own tests in the default
-suite, and both are rendered from full runs in docs/notebooks."""
+SLOW = {
+    "03_bifurcation",  # 50-95 s; its sweeps are the default suite's sweep tests
+    "04_design_optimisation",
+    "05_gear_train",  # 55 s; the train tests cover its steps
+    "06_faults_and_modifications",
+}
+"""Run only with `-m slow`, to keep the default suite within its budget (22.9 min with
+notebooks 03 and 05 on the last clean run): the quick runs of notebooks 03-06 take 50-95 s
+each, what they run (sweeps, trains, screening and gradient design, the dataset generator
+and the indicators) has its own tests in the default suite, and all are rendered from full
+runs in docs/notebooks."""
 
 
 @pytest.mark.parametrize(

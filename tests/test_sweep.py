@@ -467,6 +467,7 @@ SHARDED = textwrap.dedent(
 )
 
 
+@pytest.mark.slow  # 53 s in CI; the screening and calibration run sharded by default
 def test_sharded_over_two_host_devices_equals_one_device(tmp_path):
     script = tmp_path / "sharded.py"
     script.write_text(SHARDED)
