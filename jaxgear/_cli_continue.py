@@ -5,14 +5,13 @@ stability and bifurcation points. A leaf of the package.
 `jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]`
 """
 
-import os
 import time
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable, write_replacing
 from ._cli_sweep import _value
 from ._config import config_from_options
 
@@ -140,9 +139,7 @@ def continue_branch(
         ds = _with_fold_curves(ds, model, branch, second, base2, ends2, parameter)
     if out is None:
         out = Path(f"continuation_{branch.parameter_name}.nc".replace("[", "_").replace("]", ""))
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    save_sweep(ds, tmp)
-    os.replace(tmp, out)
+    write_replacing(out, lambda path: save_sweep(ds, path))
     typer.echo(f"wrote {out}")
     if plot is not None:
         import matplotlib

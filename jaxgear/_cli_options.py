@@ -82,3 +82,13 @@ def check_writable(path: Path | None, option: str, *, figure: bool = False) -> N
             f"{option} {path}: a figure needs one of the suffixes "
             f"{', '.join('.' + s for s in FIGURE_FORMATS)}"
         )
+
+
+def write_replacing(out: Path, write) -> None:
+    """Write a result file whole or not at all: `write(tmp)` to a temporary name beside
+    `out`, then rename it over `out`, so an interrupted run leaves no partial file."""
+    import os
+
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    write(tmp)
+    os.replace(tmp, out)

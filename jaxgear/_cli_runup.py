@@ -2,14 +2,13 @@
 the figure `jaxgear plot` draws for a run-up dataset. A leaf of the package."""
 
 import math
-import os
 import time
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
+from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable, write_replacing
 
 
 def _model(preset, config, overrides):
@@ -135,9 +134,7 @@ def runup(
         progress_meter=meter,
     )
     elapsed = time.perf_counter() - t0
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    save_runup(ds, tmp)
-    os.replace(tmp, out)
+    write_replacing(out, lambda path: save_runup(ds, path))
     typer.echo(
         f"run-up {float(speed.value(0.0)):.6g} -> {float(speed.value(speed.duration)):.6g} rpm "
         f"over {float(speed.duration):.6g} s: {ds.attrs['num_steps']} steps, solve "

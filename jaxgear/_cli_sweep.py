@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import enum
 import math
-import os
 import re
 import time
 from pathlib import Path
@@ -20,7 +19,14 @@ from typing import Annotated
 
 import typer
 
-from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable, use_all_cores
+from ._cli_options import (
+    ConfigOption,
+    PresetOption,
+    SetOption,
+    check_writable,
+    use_all_cores,
+    write_replacing,
+)
 from ._config import config_from_options
 
 
@@ -209,9 +215,7 @@ def sweep(
             **options,
         )
         elapsed = time.perf_counter() - t0
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-        save_sweep(ds, tmp)
-        os.replace(tmp, out)
+        write_replacing(out, lambda path: save_sweep(ds, path))
         shots = int((ds["method"].values == 1).sum())
         typer.echo(f"{ds['method'].size} points in {elapsed:.1f} s ({shots} by shooting)")
         typer.echo(f"wrote {out}")
@@ -247,9 +251,7 @@ def sweep(
         **options,
     )
     elapsed = time.perf_counter() - t0
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    save_sweep(ds, tmp)
-    os.replace(tmp, out)
+    write_replacing(out, lambda path: save_sweep(ds, path))
     if not keep_store:
         store.remove()
     if resumed:
