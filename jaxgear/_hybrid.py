@@ -21,6 +21,14 @@ A shooting point's sweep variables come from its orbit: the Poincare samples are
 at the section, its DTE and mesh-force statistics are over the same `kept_periods *
 samples_per_period + 1` samples that the sweep takes, and its Lyapunov exponent is `log
 |mu_1|` per mesh period (exact for a periodic orbit; the sweep's is a 50-period estimate).
+
+With `branches=True` the period-1 branches through the diagram's period-1 stretches are
+continued by pseudo-arclength (`continue_orbits` on the model's family, through folds),
+stable and unstable, with their folds, period doublings and Neimark-Sacker points located:
+from the first orbit of each stretch that no branch so far passes through, down to the
+first value and up to the last. They go into the dataset over their own dimensions
+(`branch_point`, `bifurcation`, `branch`), and `plot_bifurcation` draws them over the
+Poincare points.
 """
 
 import time
@@ -34,7 +42,14 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ._continuation import ModelFamily, _sorted_multipliers
+from ._continuation import (
+    BIFURCATION_LABELS,
+    ContinuationOptions,
+    ModelFamily,
+    _sorted_multipliers,
+    continue_orbits,
+    orbits_at,
+)
 from ._model import HelicalPairDynamics
 from ._queue import solve_queue, tableau_of
 from ._solve import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
@@ -43,6 +58,25 @@ from ._sweep import DERIVED_OUTPUTS, MOTION_PERIODIC, sweep
 
 METHOD_NAMES = ("brute force", "shooting")
 """The `method` variable of a hybrid diagram indexes these."""
+
+BRANCH_VARIABLES = {
+    "branch_parameter": "(branch_point) the parameter of each continued orbit",
+    "branch_id": "(branch_point) the branch it belongs to (index over `branch`)",
+    "branch_state": "(branch_point, state) its SI state at the section",
+    "branch_poincare_<output>": "(branch_point) each swept output at the section",
+    "branch_dte_mean, branch_dte_rms, branch_dte_peak_to_peak": "(branch_point) over the orbit",
+    "branch_spectral_radius, branch_stable": "(branch_point) largest |multiplier|, 1 if < 1",
+    "bifurcation_kind": "(bifurcation) the `BIFURCATION_LABELS` code of each located point",
+    "bifurcation_parameter, bifurcation_branch": "(bifurcation) where, on which branch",
+    "bifurcation_state, bifurcation_poincare_<output>": "(bifurcation, ...) the orbit there",
+    "bifurcation_multipliers_real, bifurcation_multipliers_imag": "(bifurcation, multiplier)",
+    "branch_start, branch_stop, branch_status": "(branch) its range and why it ended",
+}
+"""The variables that `hybrid_diagram(..., branches=True)` adds, with their dimensions."""
+
+_REACHED = 1e-7
+"""A branch passes through a period-1 point when its orbit there has every displacement
+within this (m) of the point's."""
 
 
 def hybrid_diagram(
@@ -66,6 +100,8 @@ def hybrid_diagram(
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     devices: int | None = None,
     progress: bool = False,
+    branches: bool = False,
+    branch_options: ContinuationOptions | None = None,
     **sweep_options,
 ):
     """A bifurcation diagram over one parameter, brute force on a coarse subset and
@@ -94,11 +130,17 @@ def hybrid_diagram(
       chunk); a number pads both passes to a multiple of it, so that they share one
       compiled chunk (compiled once, but up to `chunk_size - 1` points computed for
       nothing in each pass, and small chunks keep the queue engine's lanes less busy).
+    - `branches`: also continue the period-1 branches through the diagram's period-1
+      stretches (see the module; costs a continuation, typically more than the diagram).
+    - `branch_options`: the `ContinuationOptions` of those branches. Default: no orbit
+      samples, the state in units of 10 um, the parameter in units of 50 value spacings,
+      `max_points` 2000, `stability_tolerance` 0.
 
     **Returns:** an `xarray.Dataset` with the variables of a `sweep` over `parameter`
     (`num_steps` is 0 at a shooting point), and `method` (codes of `METHOD_NAMES`),
     `newton_steps` (Jacobian evaluations; 0 for brute force) and `spectral_radius` (the
-    largest multiplier's modulus; NaN for brute force) per point.
+    largest multiplier's modulus; NaN for brute force) per point. With `branches`, also
+    the variables of `BRANCH_VARIABLES` over `branch_point`, `bifurcation` and `branch`.
 
     **Raises:** `ValueError` for values that are not a strictly monotonic vector, the exact
     dead zone, `every < 1`, `batch < 1`, a train, or what `sweep` refuses.
@@ -188,10 +230,179 @@ def hybrid_diagram(
         samples_per_period,
         every,
     )
+    if branches:
+        found = _continue_branches(family, values, ds, branch_options)
+        ds = ds.assign(
+            _branch_variables(
+                family,
+                ds,
+                found,
+                outputs,
+                kept_periods,
+                samples_per_period,
+                settings=dict(solver=solver, controller=stepsize_controller, n_devices=n_devices),
+                batch=-(-batch // n_devices) * n_devices,
+            )
+        )
+        clock.append(time.perf_counter())
     spans = zip(clock[:-1], clock[1:], strict=True)
-    for key, (a, b) in zip(("coarse", "shooting", "brute_force"), spans, strict=True):
+    keys = ("coarse", "shooting", "brute_force", "branches")[: len(clock) - 1]
+    for key, (a, b) in zip(keys, spans, strict=True):
         ds.attrs[f"seconds_{key}"] = round(b - a, 3)
     return ds
+
+
+def _default_branch_options(values) -> ContinuationOptions:
+    spacing = abs(float(values[-1] - values[0])) / (values.size - 1)
+    return ContinuationOptions(
+        samples=0, state_scale=10.0, parameter_scale=50 * spacing, max_points=2000
+    )
+
+
+def _continue_branches(family, values, ds, options):
+    """The period-1 branches through the period-1 stretches of the diagram `ds`: from the
+    first point of each stretch that no branch so far passes through, continued down to
+    `values[0]` and up to `values[-1]`. Returns `(branch, start index)` pairs."""
+    options = options or _default_branch_options(values)
+    p1 = (ds["motion"].values == MOTION_PERIODIC) & (ds["period"].values == 1)
+    states = ds["final_state"].values
+    index = np.flatnonzero(p1)
+    runs = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1) if index.size else []
+    n = values.size
+    found = []
+    for run in runs:
+        i = int(run[0])
+        if any(_passes(family, b, values[i], states[i], options) for b, _ in found):
+            continue
+        u = _to_nondimensional(
+            family, jnp.asarray(values[i : i + 1]), jnp.asarray(states[i : i + 1])
+        )
+        for end in (n - 1, 0):
+            if end == i:
+                continue
+            try:
+                branch = continue_orbits(
+                    family,
+                    float(values[i]),
+                    float(values[end]),
+                    u[0],
+                    options=options,
+                    parameter_name=family.parameter.name,
+                )
+            except RuntimeError:  # Newton failed from this point: no branch from it
+                break
+            found.append((branch, i))
+    return found
+
+
+def _passes(family, branch, value, state, options) -> bool:
+    """Whether `branch` has an orbit at `value` whose displacements are within `_REACHED`
+    of the SI `state`'s."""
+    at = orbits_at(family, branch, [float(value)], options=options, batch=1)
+    half = state.shape[0] // 2
+    close = np.max(np.abs(np.asarray(at.state)[:, :half] - state[:half]), 1, initial=0.0)
+    return bool(at.state.shape[0]) and bool(np.any(close < _REACHED))
+
+
+def _branch_variables(family, ds, found, outputs, kept, samples, *, settings, batch):
+    """The dataset variables of the branches `found` (see `BRANCH_VARIABLES`); the DTE and
+    mesh force of each orbit from one period through the queue engine."""
+    name = family.parameter.name
+    p_attrs = {"units": ds[name].attrs.get("units", ""), "long_name": name}
+    n = ds["final_state"].shape[1]
+    branches = [b for b, _ in found]
+
+    def cat(parts, shape, dtype=float):
+        parts = [np.asarray(p) for p in parts]
+        return np.concatenate(parts) if parts else np.zeros(shape, dtype)
+
+    p = cat([b.parameter for b in branches], (0,))
+    state = cat([b.state for b in branches], (0, n))
+    mu = cat([b.multipliers for b in branches], (0, n), complex)
+    ids = cat([np.full(b.parameter.shape[0], k) for k, b in enumerate(branches)], (0,), int)
+    stable = cat([b.stable for b in branches], (0,), bool)
+    b_kind = cat([b.bifurcation_kind for b in branches], (0,), int)
+    b_p = cat([b.bifurcation_parameter for b in branches], (0,))
+    b_state = cat([b.bifurcation_state for b in branches], (0, n))
+    b_mu = cat([b.bifurcation_multipliers for b in branches], (0, n), complex)
+    b_ids = cat(
+        [np.full(b.bifurcation_kind.shape[0], k) for k, b in enumerate(branches)], (0,), int
+    )
+    section, stats = _orbit_signals(
+        family, np.r_[p, b_p], np.concatenate([state, b_state]), samples, settings, batch
+    )
+    m = p.size
+    dte = _stats(section[:m, 0], stats[:m, 0], kept, samples)
+    states = list(family.base.state_names())
+
+    def at_section(rows, st, output):
+        if output in DERIVED_OUTPUTS:
+            return section[rows, list(DERIVED_OUTPUTS).index(output)]
+        return st[:, states.index(output)]
+
+    flags = {
+        "flag_values": np.arange(len(BIFURCATION_LABELS), dtype=np.int8),
+        "flag_meanings": " ".join(k.replace("-", "_") for k in BIFURCATION_LABELS),
+    }
+    out = {
+        "branch_parameter": ("branch_point", p, p_attrs),
+        "branch_id": ("branch_point", ids.astype(np.int64), {"long_name": "branch index"}),
+        "branch_state": (
+            ("branch_point", "state"),
+            state,
+            {"long_name": "SI state at the section"},
+        ),
+        "branch_spectral_radius": ("branch_point", np.abs(mu[:, 0]) if m else np.zeros(0)),
+        "branch_stable": ("branch_point", stable.astype(np.int8)),
+        "bifurcation_kind": ("bifurcation", b_kind.astype(np.int8), flags),
+        "bifurcation_parameter": ("bifurcation", b_p, p_attrs),
+        "bifurcation_branch": ("bifurcation", b_ids.astype(np.int64)),
+        "bifurcation_state": (("bifurcation", "state"), b_state),
+        "bifurcation_multipliers_real": (("bifurcation", "multiplier"), b_mu.real),
+        "bifurcation_multipliers_imag": (("bifurcation", "multiplier"), b_mu.imag),
+        "branch_start": ("branch", np.asarray([float(b.parameter[0]) for b in branches]), p_attrs),
+        "branch_stop": ("branch", np.asarray([float(b.parameter[-1]) for b in branches]), p_attrs),
+        "branch_status": ("branch", np.asarray([b.status for b in branches], dtype=str)),
+    }
+    for stat in ("mean", "rms", "peak_to_peak"):
+        out[f"branch_dte_{stat}"] = ("branch_point", dte[stat], {"units": "m"})
+    for output in outputs:
+        unit = {"units": ds[f"poincare_{output}"].attrs.get("units", "")}
+        out[f"branch_poincare_{output}"] = (
+            "branch_point",
+            at_section(slice(0, m), state, output),
+            unit,
+        )
+        out[f"bifurcation_poincare_{output}"] = (
+            "bifurcation",
+            at_section(slice(m, None), b_state, output),
+            unit,
+        )
+    return out
+
+
+def _orbit_signals(family, values, states, samples, settings, batch):
+    """The DTE and mesh force at the section `(m, 2)` and their statistics over one period
+    `(m, 2, 5)` of the orbits through the SI `states (m, n)` at `values (m,)`."""
+    m = values.size
+    if not m:
+        return np.zeros((0, 2)), np.zeros((0, 2, 5))
+    shooting = _QueueShooting(
+        solver=settings["solver"],
+        rtol=float(settings["controller"].rtol),
+        atol=float(settings["controller"].atol),
+        samples=int(samples),
+        n_devices=int(settings["n_devices"]),
+    )
+    u = np.asarray(_to_nondimensional(family, jnp.asarray(values), jnp.asarray(states)))
+    sections, stats = [], []
+    for lo in range(0, m, batch):
+        index = np.arange(lo, min(lo + batch, m))
+        pad = np.r_[index, np.full(batch - index.size, index[-1])]
+        result = _period_batch(family, shooting, jnp.asarray(values[pad]), jnp.asarray(u[pad]))
+        sections.append(np.asarray(result[2])[: index.size])
+        stats.append(np.asarray(result[3])[: index.size])
+    return np.concatenate(sections), np.concatenate(stats)
 
 
 def _candidates(values, coarse, p1, final):

@@ -54,7 +54,10 @@ def plot_bifurcation(ds, *, output: str | None = None, lyapunov: bool = True, fi
     - `fig`: a matplotlib figure to draw into (default a new one).
 
     **Returns:** the figure. Up and down continuation sweeps are overlaid (dots up,
-    crosses down; the Lyapunov panel draws a solid and a dashed line).
+    crosses down; the Lyapunov panel draws a solid and a dashed line). The branches of a
+    hybrid diagram (`hybrid_diagram(..., branches=True)`) are drawn over the points,
+    stable solid and unstable dashed, their bifurcation points marked (and `log |mu_1|`
+    along them in the Lyapunov panel).
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
@@ -120,6 +123,8 @@ def plot_bifurcation(ds, *, output: str | None = None, lyapunov: bool = True, fi
             Line2D([], [], ls="", marker="o", color="k", ms=3, label="up"),
             Line2D([], [], ls="", marker="x", color="k", ms=4, label="down"),
         ]
+    if "branch_point" in ds.dims and f"branch_poincare_{output}" in ds:
+        handles += _draw_branches(ds, output, top, bottom)
     top.legend(handles=handles, fontsize=7, loc="upper right", ncol=2, framealpha=0.8)
     top.set_ylabel(f"{output} at Poincare section ({shown})" if shown else output)
     mode = ds.attrs.get("mode", "")
@@ -138,6 +143,55 @@ def plot_bifurcation(ds, *, output: str | None = None, lyapunov: bool = True, fi
         top.set_xlabel(xlabel)
     fig.tight_layout()
     return fig
+
+
+_BIFURCATION_MARKERS = ("o", "s", "D")  # fold, period doubling, Neimark-Sacker
+
+
+def _draw_branches(ds, output, top, bottom):
+    """Draw the branches of a hybrid diagram on the axes; returns the legend handles."""
+    from matplotlib.lines import Line2D
+
+    from ._continuation import BIFURCATION_LABELS
+
+    name = ds.attrs["parameter"]
+    xscale, _ = _SCALES.get(ds[name].attrs.get("units", ""), (1.0, ""))
+    yscale, _ = _SCALES.get(ds[f"poincare_{output}"].attrs.get("units", ""), (1.0, ""))
+    ids = ds["branch_id"].values
+    p = ds["branch_parameter"].values * xscale
+    y = ds[f"branch_poincare_{output}"].values * yscale
+    stable = ds["branch_stable"].values.astype(bool)
+    radius = ds["branch_spectral_radius"].values
+    kinds = set()
+    for k in np.unique(ids):
+        rows = np.flatnonzero(ids == k)
+        both = stable[rows][:-1] & stable[rows][1:]  # a segment is stable if both ends are
+        cuts = np.flatnonzero(np.diff(both.astype(int))) + 1
+        for run in np.split(np.arange(both.size), cuts):
+            if not run.size:
+                continue
+            span = rows[run[0] : run[-1] + 2]
+            solid = bool(both[run[0]])
+            kinds.add(solid)
+            style = dict(color="k", ls="-" if solid else "--", lw=1.1 if solid else 0.8, zorder=0.9)
+            top.plot(p[span], y[span], **style)
+            if bottom is not None:
+                bottom.plot(p[span], np.log(radius[span]), **(style | {"color": "0.4"}))
+    handles = [
+        Line2D([], [], color="k", ls=ls, lw=1, label=label)
+        for solid, ls, label in ((True, "-", "stable branch"), (False, "--", "unstable branch"))
+        if solid in kinds
+    ]
+    codes = ds["bifurcation_kind"].values
+    bp = ds["bifurcation_parameter"].values * xscale
+    by = ds[f"bifurcation_poincare_{output}"].values * yscale
+    for code in np.unique(codes):
+        rows = codes == code
+        marker = _BIFURCATION_MARKERS[int(code)]
+        label = BIFURCATION_LABELS[int(code)]
+        top.plot(bp[rows], by[rows], marker, ls="", mfc="none", mec="k", ms=7, mew=1.2)
+        handles.append(Line2D([], [], ls="", marker=marker, mfc="none", mec="k", label=label))
+    return handles
 
 
 def plot_map(ds, *, color: str = "motion", direction: str | None = None, fig=None):
