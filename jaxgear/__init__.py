@@ -56,6 +56,7 @@ from ._config import (
 from ._continuation import (
     BIFURCATION_LABELS as BIFURCATION_LABELS,
     AbstractForcedFamily as AbstractForcedFamily,
+    BifurcationCurve as BifurcationCurve,
     Branch as Branch,
     ContinuationOptions as ContinuationOptions,
     Crossings as Crossings,
@@ -65,6 +66,7 @@ from ._continuation import (
     ModelParameter as ModelParameter,
     continue_fold as continue_fold,
     continue_orbits as continue_orbits,
+    continue_period_doubling as continue_period_doubling,
     continue_response as continue_response,
     orbits_at as orbits_at,
     switch_period_doubling as switch_period_doubling,

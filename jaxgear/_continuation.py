@@ -831,8 +831,9 @@ def parameter_value(model: HelicalPairDynamics | GearTrain, name: str) -> float:
 
 
 class ModelParameter(eqx.Module):
-    """`second` of `continue_fold` for a `ModelFamily`: sets the model's sweep parameter
-    `name` (`backlash`, `mesh_damping_ratio`, ...; the names of `jaxgear.sweep`)."""
+    """`second` of `continue_fold` and `continue_period_doubling` for a `ModelFamily`: sets
+    the model's sweep parameter `name` (`backlash`, `mesh_damping_ratio`, ...; the names of
+    `jaxgear.sweep`)."""
 
     name: str = eqx.field(static=True)
 
@@ -841,14 +842,15 @@ class ModelParameter(eqx.Module):
         return eqx.tree_at(lambda f: f.base, family, parameter.set(family.base, value))
 
 
-class FoldCurve(eqx.Module):
-    """A curve of folds in two parameters, as `continue_fold` follows it.
+class BifurcationCurve(eqx.Module):
+    """A curve of folds or of period doublings in two parameters, as `continue_fold` and
+    `continue_period_doubling` follow it.
 
     **Fields:** `parameter` and `parameter2` `(point,)`, the first (continued) and the
-    second parameter of each fold; `state` `(point, state)` (the branch's units);
-    `multipliers` `(point, state)`, one of which is +1 at each point; `status`, why it
-    ended (`"reached stop"`, `"returned to start"`, `"max_points"`, `"step below
-    min_step"`).
+    second parameter of each point; `state` `(point, state)` (the branch's units);
+    `multipliers` `(point, state)`, one of which is +1 (fold) or -1 (period doubling) at
+    each point; `status`, why it ended (`"reached stop"`, `"returned to start"`,
+    `"max_points"`, `"step below min_step"`); `kind`, `"fold"` or `"period-doubling"`.
     """
 
     parameter: Float[Array, " point"]
@@ -856,14 +858,20 @@ class FoldCurve(eqx.Module):
     state: Float[Array, "point state"]
     multipliers: Complex[Array, "point state"]
     status: str = eqx.field(static=True)
+    kind: str = eqx.field(static=True, default="fold")
+
+
+FoldCurve = BifurcationCurve
+"""The name of `BifurcationCurve` from before period doublings could be followed."""
 
 
 @eqx.filter_jit
-def _fold_system(family, second, numerics: _Numerics, start2, scale2, x, b, c):
-    """The minimally augmented fold system at `x = (z, s, s2)`: `(P - z, g)` with `g` the
-    last entry of the solution of `[[M - I, b], [c^T, 0]] (w, g) = (0, 1)` (zero exactly at
-    a fold), its Jacobian `(n + 1, n + 2)` (the derivative of `g` by `-psi^T d(M w)`, a
-    second derivative of the map in forward mode) and the monodromy."""
+def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, critical):
+    """The minimally augmented system of a fold (`critical = 1.0`) or a period doubling
+    (`-1.0`, static) at `x = (z, s, s2)`: `(P - z, g)` with `g` the last entry of the
+    solution of `[[M - critical I, b], [c^T, 0]] (w, g) = (0, 1)` (zero exactly where
+    `critical` is a multiplier), its Jacobian `(n + 1, n + 2)` (the derivative of `g` by
+    `-psi^T d(M w)`, a second derivative of the map in forward mode) and the monodromy."""
     n = x.shape[0] - 2
 
     def mapped(x):
@@ -875,7 +883,7 @@ def _fold_system(family, second, numerics: _Numerics, start2, scale2, x, b, c):
         return value, value
 
     jacobian, value = jax.jacfwd(both, has_aux=True)(x)
-    a = jacobian[:, :n] - jnp.eye(n, dtype=x.dtype)
+    a = jacobian[:, :n] - critical * jnp.eye(n, dtype=x.dtype)
     matrix = jnp.block([[a, b[:, None]], [c[None], jnp.zeros((1, 1), x.dtype)]])
     e = jnp.zeros(n + 1, x.dtype).at[n].set(1.0)
     wg = jnp.linalg.solve(matrix, e)
@@ -901,7 +909,7 @@ def continue_fold(
     solver: diffrax.AbstractSolver = ORBIT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
     max_steps: int = 100_000,
-) -> FoldCurve:
+) -> BifurcationCurve:
     """Follow the fold `index` of `branch` in a second parameter: the curve of folds in the
     (parameter, parameter2) plane, by pseudo-arclength continuation of the minimally
     augmented system `P(u; p, p2) - u = 0`, `g(u, p, p2) = 0` (`g` of the bordered
@@ -911,19 +919,95 @@ def continue_fold(
 
     **Arguments:** `family` and `branch` as from `continue_orbits`; `second(family,
     value)`, the family with the second parameter set to `value` (static; for a model,
-    `ModelFamily(parameter2.set(model, value), name)`); `start2`, the second parameter's
-    value of `branch`, and `stop2`; `options` (steps in the scaled variables, Newton
-    tolerances), `t0` and the solver as for `continue_orbits`.
+    `ModelParameter(name)`); `start2`, the second parameter's value of `branch`, and
+    `stop2`; `options` (steps in the scaled variables, Newton tolerances), `t0` and the
+    solver as for `continue_orbits`.
 
-    **Returns:** a `FoldCurve`.
+    **Returns:** a `BifurcationCurve` of kind `"fold"`.
 
     **Raises:** `ValueError` if bifurcation `index` is not a fold or `start2 == stop2`;
     `RuntimeError` if Newton fails at the first point.
     """
-    if BIFURCATION_LABELS[int(branch.bifurcation_kind[index])] != "fold":
-        raise ValueError(f"bifurcation {index} of the branch is not a fold")
+    return _continue_curve(
+        "fold",
+        family,
+        second,
+        branch,
+        index,
+        start2,
+        stop2,
+        options=options,
+        t0=t0,
+        solver=solver,
+        stepsize_controller=stepsize_controller,
+        max_steps=max_steps,
+    )
+
+
+def continue_period_doubling(
+    family: AbstractForcedFamily,
+    second: Callable[[AbstractForcedFamily, Array], AbstractForcedFamily],
+    branch: Branch,
+    index: int,
+    start2: float,
+    stop2: float,
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+) -> BifurcationCurve:
+    """Follow the period doubling `index` of `branch` in a second parameter: the curve of
+    flips (a Floquet multiplier at -1) in the (parameter, parameter2) plane, as
+    `continue_fold` follows a fold, with `M + I` in place of `M - I` in the bordered
+    matrix `[[M + I, b], [c^T, 0]]` (bordered by the left and right null vectors of
+    `M + I` at the first flip).
+
+    **Arguments:** as for `continue_fold`.
+
+    **Returns:** a `BifurcationCurve` of kind `"period-doubling"`.
+
+    **Raises:** `ValueError` if bifurcation `index` is not a period doubling or `start2 ==
+    stop2`; `RuntimeError` if Newton fails at the first point.
+    """
+    return _continue_curve(
+        "period-doubling",
+        family,
+        second,
+        branch,
+        index,
+        start2,
+        stop2,
+        options=options,
+        t0=t0,
+        solver=solver,
+        stepsize_controller=stepsize_controller,
+        max_steps=max_steps,
+    )
+
+
+def _continue_curve(
+    kind,
+    family,
+    second,
+    branch,
+    index,
+    start2,
+    stop2,
+    *,
+    options,
+    t0,
+    solver,
+    stepsize_controller,
+    max_steps,
+) -> BifurcationCurve:
+    """`continue_fold` (`kind` "fold") and `continue_period_doubling` ("period-doubling")."""
+    if BIFURCATION_LABELS[int(branch.bifurcation_kind[index])] != kind:
+        raise ValueError(f"bifurcation {index} of the branch is not a {kind.replace('-', ' ')}")
     if start2 == stop2 or not (math.isfinite(start2) and math.isfinite(stop2)):
         raise ValueError(f"start2 and stop2 must be finite and differ, got {start2}, {stop2}")
+    critical = 1.0 if kind == "fold" else -1.0
     dtype = branch.state.dtype
     p1 = float(branch.bifurcation_parameter[index])
     p_range = np.asarray(branch.parameter)
@@ -950,18 +1034,18 @@ def continue_fold(
     n = u.shape[0]
     args = (family, second, numerics, jnp.asarray(start2, dtype), jnp.asarray(scale2, dtype))
     x = np.concatenate([u / options.state_scale, [0.0, 0.0]])
-    # Borders: the right and left null vectors of M - I at the fold.
-    guess = np.ones(n) / math.sqrt(n)
-    _, _, monodromy = _fold_system(*args, jnp.asarray(x), jnp.asarray(guess), jnp.asarray(guess))
-    left, _, right = np.linalg.svd(np.asarray(monodromy) - np.eye(n))
+    # Borders: the right and left null vectors of M - critical I at the first point.
+    guess = jnp.asarray(np.ones(n) / math.sqrt(n))
+    _, _, monodromy = _curve_system(*args, jnp.asarray(x), guess, guess, critical)
+    left, _, right = np.linalg.svd(np.asarray(monodromy) - critical * np.eye(n))
     b, c = jnp.asarray(left[:, -1]), jnp.asarray(right[-1])
 
     def solve(predicted, tangent):
-        """Newton on (fold system, tangent . (x - predicted) = 0)."""
+        """Newton on (the augmented system, tangent . (x - predicted) = 0)."""
         y = predicted
         for k in range(options.max_newton_steps):
             residual, jacobian, monodromy = (
-                np.asarray(a) for a in _fold_system(*args, jnp.asarray(y), b, c)
+                np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, critical)
             )
             if not np.all(np.isfinite(jacobian)):
                 return None
@@ -982,7 +1066,7 @@ def continue_fold(
     e2 = np.eye(n + 2)[-1]
     found = solve(x, e2)
     if found is None:
-        raise RuntimeError(f"Newton did not converge on the fold at {p1:g}")
+        raise RuntimeError(f"Newton did not converge on the {kind} at {p1:g}")
     x, jacobian, monodromy = found
     tangent = tangent_at(jacobian, e2)
     points = [(x, _sorted_multipliers(monodromy))]
@@ -1015,12 +1099,13 @@ def continue_fold(
         _si_state(second(family, jnp.asarray(q2, dtype)), numerics.t0, q1, z)
         for q1, q2, z in zip(parameter, parameter2, xs[:, :n] * options.state_scale, strict=True)
     ]
-    return FoldCurve(
+    return BifurcationCurve(
         parameter=jnp.asarray(parameter),
         parameter2=jnp.asarray(parameter2),
         state=jnp.stack(states),
         multipliers=jnp.asarray(np.stack([m for _, m in points])),
         status=status,
+        kind=kind,
     )
 
 

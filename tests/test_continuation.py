@@ -328,6 +328,60 @@ def test_fold_curve_in_the_forcing_goes_round_the_cusp():
         jg.continue_fold(family, _with_force, flipped, 0, FORCE, 0.0)
 
 
+class DampedTwoWellDuffing(eqx.Module):
+    """x'' + delta x' - x + x^3 = gamma cos(1.2 t): `TwoWellDuffing` with its damping a
+    field."""
+
+    gamma: jax.Array
+    delta: jax.Array
+
+    def __call__(self, t, u, args):
+        x, v = u[0], u[1]
+        return jnp.stack([v, -self.delta * v + x - x**3 + self.gamma * jnp.cos(1.2 * t)])
+
+
+def _with_delta(family, value):
+    return eqx.tree_at(lambda f: f.vector_field.delta, family, value)
+
+
+def test_period_doubling_curve_in_the_damping():
+    def family_at(delta):
+        vf = DampedTwoWellDuffing(jnp.asarray(0.2), jnp.asarray(delta))
+        return ForcedFamily(vf, where=_gamma, period=2 * np.pi / 1.2)
+
+    options = ContinuationOptions(samples=0)
+    branch = continue_orbits(family_at(0.3), 0.20, 0.30, jnp.asarray([1.0, 0.0]), options=options)
+    ((label, flip, _),) = branch.bifurcations()
+    assert label == "period-doubling" and abs(flip - 0.26558) < 1e-4
+    curve_options = ContinuationOptions(step=0.05, max_step=0.2, max_points=40)
+    curve = jg.continue_period_doubling(
+        family_at(0.3), _with_delta, branch, 0, 0.3, 0.25, options=curve_options
+    )
+    assert isinstance(curve, jg.FoldCurve) and curve.kind == "period-doubling"
+    assert curve.status == "reached stop"
+    gamma, delta = np.asarray(curve.parameter), np.asarray(curve.parameter2)
+    assert abs(gamma[0] - flip) < 1e-8 and delta[0] == 0.3 and abs(delta[-1] - 0.25) < 1e-12
+    # Less damping, an earlier flip (measured: gamma 0.26558 -> 0.23947 at delta 0.25).
+    assert np.all(np.diff(gamma) < 0) and gamma[-1] < flip - 0.02
+    # A multiplier -1 at every point (measured 7e-10), and Liouville: det M = exp(-delta T)
+    # (measured 6e-11 relative).
+    mu = np.asarray(curve.multipliers)
+    assert np.all(np.min(np.abs(mu + 1), 1) < 1e-7)
+    np.testing.assert_allclose(np.prod(mu, 1).real, np.exp(-delta * 2 * np.pi / 1.2), rtol=1e-8)
+    # Each of three points of the curve is the period doubling that the one-parameter
+    # branch in gamma at its damping locates (measured 1.2e-11 or less at every point).
+    for k in (1, len(gamma) // 2, len(gamma) - 1):
+        at = continue_orbits(
+            family_at(delta[k]), 0.20, 0.30, jnp.asarray([1.0, 0.0]), options=options
+        )
+        flips = [p for label, p, _ in at.bifurcations() if label == "period-doubling"]
+        assert len(flips) == 1 and abs(flips[0] - gamma[k]) < 1e-7, (delta[k], flips, gamma[k])
+    with pytest.raises(ValueError, match="not a period doubling"):
+        kinds = jnp.zeros_like(branch.bifurcation_kind)
+        as_fold = eqx.tree_at(lambda b: b.bifurcation_kind, branch, kinds)
+        jg.continue_period_doubling(family_at(0.3), _with_delta, as_fold, 0, 0.3, 0.25)
+
+
 @pytest.mark.slow  # compiles the map over four periods
 def test_period_doubling_cascade(two_well):
     family, branch = two_well
