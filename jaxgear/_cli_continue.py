@@ -2,7 +2,8 @@
 orbits of a pair or train in one parameter by pseudo-arclength continuation, with its
 stability and bifurcation points. A leaf of the package.
 
-`jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]`
+`jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]
+[--fold PARAM2 START2 STOP2] [--flip PARAM2 START2 STOP2]`
 """
 
 import time
@@ -49,13 +50,22 @@ def continue_branch(
             show_default=False,
         ),
     ] = None,
+    flip: Annotated[
+        tuple[str, str, str] | None,
+        typer.Option(
+            help="Follow every period doubling of the branch in a second parameter, as --fold "
+            "does folds: PARAM2 START2 STOP2 (figure: --plot's name + _flips).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Continue the periodic orbits of a gear pair or train in one parameter.
 
     Pseudo-arclength continuation of the period-n orbits of the mesh-period (section)
     map from START to STOP, through folds, with the Floquet multipliers of every orbit and
     the folds, period doublings and Neimark-Sacker points located. Writes the branch as
-    netCDF (--out) and its figure (--plot): stable orbits solid, unstable dashed.
+    netCDF (--out) and its figure (--plot): stable orbits solid, unstable dashed. --fold and
+    --flip follow its folds and period doublings in a second parameter.
     """
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
@@ -88,20 +98,26 @@ def continue_branch(
     else:
         model = dynamics_from_config(config_from_options(preset, config, overrides, extra))
     second = None
-    if fold is not None:
+    curve_options = [(o, v) for o, v in (("--fold", fold), ("--flip", flip)) if v is not None]
+    if len(curve_options) == 2 and fold[0] != flip[0]:
+        raise ValueError(
+            f"--fold {fold[0]} and --flip {flip[0]}: follow both in the same second parameter"
+        )
+    ends2_of = {}
+    for option, (name2, first2, last2) in curve_options:
         from ._continuation import ModelParameter, parameter_value
         from ._sweep import _check_values, parse_parameter
 
-        name2 = fold[0]
-        ends2 = (_value("--fold START2", fold[1]), _value("--fold STOP2", fold[2]))
+        ends2 = (_value(f"{option} START2", first2), _value(f"{option} STOP2", last2))
         base2 = parameter_value(model, name2)
         if not min(ends2) <= base2 <= max(ends2):
             raise ValueError(
-                f"--fold {name2}: the branch is at {name2} = {base2:g}; START2 and STOP2 "
+                f"{option} {name2}: the branch is at {name2} = {base2:g}; START2 and STOP2 "
                 "must bracket it"
             )
         _check_values(model, parse_parameter(model, name2), list(ends2))
         second = ModelParameter(name2)
+        ends2_of["fold" if option == "--fold" else "period-doubling"] = ends2
     options = ContinuationOptions(
         step=step,
         max_step=max_step,
@@ -135,8 +151,8 @@ def continue_branch(
             f"  {label:16s} {parameter} = {value:.8g} {unit}  mu: {describe_multipliers(mu, 3)}"
         )
     ds = branch.to_dataset()
-    if second is not None:
-        ds = _with_fold_curves(ds, model, branch, second, base2, ends2, parameter)
+    for kind, ends2 in ends2_of.items():
+        ds = _with_curves(ds, model, branch, second, base2, ends2, parameter, kind)
     if out is None:
         out = Path(f"continuation_{branch.parameter_name}.nc".replace("[", "_").replace("]", ""))
     write_replacing(out, lambda path: save_sweep(ds, path))
@@ -161,25 +177,41 @@ def continue_branch(
             fig.savefig(folds_path, dpi=140)
             plt.close(fig)
             typer.echo(f"wrote {folds_path}")
+        if "flip_curve" in ds.dims:
+            from ._plot_continuation import plot_flip_curves
+
+            flips_path = plot.with_name(f"{plot.stem}_flips{plot.suffix}")
+            fig = plot_flip_curves(ds)
+            fig.savefig(flips_path, dpi=140)
+            plt.close(fig)
+            typer.echo(f"wrote {flips_path}")
 
 
-def _with_fold_curves(ds, model, branch, second, base2, ends2, parameter):
-    """`ds` with every fold of `branch` followed in the second parameter (variables
-    `fold_curve_parameter`, `fold_curve_parameter2` over `fold_curve, fold_point`, NaN
-    padded)."""
+def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):
+    """`ds` with every fold (`kind` "fold") or period doubling ("period-doubling") of
+    `branch` followed in the second parameter: variables `fold_curve_parameter`,
+    `fold_curve_parameter2` over `fold_curve, fold_point` (`flip_curve_...` over `flip_curve,
+    flip_point` for period doublings), NaN padded."""
     import numpy as np
 
-    from ._continuation import ContinuationOptions, ModelFamily, continue_fold
+    from ._continuation import (
+        ContinuationOptions,
+        ModelFamily,
+        continue_fold,
+        continue_period_doubling,
+    )
     from ._sweep import _unit
 
+    follow = continue_fold if kind == "fold" else continue_period_doubling
+    prefix = "fold" if kind == "fold" else "flip"
     family = ModelFamily(model, parameter)
     options = ContinuationOptions(step=0.02, max_step=0.2, max_points=200)
     curves = []
     for k, (label, value, _) in enumerate(branch.bifurcations()):
-        if label != "fold":
+        if label != kind:
             continue
         halves = [
-            continue_fold(family, second, branch, k, base2, end, options=options)
+            follow(family, second, branch, k, base2, end, options=options)
             for end in ends2
             if end != base2
         ]
@@ -191,11 +223,11 @@ def _with_fold_curves(ds, model, branch, second, base2, ends2, parameter):
             p, q = parts[0]
         curves.append((p, q))
         typer.echo(
-            f"  fold at {value:.6g}: {second.name} {q.min():.6g} to {q.max():.6g}, "
+            f"  {kind} at {value:.6g}: {second.name} {q.min():.6g} to {q.max():.6g}, "
             f"{parameter} {p.min():.8g} to {p.max():.8g} ({'; '.join(h.status for h in halves)})"
         )
     if not curves:
-        typer.echo("  no fold on the branch to follow")
+        typer.echo(f"  no {kind.replace('-', ' ')} on the branch to follow")
         return ds
     size = max(p.size for p, _ in curves)
 
@@ -203,17 +235,20 @@ def _with_fold_curves(ds, model, branch, second, base2, ends2, parameter):
         return np.concatenate([a, np.full(size - a.size, np.nan)])
 
     unit2 = _unit(model, second.name)
+    dims = (f"{prefix}_curve", f"{prefix}_point")
     ds = ds.assign(
-        fold_curve_parameter=(
-            ("fold_curve", "fold_point"),
-            np.stack([pad(p) for p, _ in curves]),
-            {"units": branch.parameter_unit, "long_name": parameter},
-        ),
-        fold_curve_parameter2=(
-            ("fold_curve", "fold_point"),
-            np.stack([pad(q) for _, q in curves]),
-            {"units": unit2, "long_name": second.name},
-        ),
+        {
+            f"{prefix}_curve_parameter": (
+                dims,
+                np.stack([pad(p) for p, _ in curves]),
+                {"units": branch.parameter_unit, "long_name": parameter},
+            ),
+            f"{prefix}_curve_parameter2": (
+                dims,
+                np.stack([pad(q) for _, q in curves]),
+                {"units": unit2, "long_name": second.name},
+            ),
+        }
     )
     ds.attrs["parameter2"] = second.name
     return ds

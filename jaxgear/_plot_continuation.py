@@ -116,3 +116,32 @@ def plot_fold_curves(ds, *, ax=None):
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_flip_curves(ds, *, ax=None):
+    """Draw the period-doubling curves of a branch dataset written with `jaxgear continue
+    --flip`: each flip's parameter against the second parameter (with the fold curves of
+    `--fold`, dashed, when the dataset has them).
+
+    **Returns:** the figure.
+    """
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+    else:
+        fig = ax.figure
+    p, q = ds["flip_curve_parameter"].values, ds["flip_curve_parameter2"].values
+    for k in range(p.shape[0]):
+        ax.plot(p[k], q[k], "-", lw=1.6, label=f"period doubling {k + 1}")
+    if "fold_curve" in ds.dims:
+        pf, qf = ds["fold_curve_parameter"].values, ds["fold_curve_parameter2"].values
+        for k in range(pf.shape[0]):
+            ax.plot(pf[k], qf[k], "--", lw=1.2, color="0.3", label="folds" if k == 0 else None)
+    unit = ds["flip_curve_parameter"].attrs.get("units", "")
+    unit2 = ds["flip_curve_parameter2"].attrs.get("units", "")
+    name, name2 = ds.attrs.get("parameter", "parameter"), ds.attrs.get("parameter2", "parameter2")
+    ax.set_xlabel(f"{name} ({unit})" if unit else name)
+    ax.set_ylabel(f"{name2} ({unit2})" if unit2 else name2)
+    ax.set_title("Period doublings of the branch in two parameters")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -468,6 +468,13 @@ def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
         (["speed", "8000", "x"], "STOP: expected a number"),
         (["speed", "8000", "9000", "--set", "backlash=-1e-5"], "backlash must be >= 0"),
         (["speed", "8000", "9000", "--fold", "backlash", "2e-5", "3e-5"], "must bracket it"),
+        (["speed", "8000", "9000", "--flip", "backlash", "2e-5", "3e-5"], "--flip backlash"),
+        (["speed", "8000", "9000", "--flip", "backlash", "x", "3e-5"], "--flip START2: expected"),
+        (
+            ["speed", "8000", "9000", "--fold", "backlash", "5e-6", "2e-5"]
+            + ["--flip", "mesh_damping_ratio", "0.05", "0.2"],
+            "the same second parameter",
+        ),
     ],
 )
 def test_continue_command_refuses_bad_input(args, message, tmp_path):
@@ -534,3 +541,31 @@ def test_continue_command_follows_the_folds_in_backlash(tmp_path):
         assert np.nanmin(backlash[k]) == 5e-6 and np.nanmax(backlash[k]) == 1.5e-5
         assert np.ptp(speed[k][ok]) < 1e-6
         np.testing.assert_allclose(speed[k][ok], fold, rtol=0, atol=1e-3)
+
+
+@pytest.mark.slow  # ~2 min: the branch through both folds and the pair's flip system
+def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+
+    out, figure = tmp_path / "branch.nc", tmp_path / "branch.png"
+    args = ["continue", "speed", "8700", "9100", "--preset", "zhang2025_v0", "--samples", "0"]
+    args += ["--flip", "backlash", "5e-6", "1.5e-5", "--out", str(out), "--plot", str(figure)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    ds = jg.load_sweep(out)
+    kinds = [BIFURCATION_LABELS[k] for k in ds["bifurcation_kind"].values]
+    flip = float(ds["bifurcation_parameter"].values[kinds.index("period-doubling")])
+    assert kinds.count("period-doubling") == 1 and abs(flip - 9038.11) < 0.01
+    assert ds.sizes["flip_curve"] == 1 and "fold_curve" not in ds.dims
+    speed = ds["flip_curve_parameter"].values[0]
+    backlash = ds["flip_curve_parameter2"].values[0]
+    ok = np.isfinite(speed)
+    assert np.nanmin(backlash) == 5e-6 and np.nanmax(backlash) == 1.5e-5
+    # The orbit at this flip never touches the back flank: the flip does not move with the
+    # backlash (measured 2e-10 rpm over 4-10 um), and it is the located flip (6e-8 rpm).
+    assert np.ptp(speed[ok]) < 1e-6
+    np.testing.assert_allclose(speed[ok], flip, rtol=0, atol=1e-5)
+    flips_figure = tmp_path / "branch_flips.png"
+    assert flips_figure.stat().st_size > 10_000
