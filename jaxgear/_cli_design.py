@@ -10,24 +10,16 @@ from typing import Annotated
 import typer
 
 from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
+from ._parameters import GROUPS, lookup
 
 
 DEFAULT_BOUNDS = {
-    "helix_angle": (math.radians(15.0), math.radians(30.0)),
-    "backlash": (5e-6, 30e-6),
-    "mesh_damping_ratio": (0.03, 0.15),
-    **{f"{side}_tip_relief": (0.0, 30e-6) for side in ("pinion", "gear")},
+    p.name: p.design for group in GROUPS.values() for p in group.values() if p.design is not None
 }
-"""Practical bounds (SI) of the study's variables: helix angles of automotive reducers,
-half backlash of 5-30 um, lubricated steel mesh damping ratios, tip reliefs up to 30 um (a
-relief length has no default: it depends on the path of contact)."""
-
-_UNITS = {
-    "helix_angle": ("deg", math.degrees(1.0)),
-    "backlash": ("um", 1e6),
-    **{key: ("um", 1e6) for key in ("tip_relief", "root_relief", "crowning")},
-    **{key: ("mm", 1e3) for key in ("tip_relief_length", "root_relief_length")},
-}
+"""Default bounds (SI) of the design variables, as the parameter registry declares them
+(`jaxgear._parameters`): helix angles of automotive reducers (15-30 deg), half backlash of
+5-30 um, lubricated steel mesh damping ratios (0.03-0.15), tip reliefs up to 30 um (a
+relief length has none: it depends on the path of contact)."""
 
 
 def parse_speeds(text: str) -> list[float]:
@@ -61,8 +53,9 @@ def _field(name: str) -> str:
 
 
 def _unit_of(name: str) -> tuple[str, float]:
-    field = _field(name)
-    return _UNITS.get(field, _UNITS.get(field.partition("_")[2], ("", 1.0)))
+    """The unit people read a design variable in, and its factor from SI."""
+    parameter = lookup(_field(name))
+    return ("", 1.0) if parameter is None else parameter.display
 
 
 def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[float]]:

@@ -34,36 +34,22 @@ else:  # pragma: no cover
 
 from ._body import BODIES, body_inertia
 from ._geometry import Gear, GearPair
+from ._parameters import kinds
 
 
-# key -> kind; kinds: "int", "float", "angle" (rad), "floats", "angles", "bool", "str".
-GEAR_KEYS: dict[str, str] = {
-    "teeth": "int",
-    "bore_radius": "float",
-    "mass": "float",
-    "inertia": "float",
-    "youngs_modulus": "float",
-    "poisson_ratio": "float",
-    "addendum_coefficient": "float",
-    "dedendum_coefficient": "float",
-    "profile_shift": "float",
-    "fillet_radius_coefficient": "float",
-}
+# key -> kind ("int", "float", "angle" (rad), "floats", "angles", "bool", "str"), from the
+# parameter registry (`jaxgear._parameters`, which holds their units and bounds).
+GEAR_KEYS: dict[str, str] = kinds("gear")
 # How a gear's inertia is derived (`inertia` excluded): the body model by name, and its
 # fields, as declared by the body models (`jaxgear._body.BODIES`).
 GEAR_BODY_KEYS: dict[str, str] = {
     "body": "str",
     **{f"body_{f}": "float" for cls in BODIES.values() for f in cls.__dataclass_fields__},
 }
-PAIR_KEYS: dict[str, str] = {
-    "normal_module": "float",
-    "normal_pressure_angle": "angle",
-    "helix_angle": "angle",
-    "face_width": "float",
-}
-# Keys of the dynamic model and its solution (SI units), shared by the Python API,
-# the TOML files and `--set`. The dynamics layer reads them with `model_options`.
-MODEL_KEYS: dict[str, str] = {}
+PAIR_KEYS: dict[str, str] = kinds("pair")
+# Keys of the dynamic model and its solution (SI units), shared by the Python API, the TOML
+# files and `--set`.
+MODEL_KEYS: dict[str, str] = kinds("dynamics", "solution")
 TABLES = ("pinion", "gear")
 
 

@@ -1,9 +1,8 @@
 """Configuration keys of the dynamic model and its solution, and the model a
 configuration describes.
 
-Importing this module registers the keys in `jaxgear._config.MODEL_KEYS`, so that presets,
-TOML files and `--set` accept them. The names are those of the `HelicalPairDynamics`
-fields (SI units) plus the solution options of `simulate`.
+The keys (`jaxgear._config.MODEL_KEYS`, declared in `jaxgear._parameters`) are the names of
+the `HelicalPairDynamics` fields (SI units) plus the solution options of `simulate`.
 """
 
 from __future__ import annotations
@@ -15,54 +14,22 @@ from typing import Any
 import diffrax
 import jax.numpy as jnp
 
-from ._config import MODEL_KEYS, gear_pair_from_config
+from ._config import gear_pair_from_config
 from ._fourier import FourierSeries
 from ._model import HelicalPairDynamics
+from ._parameters import check, kinds
 
 
-# Fields of `HelicalPairDynamics` (kind as in `jaxgear._config`).
-DYNAMICS_KEYS: dict[str, str] = {
-    "speed": "float",  # rpm
-    "torque": "float",  # N m
-    "backlash": "float",  # half backlash b, m
-    "mesh_damping_ratio": "float",
-    "error_amplitude": "float",  # m, first harmonic
-    "error_harmonics": "floats",  # m, harmonics 2, 3, ...
-    "error_phases": "angles",  # rad, one per harmonic
-    "error_mean": "float",  # m
-    "bearing_stiffness": "floats",  # N/m, (k1y, k1z, k2y, k2z)
-    "bearing_damping_ratio": "float",
-    "smoothing_width": "float",  # m
-    "dead_zone": "str",  # "exact" | "smooth"
-    "mesh_damping": "str",  # "paper" | "contact"
-}
-# Options of the mesh-stiffness series and of `simulate`.
-SOLUTION_KEYS: dict[str, str] = {
-    "stiffness_harmonics": "int",
-    "transient_periods": "int",
-    "kept_periods": "int",
-    "samples_per_period": "int",
-    "rtol": "float",
-    "atol": "float",
-}
-MODEL_KEYS.update(DYNAMICS_KEYS)
-MODEL_KEYS.update(SOLUTION_KEYS)
+# Fields of `HelicalPairDynamics` and the options of the mesh-stiffness series and of
+# `simulate` (kinds, units and bounds in `jaxgear._parameters`).
+DYNAMICS_KEYS: dict[str, str] = kinds("dynamics")
+SOLUTION_KEYS: dict[str, str] = kinds("solution")
 
 _REQUIRED = ("speed", "torque")
-_SOLUTION_BOUNDS = {
-    "stiffness_harmonics": (lambda n: n >= 1, ">= 1"),
-    "transient_periods": (lambda n: n >= 0, ">= 0"),
-    "kept_periods": (lambda n: n >= 1, ">= 1"),
-    "samples_per_period": (lambda n: n >= 1, ">= 1"),
-    "rtol": (lambda x: 0 < x < 1, "in (0, 1)"),
-    "atol": (lambda x: x > 0, "> 0"),
-}
 
 
 def _check_solution_keys(cfg: Mapping[str, Any]) -> None:
-    for key, (valid, requirement) in _SOLUTION_BOUNDS.items():
-        if key in cfg and not valid(cfg[key]):
-            raise ValueError(f"{key} must be {requirement}, got {cfg[key]!r}")
+    check("solution", {k: cfg[k] for k in SOLUTION_KEYS if k in cfg})
 
 
 def check_model_keys(cfg: Mapping[str, Any]) -> None:

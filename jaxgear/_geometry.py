@@ -15,6 +15,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike
 
 from ._custom_types import Scalar
+from ._parameters import GEAR, PAIR
 
 
 def _as_array(x: ArrayLike) -> Array:
@@ -65,27 +66,10 @@ class Gear(eqx.Module):
     def __check_init__(self):
         if not isinstance(self.teeth, (int, np.integer)) or self.teeth < 5:
             raise ValueError(f"teeth must be an integer of at least 5, got {self.teeth!r}")
-        named = {
-            "bore_radius": self.bore_radius,
-            "mass": self.mass,
-            "youngs_modulus": self.youngs_modulus,
-            "dedendum_coefficient": self.dedendum_coefficient,
-        }
-        if self.inertia is not None:
-            named["inertia"] = self.inertia
-        for name, value in named.items():
-            if _is_concrete(value) and not np.all(np.asarray(value) > 0):
-                raise ValueError(f"{name} must be positive, got {np.asarray(value)}")
-        for name, value in {
-            "addendum_coefficient": self.addendum_coefficient,
-            "fillet_radius_coefficient": self.fillet_radius_coefficient,
-        }.items():
-            if _is_concrete(value) and not np.all(np.asarray(value) >= 0):
-                raise ValueError(f"{name} must not be negative, got {np.asarray(value)}")
-        if _is_concrete(self.poisson_ratio):
-            nu = np.asarray(self.poisson_ratio)
-            if not np.all((nu > -1) & (nu < 0.5)):
-                raise ValueError(f"poisson_ratio must lie in (-1, 0.5), got {nu}")
+        for name in GEAR:
+            value = getattr(self, name)
+            if name != "teeth" and value is not None and _is_concrete(value):
+                GEAR[name].check(value)
 
 
 class GearGeometry(eqx.Module):
@@ -125,7 +109,7 @@ class PairGeometry(eqx.Module):
     path_end: Scalar
 
 
-PAIR_FIELDS = ("normal_module", "normal_pressure_angle", "helix_angle", "face_width")
+PAIR_FIELDS = tuple(PAIR)
 """The array fields of `GearPair` (a user may sweep or differentiate them)."""
 
 
@@ -156,18 +140,9 @@ class GearPair(eqx.Module):
         values += (self.face_width,)
         if not _is_concrete(*values):
             return
-        for name in ("normal_module", "face_width"):
-            value = np.asarray(getattr(self, name))
-            if not np.all(value > 0):
-                raise ValueError(f"{name} must be positive, got {value}")
-        alpha_n = np.asarray(self.normal_pressure_angle)
-        if not np.all((alpha_n > math.radians(5)) & (alpha_n < math.radians(35))):
-            raise ValueError(
-                f"normal_pressure_angle must lie in (5, 35) deg, got {np.degrees(alpha_n)} deg"
-            )
-        beta = np.asarray(self.helix_angle)
-        if not np.all((beta >= 0) & (beta < math.radians(45))):
-            raise ValueError(f"helix_angle must lie in [0, 45) deg, got {np.degrees(beta)} deg")
+        for name, parameter in PAIR.items():
+            parameter.check(getattr(self, name))
+        beta, alpha_n = np.asarray(self.helix_angle), np.asarray(self.normal_pressure_angle)
         if not _is_concrete(*jax.tree_util.tree_leaves((self.pinion, self.gear))):
             return
         if np.ndim(beta) or np.ndim(alpha_n) or np.ndim(self.normal_module):

@@ -40,6 +40,7 @@ from ._custom_types import Scalar
 from ._elementary import cos_sin_turns, log1p_near_one
 from ._fourier import FourierSeries, harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
+from ._parameters import DEAD_ZONE, DYNAMICS, MESH_DAMPING
 from ._tvms import _compiled_series
 
 
@@ -61,26 +62,15 @@ reducer gears run below about 50 m/s (the zhang2025 preset at 16,000 rpm: 31 m/s
 damping a constant ratio, and it has no centrifugal, windage or oil-film terms, which
 turbine gears at such speeds need."""
 
-_VALUE_CHECKS = (
-    ("speed", lambda x: x > 0, "> 0 (rpm)"),
-    ("backlash", lambda x: x >= 0, ">= 0 (m)"),
-    ("mesh_damping_ratio", lambda x: x >= 0, ">= 0"),
-    ("bearing_damping_ratio", lambda x: x >= 0, ">= 0"),
-    ("bearing_stiffness", lambda x: x > 0, "> 0 (N/m)"),
-    ("smoothing_width", lambda x: x > 0, "> 0 (m)"),
+_VALUE_CHECKS = tuple(
+    (p.name, p.bound.holds, p.requirement()) for p in DYNAMICS.values() if p.bound is not None
 )
-"""`(field, valid(value), requirement)`: the value checks of `HelicalPairDynamics`, on the
-host when it is built (`ValueError`) and under `jit` by `checked` (`eqx.error_if`). The
-smoothing width is checked for the smooth dead zone only."""
+"""`(field, valid(value), requirement)`: the value checks of `HelicalPairDynamics`, from the
+parameter registry (`jaxgear._parameters.DYNAMICS`), on the host when it is built
+(`ValueError`) and under `jit` by `checked` (`eqx.error_if`). The smoothing width is
+checked for the smooth dead zone only."""
 
-_FINITE_FIELDS = (
-    "torque",
-    "error_amplitude",
-    "error_harmonics",
-    "error_phases",
-    "error_mean",
-    *(name for name, _, _ in _VALUE_CHECKS),
-)
+_FINITE_FIELDS = tuple(p.name for p in DYNAMICS.values() if p.kind != "str")
 SMOOTHING_RATIO = 0.1
 """A smoothing width above this fraction of the backlash or of the static mesh deflection
 is not "well below" them: building such a model warns."""
@@ -218,12 +208,8 @@ class HelicalPairDynamics(eqx.Module):
     stiffness_from_pair: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
-        if self.dead_zone not in ("exact", "smooth"):
-            raise ValueError(f"dead_zone must be 'exact' or 'smooth', got {self.dead_zone!r}")
-        if self.mesh_damping not in ("paper", "contact"):
-            raise ValueError(
-                f"mesh_damping must be 'paper' or 'contact', got {self.mesh_damping!r}"
-            )
+        DEAD_ZONE.check(self.dead_zone)
+        MESH_DAMPING.check(self.mesh_damping)
         if jnp.shape(self.bearing_stiffness)[-1:] != (4,):
             raise ValueError(
                 "bearing_stiffness must have shape (4,): (k1y, k1z, k2y, k2z), got shape "

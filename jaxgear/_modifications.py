@@ -27,15 +27,12 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from ._geometry import GearPair, PairGeometry, _as_array, _is_concrete, pair_geometry
+from ._parameters import AMOUNTS, LENGTHS, MODIFICATIONS
 from ._tvms import Direction
 
 
-_AMOUNTS = ("tip_relief", "root_relief", "crowning")
-_LENGTHS = ("tip_relief_length", "root_relief_length")
 _EXPONENTS = ("tip_relief_exponent", "root_relief_exponent")
-MODIFICATION_KEYS = tuple(
-    f"{side}_{name}" for side in ("pinion", "gear") for name in (*_AMOUNTS, *_LENGTHS)
-)
+MODIFICATION_KEYS = tuple(key for key, p in MODIFICATIONS.items() if p.kind == "float")
 """A mesh's modification values by side, as train files and parameter paths name them
 (`pinion_tip_relief`, `gear_crowning`, ...; m)."""
 
@@ -75,11 +72,11 @@ class ToothModification(eqx.Module):
             value = getattr(self, name)
             if isinstance(value, bool) or value not in (1, 2):
                 raise ValueError(f"{name} must be 1 (linear) or 2 (parabolic), got {value!r}")
-        for name in (*_AMOUNTS, *_LENGTHS):
+        for name in (*AMOUNTS, *LENGTHS):
             value = getattr(self, name)
-            if _is_concrete(value) and not np.all(np.asarray(value) >= 0):
-                raise ValueError(f"{name} must not be negative, got {np.asarray(value)} m")
-        for amount, length in (("tip_relief", _LENGTHS[0]), ("root_relief", _LENGTHS[1])):
+            if _is_concrete(value):
+                MODIFICATIONS[f"pinion_{name}"].check(value, name)
+        for amount, length in (("tip_relief", LENGTHS[0]), ("root_relief", LENGTHS[1])):
             c, ell = getattr(self, amount), getattr(self, length)
             if _is_concrete(c, ell) and np.any((np.asarray(c) > 0) & ~(np.asarray(ell) > 0)):
                 raise ValueError(f"{length} must be positive where {amount} > 0, got {ell} m")

@@ -50,6 +50,7 @@ from ._analysis import (
 )
 from ._geometry import PAIR_FIELDS
 from ._model import HelicalPairDynamics
+from ._parameters import DYNAMICS, GEAR, unit
 from ._queue import solve_queue, tableau_of
 from ._solve import (
     DEFAULT_SOLVER,
@@ -127,47 +128,14 @@ def _order_amplitudes(means: Array) -> Array:
 the dynamic transmission error (mesh deflection along the normal in the plane of
 action) and the dynamic mesh force."""
 
-_GEAR_FIELDS = (
-    "bore_radius",
-    "mass",
-    "inertia",
-    "youngs_modulus",
-    "poisson_ratio",
-    "addendum_coefficient",
-    "dedendum_coefficient",
-    "profile_shift",
-    "fillet_radius_coefficient",
+# The sweepable fields, from the parameter registry (`jaxgear._parameters`): the gears'
+# array fields, the model's scalar fields and its vector fields (swept by index).
+_GEAR_FIELDS = tuple(name for name, p in GEAR.items() if p.kind != "int")
+_MODEL_FIELDS = tuple(name for name, p in DYNAMICS.items() if p.kind == "float")
+_VECTOR_FIELDS = (
+    *(name for name, p in DYNAMICS.items() if p.kind in ("floats", "angles")),
+    "bearing_damping_ratio",  # scalar or one per bearing DOF
 )
-_MODEL_FIELDS = (
-    "speed",
-    "torque",
-    "backlash",
-    "mesh_damping_ratio",
-    "error_amplitude",
-    "error_mean",
-    "bearing_damping_ratio",
-    "smoothing_width",
-)
-_VECTOR_FIELDS = ("bearing_stiffness", "error_harmonics", "error_phases", "bearing_damping_ratio")
-_UNITS = {
-    "speed": "rpm",
-    "torque": "N m",
-    "backlash": "m",
-    "error_amplitude": "m",
-    "error_mean": "m",
-    "smoothing_width": "m",
-    "bearing_stiffness": "N/m",
-    "error_harmonics": "m",
-    "error_phases": "rad",
-    "normal_module": "m",
-    "normal_pressure_angle": "rad",
-    "helix_angle": "rad",
-    "face_width": "m",
-    "bore_radius": "m",
-    "mass": "kg",
-    "inertia": "kg m^2",
-    "youngs_modulus": "Pa",
-}
 
 
 # ----------------------------------------------------------------------------------------
@@ -186,8 +154,7 @@ def parameter_names() -> list[str]:
 
 def parameter_units(name: str) -> str:
     """The SI unit of parameter `name` ("" if dimensionless)."""
-    base = re.sub(r"\[\d+\]$", "", name).rpartition(".")[2]
-    return _UNITS.get(base, "")
+    return unit(re.sub(r"\[\d+\]$", "", name).rpartition(".")[2])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -250,7 +217,7 @@ def parse_parameter(model: HelicalPairDynamics | GearTrain, name: str):
         value = getattr(getattr(model.pair, owner), field)
         if value is None:
             raise ValueError(f"parameter {name!r} is not set on the model (None); give it a value")
-        restiffen = field not in ("mass", "inertia")
+        restiffen = GEAR[field].stiffness
         kind = owner
     elif owner:
         raise ValueError(f"parameter {name!r}: unknown prefix {owner!r} (use pinion. or gear.)")

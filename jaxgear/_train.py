@@ -67,6 +67,7 @@ from ._fourier import harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
 from ._mesh_stiffness import AbstractMeshStiffness
 from ._model import LENGTH_SCALE, contact_terms
+from ._parameters import BODY, MESH, SHAFT
 
 
 # --- options as objects ---
@@ -131,14 +132,9 @@ class Body(eqx.Module):
                 "bearing_stiffness must have shape (2,): (k_y, k_z), got shape "
                 f"{jnp.shape(self.bearing_stiffness)}"
             )
-        for name in ("mass", "inertia", "bearing_stiffness"):
-            value = getattr(self, name)
-            if _is_concrete(value) and not np.all(np.asarray(value) > 0):
-                raise ValueError(f"{name} must be positive, got {np.asarray(value)}")
-        if _is_concrete(self.bearing_damping_ratio) and not np.all(
-            np.asarray(self.bearing_damping_ratio) >= 0
-        ):
-            raise ValueError("bearing_damping_ratio must be >= 0")
+        for name in ("mass", "inertia", "bearing_stiffness", "bearing_damping_ratio"):
+            if _is_concrete(getattr(self, name)):
+                BODY[name].check(getattr(self, name))
 
 
 class Mesh(eqx.Module):
@@ -196,13 +192,11 @@ class Mesh(eqx.Module):
                 f"error_phases must have one phase per harmonic ({n[0]}), got shape "
                 f"{jnp.shape(self.error_phases)}"
             )
-        for name, bad in (("backlash", "negative"), ("damping_ratio", "negative")):
-            value = getattr(self, name)
-            if _is_concrete(value) and not np.all(np.asarray(value) >= 0):
-                raise ValueError(f"{name} must be >= 0, got {np.asarray(value)} ({bad})")
+        for name, key in (("backlash", "backlash"), ("damping_ratio", "mesh_damping_ratio")):
+            if _is_concrete(getattr(self, name)):
+                MESH[key].check(getattr(self, name), name)
         if isinstance(self.contact, SmoothDeadZone) and _is_concrete(self.contact.width):
-            if not np.all(np.asarray(self.contact.width) > 0):
-                raise ValueError("contact.width (smoothing width) must be positive")
+            MESH["smoothing_width"].check(self.contact.width, "contact.width (smoothing width)")
 
     def error_coefficients(self) -> tuple[Array, Array]:
         """Amplitudes (m) and phases (rad) of the error harmonics, each `(H,)`."""
@@ -224,12 +218,9 @@ class Shaft(eqx.Module):
     damping_ratio: Scalar = eqx.field(converter=_array, default=0.02)
 
     def __check_init__(self):
-        if _is_concrete(self.torsional_stiffness) and not np.all(
-            np.asarray(self.torsional_stiffness) > 0
-        ):
-            raise ValueError("torsional_stiffness must be positive")
-        if _is_concrete(self.damping_ratio) and not np.all(np.asarray(self.damping_ratio) >= 0):
-            raise ValueError("damping_ratio must be >= 0")
+        for name in ("torsional_stiffness", "damping_ratio"):
+            if _is_concrete(getattr(self, name)):
+                SHAFT[name].check(getattr(self, name))
 
 
 class Excitation(NamedTuple):

@@ -49,7 +49,8 @@ from ._mesh_stiffness import (
     SliceMeshStiffness,
     TabulatedMeshStiffness,
 )
-from ._modifications import MODIFICATION_KEYS, PairModification, ToothModification
+from ._modifications import PairModification, ToothModification
+from ._parameters import kinds
 from ._train import (
     Body,
     ContactMeshDamping,
@@ -62,53 +63,13 @@ from ._train import (
 )
 
 
-# The keys of a train file: path pattern -> kind (as in `jaxgear._config`), with the unit.
-TOP_KEYS: dict[str, str] = {
-    "speed": "float",  # input speed, rpm
-    "torque": "float",  # input torque, N m
-    "max_section_periods": "int",
-    "transient_periods": "int",  # section periods
-    "kept_periods": "int",
-    "samples_per_period": "int",
-    "lyapunov_periods": "int",  # section periods, for sweeps
-    "rtol": "float",
-    "atol": "float",
-}
-BODY_KEYS: dict[str, str] = {
-    **GEAR_KEYS,  # teeth and rack for the meshes it takes part in; mass (kg), inertia (kg m^2)
-    "bearing_stiffness": "floats",  # (k_y, k_z), N/m
-    "bearing_damping_ratio": "float",
-}
-MESH_KEYS: dict[str, str] = {
-    "driver": "str",
-    "driven": "str",
-    **PAIR_KEYS,  # m, rad, rad, m
-    "stiffness": "str",  # "slice" | "fourier" | "iso6336" | a CSV file | a number (N/m)
-    "stiffness_harmonics": "int",  # for "fourier"
-    "stiffness_nodes": "int",  # Chebyshev nodes per smooth piece, for "slice"
-    "backlash": "float",  # half backlash, m
-    "mesh_damping_ratio": "float",
-    "error_amplitudes": "floats",  # m, harmonics 1, 2, ...
-    "error_phases": "angles",  # rad
-    "error_mean": "float",  # m
-    "phase": "float",  # mesh phase at t = 0, cycles
-    "dead_zone": "str",  # "smooth" | "exact"
-    "smoothing_width": "float",  # m
-    "mesh_damping": "str",  # "paper" (always) | "contact"
-    "hand": "int",  # +1 | -1
-    **{key: "float" for key in MODIFICATION_KEYS},  # m: pinion_tip_relief, gear_crowning, ...
-    **{
-        f"{side}_{part}_relief_exponent": "int"  # 1 linear | 2 parabolic
-        for side in ("pinion", "gear")
-        for part in ("tip", "root")
-    },
-}
-SHAFT_KEYS: dict[str, str] = {
-    "a": "str",
-    "b": "str",
-    "torsional_stiffness": "float",  # N m/rad
-    "damping_ratio": "float",
-}
+# The keys of a train file and their kinds (as in `jaxgear._config`); units, bounds and
+# what each means are declared in `jaxgear._parameters` (groups "train", "body", "mesh",
+# "shaft").
+TOP_KEYS: dict[str, str] = kinds("train")
+BODY_KEYS: dict[str, str] = kinds("body")
+MESH_KEYS: dict[str, str] = kinds("mesh")
+SHAFT_KEYS: dict[str, str] = kinds("shaft")
 _GEOMETRY_OF_GEAR = tuple(k for k in GEAR_KEYS if k not in ("mass", "inertia"))
 
 

@@ -24,50 +24,38 @@ from jaxtyping import Array
 from ._geometry import PAIR_FIELDS, Gear, GearPair
 from ._modifications import MODIFICATION_KEYS, ToothModification
 from ._modified_mesh import ModifiedMeshStiffness
+from ._parameters import GEAR, GROUPS, PAIR
 from ._train import GearTrain, SmoothDeadZone
 
 
-# path field -> (attribute on the part, unit)
-_TOP = {"speed": ("speed", "rpm"), "torque": ("torque", "N m")}
+# path field -> attribute on the part; units and bounds in the registry (`jaxgear._parameters`)
+_TOP = {"speed": "speed", "torque": "torque"}
 _MESH = {
-    "backlash": ("backlash", "m"),
-    "mesh_damping_ratio": ("damping_ratio", ""),
-    "damping_ratio": ("damping_ratio", ""),
-    "error_mean": ("error_mean", "m"),
-    "error_amplitudes": ("error_amplitudes", "m"),
-    "error_phases": ("error_phases", "rad"),
-    "phase": ("phase", "cycles"),
-    "smoothing_width": ("contact.width", "m"),
+    "backlash": "backlash",
+    "mesh_damping_ratio": "damping_ratio",
+    "damping_ratio": "damping_ratio",  # the mesh's own name of it
+    "error_mean": "error_mean",
+    "error_amplitudes": "error_amplitudes",
+    "error_phases": "error_phases",
+    "phase": "phase",
+    "smoothing_width": "contact.width",
 }
 _MODIFICATION = {  # a mesh's tooth modifications, when its stiffness is modified
     key: f"stiffness.modification.{key.partition('_')[0]}.{key.partition('_')[2]}"
     for key in MODIFICATION_KEYS
 }
-_PAIR = {
-    "normal_module": "m",
-    "normal_pressure_angle": "rad",
-    "helix_angle": "rad",
-    "face_width": "m",
-}
-_BODY = {
-    "mass": ("mass", "kg"),
-    "inertia": ("inertia", "kg m^2"),
-    "bearing_stiffness": ("bearing_stiffness", "N/m"),
-    "bearing_damping_ratio": ("bearing_damping_ratio", ""),
-}
-_TOOTH = {
-    "bore_radius": "m",
-    "youngs_modulus": "Pa",
-    "poisson_ratio": "",
-    "addendum_coefficient": "",
-    "dedendum_coefficient": "",
-    "profile_shift": "",
-    "fillet_radius_coefficient": "",
-}
-_SHAFT = {
-    "torsional_stiffness": ("torsional_stiffness", "N m/rad"),
-    "damping_ratio": ("damping_ratio", ""),
-}
+_PAIR = tuple(PAIR)
+_BODY = ("mass", "inertia", "bearing_stiffness", "bearing_damping_ratio")
+_TOOTH = tuple(name for name, p in GEAR.items() if p.stiffness and p.kind != "int")
+_SHAFT = ("torsional_stiffness", "damping_ratio")
+
+
+def _unit(group: str, field: str) -> str:
+    if field == "damping_ratio" and group == "mesh":
+        field = "mesh_damping_ratio"
+    return GROUPS[group][field].unit
+
+
 _PATTERN = re.compile(
     r"^\s*(?:(gears)\.(\w+)\.|(meshes|bodies|shafts)\[(\d+)\]\.)?(\w+)\s*(?:\[\s*(\d+)\s*\])?\s*$"
 )
@@ -202,11 +190,12 @@ def parse_train_parameter(train: GearTrain, name: str) -> TrainParameter:
             if body >= train.n_bodies:
                 raise ValueError(f"parameter {name!r}: the train has {train.n_bodies} bodies")
         if field in _BODY:
-            attribute, unit = _BODY[field]
-            p = TrainParameter(name.strip(), "body", body, attribute, index, unit, ())
+            unit = _unit("body", field)
+            p = TrainParameter(name.strip(), "body", body, field, index, unit, ())
         elif field in _TOOTH:
             mesh, _ = _tooth_owner(train, body)
-            p = TrainParameter(name.strip(), "tooth", body, field, index, _TOOTH[field], (mesh,))
+            unit = _unit("gear", field)
+            p = TrainParameter(name.strip(), "tooth", body, field, index, unit, (mesh,))
         else:
             raise ValueError(
                 f"parameter {name!r}: unknown field of a gear; fields: "
@@ -217,21 +206,23 @@ def parse_train_parameter(train: GearTrain, name: str) -> TrainParameter:
         if k >= len(train.meshes):
             raise ValueError(f"parameter {name!r}: the train has {len(train.meshes)} meshes")
         if field in _MESH:
-            attribute, unit = _MESH[field]
+            attribute, unit = _MESH[field], _unit("mesh", field)
             if attribute == "contact.width" and not isinstance(
                 train.meshes[k].contact, SmoothDeadZone
             ):
                 raise ValueError(f"parameter {name!r}: mesh {k} has an exact dead zone")
             p = TrainParameter(name.strip(), "mesh", k, attribute, index, unit, ())
         elif field in _PAIR:
-            p = TrainParameter(name.strip(), "mesh", k, f"pair.{field}", index, _PAIR[field], (k,))
+            unit = _unit("pair", field)
+            p = TrainParameter(name.strip(), "mesh", k, f"pair.{field}", index, unit, (k,))
         elif field in _MODIFICATION:
             if not isinstance(train.meshes[k].stiffness, ModifiedMeshStiffness):
                 raise ValueError(
                     f"parameter {name!r}: mesh {k} has unmodified teeth; give it a "
                     f"modification (e.g. {field} = 0 in its [[meshes]] table)"
                 )
-            p = TrainParameter(name.strip(), "mesh", k, _MODIFICATION[field], index, "m", (k,))
+            unit = _unit("mesh", field)
+            p = TrainParameter(name.strip(), "mesh", k, _MODIFICATION[field], index, unit, (k,))
         else:
             raise ValueError(
                 f"parameter {name!r}: unknown field of a mesh; fields: "
@@ -245,11 +236,10 @@ def parse_train_parameter(train: GearTrain, name: str) -> TrainParameter:
             raise ValueError(
                 f"parameter {name!r}: unknown field of a shaft; fields: {', '.join(_SHAFT)}"
             )
-        attribute, unit = _SHAFT[field]
-        p = TrainParameter(name.strip(), "shaft", k, attribute, index, unit, ())
+        p = TrainParameter(name.strip(), "shaft", k, field, index, _unit("shaft", field), ())
     elif field in _TOP:
-        attribute, unit = _TOP[field]
-        p = TrainParameter(name.strip(), "train", 0, attribute, index, unit, ())
+        unit = _unit("train", field)
+        p = TrainParameter(name.strip(), "train", 0, _TOP[field], index, unit, ())
     else:
         raise ValueError(f"unknown parameter {name!r}; for example {examples}, ...")
     value = p._where(train)(train)

@@ -19,7 +19,6 @@ import pytest
 from hypothesis import example, given, settings, strategies as st
 from typer.testing import CliRunner
 
-import jaxgear._dynamics_config  # noqa: F401  (registers the model keys)
 from jaxgear._cli import app
 from jaxgear._config import GEAR_KEYS, MODEL_KEYS, PAIR_KEYS, TABLES
 

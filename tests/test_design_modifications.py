@@ -64,7 +64,7 @@ def test_bad_reliefs_are_refused_naming_them():
         train_from_config(
             load_train_config("ev_reducer_2stage", None, ["meshes[0].pinion_tip_relief=1e-5"])
         )
-    with pytest.raises(ValueError, match=r"meshes\[0\]\.gear_crowning must not be negative"):
+    with pytest.raises(ValueError, match=r"meshes\[0\]\.gear_crowning must be >= 0 \(m\)"):
         train_from_config(
             load_train_config("ev_reducer_2stage", None, ["meshes[0].gear_crowning=-1e-6"])
         )

@@ -414,7 +414,7 @@ def test_cli_train_bad_path_is_one_line_and_exit_2():
     result = _cli("modes", "--preset", "ev_reducer_2stage", "--set", "meshes[1].backlash=-2e-5")
     assert result.exit_code == 2
     assert result.output.strip().splitlines() == [
-        "error: meshes[1]: backlash must be >= 0, got -2e-05 (negative)"
+        "error: meshes[1]: backlash must be >= 0 (m), got -2e-05"
     ]
 
 

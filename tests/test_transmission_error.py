@@ -116,9 +116,9 @@ def test_separation_of_each_modification(helical):
 @pytest.mark.parametrize(
     "fields, named",
     [
-        ({"tip_relief": -1e-6, "tip_relief_length": 1e-3}, "tip_relief must not be negative"),
-        ({"root_relief_length": -1e-3}, "root_relief_length must not be negative"),
-        ({"crowning": -1e-6}, "crowning must not be negative"),
+        ({"tip_relief": -1e-6, "tip_relief_length": 1e-3}, "tip_relief must be >= 0"),
+        ({"root_relief_length": -1e-3}, "root_relief_length must be >= 0"),
+        ({"crowning": -1e-6}, "crowning must be >= 0"),
         ({"tip_relief": 1e-6}, "tip_relief_length must be positive"),
         ({"tip_relief_exponent": 3}, "tip_relief_exponent must be 1"),
     ],
