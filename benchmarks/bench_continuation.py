@@ -31,30 +31,11 @@ preset's 10 um down to 5 um and up to 15 um (`continue_fold`).
 """
 
 import argparse
-import os
-import time
 
-from jaxgear._cli_options import cpu_xla_flags  # importing jaxgear starts no JAX backend
+import numpy as np
+from _bench_setup import preset_pair, timed as _timed  # before JAX starts: XLA flags, x64
 
-
-os.environ["XLA_FLAGS"] = cpu_xla_flags(os.environ.get("XLA_FLAGS", ""))
-
-import jax
-
-
-jax.config.update("jax_enable_x64", True)
-import numpy as np  # noqa: E402
-
-import jaxgear as jg  # noqa: E402
-from jaxgear._dynamics_config import simulate_options  # noqa: E402
-
-
-def _timed(label, fn):
-    t0 = time.perf_counter()
-    out = fn()
-    elapsed = time.perf_counter() - t0
-    print(f"{label}: {elapsed:.1f} s", flush=True)
-    return out, elapsed
+import jaxgear as jg
 
 
 def smoothing(cfg) -> None:
@@ -210,11 +191,7 @@ def main(argv=None) -> None:
     )
 
     # 2 and 3. Brute force.
-    sweep_kw = dict(
-        outputs=["y1"],
-        lyapunov_periods=int(cfg.get("lyapunov_periods", 50)),
-        **simulate_options(cfg),
-    )
+    _, _, sweep_kw = preset_pair("zhang2025_v0")
     independent, t_sweep = _timed(
         f"sweep, {n} independent points",
         lambda: jg.sweep(model, "speed", speeds, **sweep_kw),

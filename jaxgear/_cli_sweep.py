@@ -141,6 +141,15 @@ def sweep(
     every: Annotated[
         int, typer.Option(min=1, help="--method continuation: every N-th value brute force.")
     ] = 5,
+    branches: Annotated[
+        bool | None,
+        typer.Option(
+            "--branches/--no-branches",
+            help="--method continuation: also continue the period-1 branches, stable and "
+            "unstable, with their bifurcations (default on).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Sweep a model parameter, or a grid of two: the dataset and its diagram.
 
@@ -150,6 +159,8 @@ def sweep(
     hybrid = method is MethodChoice.continuation
     if hybrid and (grid is not None or direction is not None):
         raise ValueError("--method continuation: a 1-D sweep (no --grid, no --direction)")
+    if branches is not None and not hybrid:
+        raise ValueError("--branches/--no-branches: only with --method continuation")
     if out is None:
         out = Path(re.sub(r"[^\w.-]", "_", parameter) + ".nc")
     check_writable(out, "--out")
@@ -212,12 +223,20 @@ def sweep(
             lanes=lanes,
             devices=devices,
             progress=not quiet,
+            branches=branches is not False,
             **options,
         )
         elapsed = time.perf_counter() - t0
         write_replacing(out, lambda path: save_sweep(ds, path))
         shots = int((ds["method"].values == 1).sum())
         typer.echo(f"{ds['method'].size} points in {elapsed:.1f} s ({shots} by shooting)")
+        if "branch" in ds.dims:
+            typer.echo(
+                f"{ds.sizes['branch']} branch(es), {ds.sizes['branch_point']} orbits "
+                f"({int(ds['branch_stable'].values.sum())} stable), "
+                f"{ds.sizes['bifurcation']} bifurcation(s) in "
+                f"{float(ds.attrs['seconds_branches']):.1f} s"
+            )
         typer.echo(f"wrote {out}")
         if plot is not None:
             _write_plot(ds, plot)

@@ -2,6 +2,7 @@
 values: its shot period-1 points are the sweep's orbits, its other points the sweep's."""
 
 import diffrax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -78,6 +79,48 @@ def test_diagram_is_a_sweep_dataset(diagrams, tmp_path):
     plot_bifurcation(again)
 
 
+def _with_branch(hybrid):
+    """The diagram with a made-up branch of 6 orbits over its first speeds, stable then
+    unstable, and one fold on it: the variables `hybrid_diagram(..., branches=True)` adds."""
+    p = SPEEDS[:6]
+    stable = np.array([1, 1, 1, 0, 0, 0], np.int8)
+    radius = np.where(stable == 1, 0.9, 1.2)
+    flags = {"flag_values": np.arange(3, dtype=np.int8), "flag_meanings": "fold a b"}
+    return hybrid.assign(
+        branch_parameter=("branch_point", p, {"units": "rpm"}),
+        branch_id=("branch_point", np.zeros(6, np.int64)),
+        branch_poincare_y1=("branch_point", np.linspace(4e-6, 6e-6, 6), {"units": "m"}),
+        branch_poincare_dte=("branch_point", np.linspace(4e-6, 6e-6, 6), {"units": "m"}),
+        branch_stable=("branch_point", stable),
+        branch_spectral_radius=("branch_point", radius),
+        bifurcation_kind=("bifurcation", np.zeros(1, np.int8), flags),
+        bifurcation_parameter=("bifurcation", p[2:3] + 1.0, {"units": "rpm"}),
+        bifurcation_poincare_y1=("bifurcation", np.array([5e-6]), {"units": "m"}),
+        bifurcation_poincare_dte=("bifurcation", np.array([5e-6]), {"units": "m"}),
+    )
+
+
+def _line_styles(fig):
+    return {line.get_linestyle() for line in fig.axes[0].lines}
+
+
+def test_figure_draws_branches_solid_and_dashed(diagrams):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxgear._plot_sweep import plot_bifurcation
+
+    hybrid, _ = diagrams
+    assert "branch_point" not in hybrid.dims  # branches=False by default
+    assert _line_styles(plot_bifurcation(hybrid)) == set()
+    fig = plot_bifurcation(_with_branch(hybrid))
+    assert {"-", "--"} <= _line_styles(fig)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert {"stable branch", "unstable branch", "fold"} <= set(labels)
+    stable_only = _with_branch(hybrid).assign(branch_stable=("branch_point", np.ones(6, np.int8)))
+    assert "--" not in _line_styles(plot_bifurcation(stable_only))
+
+
 @pytest.mark.parametrize(
     ("values", "options", "message"),
     [
@@ -107,7 +150,99 @@ def test_sweep_command_refuses_a_grid_with_continuation(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow  # ~30 s: compiles the preset's sweep chunks and shooting
+def test_sweep_command_refuses_branches_without_continuation(tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+
+    args = ["sweep", "speed", "8000", "9000", "--preset", "zhang2025_v0", "--branches"]
+    result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "h.nc")])
+    assert result.exit_code == 2, result.output
+    assert "--branches" in result.stderr and "--method continuation" in result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+# The branches (slow: the continuation's corrector compiles, ~25 s, and the two branches
+# through 10,500-11,000 rpm take ~30 s more on two busy cores).
+
+
+@pytest.fixture(scope="module")
+def branched():
+    model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
+    return model, jg.hybrid_diagram(
+        model, "speed", SPEEDS, every=4, batch=16, chunk_size=32, branches=True, **SETTINGS
+    )
+
+
+@pytest.mark.slow
+def test_branches_start_at_the_period1_stretches(branched):
+    _, ds = branched
+    p1 = np.flatnonzero((ds["motion"].values == 1) & (ds["period"].values == 1))
+    first = SPEEDS[p1[0]]
+    # From the first period-1 point down and up; the branch up reaches the second
+    # stretch (from 10,881.5 rpm, past the Neimark-Sacker point), which starts none.
+    assert np.any(np.diff(p1) > 1)  # there is a second stretch
+    np.testing.assert_array_equal(ds["branch_start"].values, [first, first])
+    np.testing.assert_array_equal(ds["branch_stop"].values, [SPEEDS[-1], SPEEDS[0]])
+    assert list(ds["branch_status"].values) == ["reached stop", "reached stop"]
+    p = ds["branch_parameter"].values
+    assert p.min() == SPEEDS[0] and p.max() == SPEEDS[-1]  # bounded to the sweep's range
+
+
+@pytest.mark.slow
+def test_branch_orbits_are_the_shot_orbits_and_its_bifurcations(branched):
+    from jaxgear._hybrid import _default_branch_options
+
+    model, ds = branched
+    family = jg.ModelFamily(model, "speed")
+    i = int(np.flatnonzero(SPEEDS == ds["branch_start"].values[0])[0])
+    guess = family.from_si(jnp.asarray(SPEEDS[i]), jnp.asarray(ds["final_state"].values[i]))
+    options = _default_branch_options(SPEEDS)
+    # The same continuation again, by hand, from the diagram's orbit there.
+    again = jg.continue_orbits(family, SPEEDS[i], SPEEDS[-1], guess, options=options)
+    rows = ds["branch_id"].values == 0
+    np.testing.assert_allclose(ds["branch_parameter"].values[rows], again.parameter, rtol=1e-12)
+    np.testing.assert_allclose(ds["branch_state"].values[rows], again.state, atol=1e-14)
+    on = ds["bifurcation_branch"].values == 0
+    np.testing.assert_array_equal(ds["bifurcation_kind"].values[on], again.bifurcation_kind)
+    np.testing.assert_allclose(
+        ds["bifurcation_parameter"].values[on], again.bifurcation_parameter, rtol=1e-12
+    )
+    kinds = {jg.BIFURCATION_LABELS[k] for k in ds["bifurcation_kind"].values}
+    assert {"period-doubling", "neimark-sacker"} <= kinds  # 10,709 and 10,777 / 10,882 rpm
+    # At the sweep's speeds: the stable orbits of the branch are the shot orbits.
+    shot = np.flatnonzero(ds["method"].values == 1)
+    at = jg.orbits_at(family, again, SPEEDS[shot], options=options, batch=1)
+    states = np.asarray(at.state)
+    for k, j in enumerate(shot):
+        mine = np.asarray(at.value_index) == k
+        assert mine.any(), SPEEDS[j]
+        gap = np.abs(states[mine, :5] - ds["final_state"].values[j, :5]).max(1)
+        assert gap.min() < 1e-9, (SPEEDS[j], gap.min())
+        assert np.asarray(at.stable)[mine][np.argmin(gap)]
+
+
+@pytest.mark.slow
+def test_branch_stability_dataset_and_figure(branched, tmp_path):
+    import matplotlib
+    import xarray as xr
+
+    matplotlib.use("Agg")
+    from jaxgear._plot_sweep import plot_bifurcation
+
+    _, ds = branched
+    radius, stable = ds["branch_spectral_radius"].values, ds["branch_stable"].values
+    np.testing.assert_array_equal(stable, (radius < 1).astype(np.int8))
+    assert stable.any() and not stable.all()
+    path = tmp_path / "b.nc"
+    jg.save_sweep(ds, path)
+    again = jg.load_sweep(path)
+    xr.testing.assert_identical(again, ds)
+    fig = plot_bifurcation(again)
+    assert {"-", "--"} <= _line_styles(fig)
+
+
+@pytest.mark.slow  # ~60 s: compiles the preset's sweep chunks, shooting and continuation
 def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     from typer.testing import CliRunner
 
@@ -122,6 +257,7 @@ def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     ds = jg.load_sweep(out)
     assert ds.sizes["speed"] == 13 and np.all(ds["method"].values[[0, 4, 8, 12]] == 0)
     assert np.all(ds["method"].values[[1, 2, 3]] == 1)  # period-1 between coarse points
+    assert ds.sizes["branch"] == 1 and "branch(es)" in result.output  # branches by default
     assert figure.stat().st_size > 10_000
     result = CliRunner().invoke(app, ["plot", str(out), "--out", str(tmp_path / "again.png")])
     assert result.exit_code == 0, result.output
