@@ -53,6 +53,14 @@ from ._config import (
     preset_names as preset_names,
     preset_path as preset_path,
 )
+from ._contact import (
+    AbstractDeadZone as AbstractDeadZone,
+    AbstractMeshDamping as AbstractMeshDamping,
+    ContactMeshDamping as ContactMeshDamping,
+    ExactDeadZone as ExactDeadZone,
+    SmoothDeadZone as SmoothDeadZone,
+    ViscousMeshDamping as ViscousMeshDamping,
+)
 from ._continuation import (
     BIFURCATION_LABELS as BIFURCATION_LABELS,
     AbstractForcedFamily as AbstractForcedFamily,
@@ -244,19 +252,13 @@ from ._tooth_condition import (
     ToothConditions as ToothConditions,
 )
 from ._train import (
-    AbstractDeadZone as AbstractDeadZone,
-    AbstractMeshDamping as AbstractMeshDamping,
     Body as Body,
-    ContactMeshDamping as ContactMeshDamping,
-    ExactDeadZone as ExactDeadZone,
     Excitation as Excitation,
     GearTrain as GearTrain,
     Mesh as Mesh,
     Shaft as Shaft,
-    SmoothDeadZone as SmoothDeadZone,
     TrainModes as TrainModes,
     TrainSystem as TrainSystem,
-    ViscousMeshDamping as ViscousMeshDamping,
     train_modes as train_modes,
 )
 from ._train_config import (

@@ -137,8 +137,8 @@ def _design_model(preset, config, overrides, names: list[str]):
         if any(n in MODIFICATION_KEYS for n in names):
             model, names = _modified_pair(model, names)
         return model, names, {}
+    from ._contact import SmoothDeadZone
     from ._screening import Horizon
-    from ._train import SmoothDeadZone
     from ._train_config import load_train_config, train_from_config
 
     cfg = load_train_config(preset, config, overrides or [])

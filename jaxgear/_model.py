@@ -36,11 +36,19 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._contact import (
+    AbstractDeadZone,
+    AbstractMeshDamping,
+    ContactMeshDamping,
+    SmoothDeadZone,
+    dead_zone_option,
+    mesh_damping_option,
+)
 from ._custom_types import Scalar
 from ._elementary import cos_sin_turns, log1p_near_one
 from ._fourier import FourierSeries, harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
-from ._parameters import DEAD_ZONE, DYNAMICS, MESH_DAMPING
+from ._parameters import DYNAMICS
 from ._tvms import _compiled_series
 
 
@@ -148,8 +156,8 @@ def _smooth_dead_zone(delta: Array, backlash, width) -> tuple[Array, Array, Arra
 class HelicalPairDynamics(eqx.Module):
     """Parameters of the dynamic model of one helical pair at one operating point.
 
-    Every array field may be swept with `jax.vmap` or differentiated; `dead_zone` and
-    `mesh_damping` are structural (static). The helix angle enters through `pair` (and the
+    Every array field may be swept with `jax.vmap` or differentiated; the kinds of
+    `contact` and `damping` are structural. The helix angle enters through `pair` (and the
     stiffness computed from it, see `from_pair`).
 
     **Arguments:**
@@ -171,12 +179,16 @@ class HelicalPairDynamics(eqx.Module):
     - `bearing_stiffness`: `(k1y, k1z, k2y, k2z)`, N/m, shape `(4,)`.
     - `bearing_damping_ratio`: damping ratio of each bearing DOF on its own mass,
       `c = 2 zeta sqrt(k m)`; scalar or shape `(4,)`.
-    - `smoothing_width`: `eps` of the smoothed dead zone and contact gate, m (> 0; used
-      when `dead_zone="smooth"`). Keep it well below `b` and the static deflection
-      (building a model warns above `SMOOTHING_RATIO` of either).
-    - `dead_zone`: `"exact"` (reference runs) or `"smooth"` (gradients).
-    - `mesh_damping`: `"paper"` (viscous mesh damping always acts, as the paper writes it)
-      or `"contact"` (gated by `contact_gate`, so the mesh pulls no tension in the gap).
+    - `contact`: the dead zone, `SmoothDeadZone(width)` (default, width 0.1 um: `eps` of
+      the smoothed dead zone and contact gate, m, > 0; keep it well below `b` and the static
+      deflection, building a model warns above `SMOOTHING_RATIO` of either; for gradients)
+      or `ExactDeadZone()` (reference runs).
+    - `damping`: where the mesh damping acts, `ViscousMeshDamping()` (always, as the
+      reference paper writes it; default) or `ContactMeshDamping()` (gated by
+      `contact_gate`, so the mesh pulls no tension in the gap).
+    - `dead_zone` (`"exact"` or `"smooth"`), `smoothing_width` (m) and `mesh_damping`
+      (`"paper"` or `"contact"`): the same options by the names of a configuration file,
+      accepted instead of `contact` and `damping` (and read back as properties).
     - `stiffness_from_pair`: whether `stiffness` is the pair's TVMS (static; set by
       `from_pair`), so that a sweep or design over a pair field recomputes it; a stiffness
       the user gave is kept.
@@ -202,14 +214,79 @@ class HelicalPairDynamics(eqx.Module):
         converter=jnp.asarray, default=(6.0e8, 6.0e8, 1.5e7, 1.5e7)
     )
     bearing_damping_ratio: Array = eqx.field(converter=jnp.asarray, default=0.03)
-    smoothing_width: Scalar = eqx.field(converter=jnp.asarray, default=1e-7)
-    dead_zone: DeadZone = eqx.field(static=True, default="smooth")
-    mesh_damping: MeshDamping = eqx.field(static=True, default="paper")
+    contact: AbstractDeadZone
+    damping: AbstractMeshDamping
     stiffness_from_pair: bool = eqx.field(static=True, default=False)
 
+    def __init__(
+        self,
+        pair: GearPair,
+        stiffness: FourierSeries,
+        speed: ArrayLike,
+        torque: ArrayLike,
+        backlash: ArrayLike = 0.0,
+        mesh_damping_ratio: ArrayLike = 0.05,
+        error_amplitude: ArrayLike = 0.0,
+        error_harmonics: ArrayLike = (),
+        error_phases: ArrayLike = (),
+        error_mean: ArrayLike = 0.0,
+        bearing_stiffness: ArrayLike = (6.0e8, 6.0e8, 1.5e7, 1.5e7),
+        bearing_damping_ratio: ArrayLike = 0.03,
+        contact: AbstractDeadZone | None = None,
+        damping: AbstractMeshDamping | None = None,
+        stiffness_from_pair: bool = False,
+        *,
+        dead_zone: DeadZone | None = None,
+        smoothing_width: ArrayLike | None = None,
+        mesh_damping: MeshDamping | None = None,
+    ):
+        self.pair, self.stiffness = pair, stiffness
+        self.speed, self.torque, self.backlash = speed, torque, backlash
+        self.mesh_damping_ratio, self.error_amplitude = mesh_damping_ratio, error_amplitude
+        self.error_harmonics, self.error_phases = error_harmonics, error_phases
+        self.error_mean, self.bearing_stiffness = error_mean, bearing_stiffness
+        self.bearing_damping_ratio = bearing_damping_ratio
+        self.stiffness_from_pair = stiffness_from_pair
+        if contact is not None and (dead_zone is not None or smoothing_width is not None):
+            raise ValueError("give contact= or dead_zone= and smoothing_width=, not both")
+        if damping is not None and mesh_damping is not None:
+            raise ValueError("give damping= or mesh_damping=, not both")
+        if contact is None:
+            contact = dead_zone_option(
+                "smooth" if dead_zone is None else dead_zone, smoothing_width
+            )
+        if not isinstance(contact, AbstractDeadZone):
+            raise ValueError(
+                f"contact must be SmoothDeadZone(width) or ExactDeadZone(), got {contact!r}"
+            )
+        self.contact = contact
+        damping = (
+            mesh_damping_option("paper" if mesh_damping is None else mesh_damping)
+            if damping is None
+            else damping
+        )
+        if not isinstance(damping, AbstractMeshDamping):
+            raise ValueError(
+                f"damping must be ViscousMeshDamping() or ContactMeshDamping(), got {damping!r}"
+            )
+        self.damping = damping
+
+    @property
+    def dead_zone(self) -> DeadZone:
+        """`"smooth"` or `"exact"`: the kind of `contact`, by its configuration name."""
+        return "smooth" if isinstance(self.contact, SmoothDeadZone) else "exact"
+
+    @property
+    def smoothing_width(self) -> Array | None:
+        """The width of the smoothed dead zone (m), `None` for the exact one."""
+        return self.contact.width if isinstance(self.contact, SmoothDeadZone) else None
+
+    @property
+    def mesh_damping(self) -> MeshDamping:
+        """`"paper"` or `"contact"`: the kind of `damping`, by its configuration name."""
+        return "contact" if isinstance(self.damping, ContactMeshDamping) else "paper"
+
     def __check_init__(self):
-        DEAD_ZONE.check(self.dead_zone)
-        MESH_DAMPING.check(self.mesh_damping)
         if jnp.shape(self.bearing_stiffness)[-1:] != (4,):
             raise ValueError(
                 "bearing_stiffness must have shape (4,): (k1y, k1z, k2y, k2z), got shape "
@@ -234,6 +311,8 @@ class HelicalPairDynamics(eqx.Module):
         not well below the backlash or the static mesh deflection (`SMOOTHING_RATIO`)."""
         smooth = self.dead_zone == "smooth"
         for name in _FINITE_FIELDS:
+            if name == "smoothing_width" and not smooth:
+                continue
             value = np.asarray(getattr(self, name))
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"{name} must be finite, got {_text(value)}")

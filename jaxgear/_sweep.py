@@ -51,7 +51,7 @@ from ._analysis import (
 from ._geometry import PAIR_FIELDS
 from ._model import HelicalPairDynamics
 from ._parameters import DYNAMICS, GEAR, unit
-from ._queue import solve_queue, tableau_of
+from ._queue import QueueLoop, tableau_of
 from ._solve import (
     DEFAULT_SOLVER,
     DEFAULT_STEPSIZE_CONTROLLER,
@@ -225,6 +225,8 @@ def parse_parameter(model: HelicalPairDynamics | GearTrain, name: str):
         value, restiffen, kind = getattr(model.pair, field), True, "pair"
     elif field in _MODEL_FIELDS or field in _VECTOR_FIELDS:
         value, restiffen, kind = getattr(model, field), False, "model"
+        if value is None:  # the smoothing width of the exact dead zone
+            raise ValueError(f"parameter {name!r}: the model has an exact dead zone")
     else:
         raise ValueError(f"unknown parameter {name!r}; parameters: {', '.join(parameter_names())}")
     size = int(np.size(value))
@@ -475,136 +477,212 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     """`_solve_point` for a batch of points (`values (point, p)`, `y_start (point, 10)`,
     `restart (point,)`) through the work-queue engine (`jaxgear._queue`): the same
     integration, samples and analysis. Returns `(outputs, final_states, ok)`."""
+    stages = _QueueStages(base, parameters, numerics, y0, has_y0)
+    state = stages.advance(stages.start(values, y_start, restart))
+    return stages.outputs(stages.advance(stages.switch(state)))
 
-    def setup(v, ys, rs):
-        model = set_parameters(base, parameters, v)
-        system = model.nondimensional()
-        u0 = system.to_nondimensional(_start_state(model, ys, rs, y0, has_y0))
-        return system, u0, system.time_scale * model.mesh_period, model.mesh_period
 
-    systems, u0, tau_period, mesh_period = jax.vmap(setup)(values, y_start, restart)
-    controller = numerics.stepsize_controller
-    options = dict(
-        tableau=tableau_of(numerics.solver),
-        rtol=float(controller.rtol),
-        atol=float(controller.atol),
-        lanes=numerics.lanes,
-        next_jump=(lambda p, tau: p.next_jump(tau))
-        if getattr(systems, "has_jumps", False)
-        else None,
-    )
-    T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
-    train = isinstance(base, GearTrain)
-    section = float(base.excitation().input_mesh_periods) if train else 1.0  # mesh periods
+class _QueueStages:
+    """`_solve_points_queue` in stages whose state (a dict of arrays) may leave a compiled
+    program between them, so that a chunk can run in segments and its progress be shown:
+    `start`, `advance` (the integration, to the end or `budget` steps at a time), `switch`
+    (from the integration to the tangent one of the Lyapunov exponent), `advance` again,
+    `outputs`. `_solve_points_queue` runs them in one program."""
 
-    def observe(p, tau, u):
-        delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) for a train
-        rows = (-1, *tau.shape)
-        delta = delta.reshape(rows)
-        values = jnp.concatenate([u, delta, force.reshape(rows)])
-        if not numerics.dte_orders:
-            return values, values
-        rate = p.rate if train else p.mesh_rate[None]  # mesh cycles per unit tau
-        # the queue samples the kept window with both ends; the Fourier sums leave out the
-        # end (the start's phase again), so they cover whole periods exactly
-        sample = jnp.round(tau * rate[0] * S / section)
-        inside = sample < (T + K) * S - 0.5
-        products = jnp.where(inside, _order_products(delta, rate * tau[None]), 0.0).reshape(rows)
-        return jnp.concatenate([values, products]), values
+    def __init__(self, base, parameters, numerics, y0, has_y0):
+        self.base, self.parameters, self.numerics = base, parameters, numerics
+        self.y0, self.has_y0 = y0, has_y0
+        self.train = isinstance(base, GearTrain)
 
-    main = solve_queue(
-        lambda p, tau, u: p(tau, u),
-        systems,
-        u0,
-        jnp.zeros_like(tau_period),
-        tau_period,
-        transient=T,
-        kept=K,
-        samples_per_period=S,
-        observe=observe,
-        max_steps=numerics.max_steps,
-        **options,
-    )
-    ok = (main.status == 0) & jnp.all(jnp.isfinite(main.samples), (1, 2))
-    n, n_mesh = base.n_states, base.n_meshes
-    stats = main.stats  # (point, signal, 5): mean, mean square, max, min, max |x|
-    state_scale = jax.vmap(lambda s: s._state_scale(jnp.zeros(n)))(systems)
-    final_state = main.final * state_scale
-    length = systems.length_scale[:, None]
-    force_scale = systems.force_scale[:, None]
-    si = jnp.concatenate(
-        [state_scale, jnp.repeat(length, n_mesh, 1), jnp.repeat(force_scale, n_mesh, 1)], 1
-    )  # (point, states + 2 meshes)
-    samples = main.samples * si[:, None, :]
-    dte_rows, force_rows = slice(n, n + n_mesh), slice(n + n_mesh, n + 2 * n_mesh)
-    dte_orders = None
-    if numerics.dte_orders:
-        products = stats[:, n + 2 * n_mesh :, 0] * (K * S + 1) / (K * S)  # means over K S
-        products = products.reshape(-1, 2 * len(DTE_ORDERS), n_mesh).swapaxes(0, 1)
-        amplitudes = _order_amplitudes(products) * length[None]  # (order, point, mesh)
-        dte_orders = _per_mesh(base, amplitudes.swapaxes(0, 1))
-    sampled = {}
-    for name in numerics.outputs:
-        if name == "dte":
-            sampled[name] = _per_mesh(base, samples[:, :, dte_rows])
-        elif name == "mesh_force":
-            sampled[name] = _per_mesh(base, samples[:, :, force_rows])
-        else:
-            sampled[name] = samples[:, :, base.state_names().index(name)]
-    period = period_of_samples(
-        main.samples[:, :, :n],
-        stats[:, :n, 2] - stats[:, :n, 3],
-        tolerance=numerics.period_tolerance,
-        max_period=numerics.max_period,
-    )
-    period = _no_period_unless_periodic_forcing(base, period)
+    def _options(self, systems):
+        controller = self.numerics.stepsize_controller
+        return dict(
+            tableau=tableau_of(self.numerics.solver),
+            rtol=float(controller.rtol),
+            atol=float(controller.atol),
+            lanes=self.numerics.lanes,
+            next_jump=(lambda p, tau: p.next_jump(tau))
+            if getattr(systems, "has_jumps", False)
+            else None,
+        )
 
-    def signal(rows, unit):
-        """`SignalStats` of the rows (point, mesh) in SI, the pair's mesh axis dropped."""
-        mean = stats[:, rows, 0]
-        rms = jnp.sqrt(jnp.maximum(stats[:, rows, 1] - mean**2, 0.0))
-        peak_to_peak = stats[:, rows, 2] - stats[:, rows, 3]
-        out = SignalStats(mean * unit, rms * unit, stats[:, rows, 4] * unit, peak_to_peak * unit)
-        return _per_mesh(base, out)
+    def _main(self, systems) -> QueueLoop:
+        numerics, train = self.numerics, self.train
+        T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
+        # mesh periods in a section period
+        section = float(self.base.excitation().input_mesh_periods) if train else 1.0
 
-    if numerics.lyapunov_periods > 0:
-        n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
-        v0 = jnp.full_like(main.final, 1 / math.sqrt(n))
+        def observe(p, tau, u):
+            delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) for a train
+            rows = (-1, *tau.shape)
+            delta = delta.reshape(rows)
+            values = jnp.concatenate([u, delta, force.reshape(rows)])
+            if not numerics.dte_orders:
+                return values, values
+            rate = p.rate if train else p.mesh_rate[None]  # mesh cycles per unit tau
+            # the queue samples the kept window with both ends; the Fourier sums leave out
+            # the end (the start's phase again), so they cover whole periods exactly
+            sample = jnp.round(tau * rate[0] * S / section)
+            inside = sample < (T + K) * S - 0.5
+            products = jnp.where(inside, _order_products(delta, rate * tau[None]), 0.0)
+            return jnp.concatenate([values, products.reshape(rows)]), values
+
+        return QueueLoop(
+            lambda p, tau, u: p(tau, u),
+            transient=T,
+            kept=K,
+            samples_per_period=S,
+            observe=observe,
+            max_steps=numerics.max_steps,
+            **self._options(systems),
+        )
+
+    def _tangent(self, systems) -> QueueLoop:
+        n = self.base.n_states
+        n_lyap = self.numerics.lyapunov_transient + self.numerics.lyapunov_periods
 
         def augmented(p, tau, y):
             return jnp.concatenate(p.linearised(tau, y[:n], y[n:]))
 
-        tangent = solve_queue(
+        return QueueLoop(
             augmented,
-            systems,
-            jnp.concatenate([main.final, v0], 1),
-            (T + K) * tau_period,
-            tau_period,
             transient=0,
             kept=n_lyap,
             samples_per_period=1,
             tangent=True,
-            max_steps=STEPS_PER_PERIOD_LIMIT * getattr(base, "section_mesh_periods", 1) * n_lyap,
-            **options,
+            max_steps=STEPS_PER_PERIOD_LIMIT
+            * getattr(self.base, "section_mesh_periods", 1)
+            * n_lyap,
+            **self._options(systems),
         )
-        per_period = log_growth_slope(tangent.samples[:, numerics.lyapunov_transient :])
-        per_period = jnp.where(tangent.status == 0, per_period, jnp.nan)
-    else:
-        per_period = jnp.full_like(tau_period, jnp.nan)
-    out = jax.vmap(functools.partial(_point_outputs, numerics))(
-        ok=ok,
-        sampled=sampled,
-        period=period,
-        per_period=per_period,
-        mesh_period=mesh_period,
-        dte=signal(dte_rows, length),
-        dte_orders=dte_orders,
-        mesh_force=signal(force_rows, force_scale),
-        status=main.status,
-        num_steps=main.steps,
-        final_state=final_state,
-    )
-    return out, final_state, ok
+
+    @property
+    def _has_tangent(self) -> bool:
+        return self.numerics.lyapunov_periods > 0
+
+    def start(self, values, y_start, restart) -> dict:
+        """The state of the batch before its integration."""
+        state = dict(inputs=(values, y_start, restart))
+        systems, u0, tau_period, _ = setup = self._setup(state)
+        main = self._main(systems).start(systems, u0, jnp.zeros_like(tau_period), tau_period)
+        return dict(state, setup=setup, stage=main)
+
+    def _setup(self, state: dict):
+        """`(systems, u0, tau_period, mesh_period)` of the batch: those the state holds
+        (`start` in the same program), else computed again from the inputs (a stage in a
+        program of its own, which then sees the same operations as one program does)."""
+        if "setup" in state:
+            return state["setup"]
+        base, parameters, y0, has_y0 = self.base, self.parameters, self.y0, self.has_y0
+
+        def setup(v, ys, rs):
+            model = set_parameters(base, parameters, v)
+            system = model.nondimensional()
+            u0 = system.to_nondimensional(_start_state(model, ys, rs, y0, has_y0))
+            return system, u0, system.time_scale * model.mesh_period, model.mesh_period
+
+        return jax.vmap(setup)(*state["inputs"])
+
+    def advance(self, state: dict, budget=None, *, tangent: bool | None = None) -> dict:
+        """`state` with the running integration (`tangent`: the tangent one; default: the
+        one `switch` has reached, as the state's keys tell) advanced to its end, or by at
+        most `budget` steps."""
+        tangent = "main" in state if tangent is None else tangent
+        if tangent and not self._has_tangent:
+            return state
+        loop = (self._tangent if tangent else self._main)(state["stage"]["const"]["table"])
+        return dict(state, stage=loop.advance(state["stage"], budget))
+
+    def finished(self, state: dict) -> Array:
+        """Points whose running integration is done."""
+        return QueueLoop.finished(state["stage"])
+
+    def switch(self, state: dict) -> dict:
+        """From the end of the integration to the start of the tangent one (kept as
+        `main`)."""
+        out = dict(state, main=state["stage"])
+        if not self._has_tangent:
+            return out
+        n = self.base.n_states
+        systems, _, tau_period, _ = self._setup(state)
+        final = self._main(systems).result(state["stage"]).final
+        T, K = self.numerics.transient_periods, self.numerics.kept_periods
+        v0 = jnp.full_like(final, 1 / math.sqrt(n))
+        out["stage"] = self._tangent(systems).start(
+            systems, jnp.concatenate([final, v0], 1), (T + K) * tau_period, tau_period
+        )
+        return out
+
+    def outputs(self, state: dict):
+        """`(outputs, final_states, ok)` of the finished state."""
+        base, numerics = self.base, self.numerics
+        systems, _, tau_period, mesh_period = self._setup(state)
+        K, S = numerics.kept_periods, numerics.samples_per_period
+        main = self._main(systems).result(state["main"])
+        ok = (main.status == 0) & jnp.all(jnp.isfinite(main.samples), (1, 2))
+        n, n_mesh = base.n_states, base.n_meshes
+        stats = main.stats  # (point, signal, 5): mean, mean square, max, min, max |x|
+        state_scale = jax.vmap(lambda s: s._state_scale(jnp.zeros(n)))(systems)
+        final_state = main.final * state_scale
+        length = systems.length_scale[:, None]
+        force_scale = systems.force_scale[:, None]
+        si = jnp.concatenate(
+            [state_scale, jnp.repeat(length, n_mesh, 1), jnp.repeat(force_scale, n_mesh, 1)], 1
+        )  # (point, states + 2 meshes)
+        samples = main.samples * si[:, None, :]
+        dte_rows, force_rows = slice(n, n + n_mesh), slice(n + n_mesh, n + 2 * n_mesh)
+        dte_orders = None
+        if numerics.dte_orders:
+            products = stats[:, n + 2 * n_mesh :, 0] * (K * S + 1) / (K * S)  # means over K S
+            products = products.reshape(-1, 2 * len(DTE_ORDERS), n_mesh).swapaxes(0, 1)
+            amplitudes = _order_amplitudes(products) * length[None]  # (order, point, mesh)
+            dte_orders = _per_mesh(base, amplitudes.swapaxes(0, 1))
+        sampled = {}
+        for name in numerics.outputs:
+            if name == "dte":
+                sampled[name] = _per_mesh(base, samples[:, :, dte_rows])
+            elif name == "mesh_force":
+                sampled[name] = _per_mesh(base, samples[:, :, force_rows])
+            else:
+                sampled[name] = samples[:, :, base.state_names().index(name)]
+        period = period_of_samples(
+            main.samples[:, :, :n],
+            stats[:, :n, 2] - stats[:, :n, 3],
+            tolerance=numerics.period_tolerance,
+            max_period=numerics.max_period,
+        )
+        period = _no_period_unless_periodic_forcing(base, period)
+
+        def signal(rows, unit):
+            """`SignalStats` of the rows (point, mesh) in SI, the pair's mesh axis dropped."""
+            mean = stats[:, rows, 0]
+            rms = jnp.sqrt(jnp.maximum(stats[:, rows, 1] - mean**2, 0.0))
+            peak_to_peak = stats[:, rows, 2] - stats[:, rows, 3]
+            out = SignalStats(
+                mean * unit, rms * unit, stats[:, rows, 4] * unit, peak_to_peak * unit
+            )
+            return _per_mesh(base, out)
+
+        if self._has_tangent:
+            tangent = self._tangent(systems).result(state["stage"])
+            per_period = log_growth_slope(tangent.samples[:, numerics.lyapunov_transient :])
+            per_period = jnp.where(tangent.status == 0, per_period, jnp.nan)
+        else:
+            per_period = jnp.full_like(tau_period, jnp.nan)
+        out = jax.vmap(functools.partial(_point_outputs, numerics))(
+            ok=ok,
+            sampled=sampled,
+            period=period,
+            per_period=per_period,
+            mesh_period=mesh_period,
+            dte=signal(dte_rows, length),
+            dte_orders=dte_orders,
+            mesh_force=signal(force_rows, force_scale),
+            status=main.status,
+            num_steps=main.steps,
+            final_state=final_state,
+        )
+        return out, final_state, ok
 
 
 def _check_values(model, parameter, values) -> None:
@@ -714,6 +792,90 @@ def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, ca
             check_vma=False,
         )
     return body(base, values, restart, carry, carry_ok, y0, has_y0)
+
+
+@eqx.filter_jit
+def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
+    """One stage of `_QueueStages` over the lanes of an independent chunk, sharded over the
+    devices as `_run_chunk` is: `"start"` (`args`: values `(lanes, p)`, restart, carry,
+    carry_ok, y0, has_y0), `"advance"` (state, budget), `"switch"` (state) or `"outputs"`
+    (state). The state between stages has a leading device axis; the outputs are per lane.
+    """
+
+    def body(b, *a):
+        stages = _QueueStages(b, parameters, numerics, *(a[4:] if stage == "start" else (0, 0)))
+        local = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
+        shared = lambda state: jax.tree_util.tree_map(
+            lambda x: x[None], {k: v for k, v in state.items() if k != "setup"}
+        )
+        if stage == "start":
+            values, restart, carry, carry_ok = a[:4]
+            return shared(stages.start(values, carry, restart | ~carry_ok))
+        if stage == "advance":
+            return shared(stages.advance(local(a[0]), a[1]))
+        if stage == "switch":
+            return shared(stages.switch(local(a[0])))
+        return stages.outputs(local(a[0]))
+
+    if n_devices > 1:
+        from jax.sharding import Mesh, PartitionSpec as P
+
+        in_specs = {
+            "start": (P(), P("x"), P("x"), P("x"), P("x"), P(), P()),
+            "advance": (P(), P("x"), P()),
+        }.get(stage, (P(), P("x")))
+        body = jax.shard_map(
+            body,
+            mesh=Mesh(np.asarray(jax.local_devices()[:n_devices]), ("x",)),
+            in_specs=in_specs,
+            out_specs=P("x"),
+            check_vma=False,
+        )
+    return body(base, *args)
+
+
+def _run_chunk_in_segments(
+    base,
+    parameters,
+    numerics,
+    n_devices,
+    values,
+    restart,
+    carry,
+    carry_ok,
+    y0,
+    has_y0,
+    *,
+    budget: int,
+    report: Callable[[float], None],
+):
+    """`_run_chunk` for an independent chunk on the queue engine (`values (1, lanes, p)`),
+    its queues advanced `budget` steps a call, with `report(fraction)` of the chunk's work
+    done after each call (the integration counts `(T + K) / (T + K + 2 L)` of a point,
+    the Lyapunov exponent's tangent integration, twice the states over `L` periods, the
+    rest). The same values as `_run_chunk`: each stage does what `_solve_points_queue`
+    does in one program, and a step budget only decides where the loop pauses."""
+    head = (base, parameters, numerics, n_devices)
+    state = _run_stage("start", *head, (values[0], restart[0], carry, carry_ok, y0, has_y0))
+    lanes = values.shape[1]
+    n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
+    main = numerics.transient_periods + numerics.kept_periods
+    share = main / (main + 2 * n_lyap) if numerics.lyapunov_periods > 0 else 1.0
+    budget = jnp.asarray(budget, jnp.int32)
+    for phase, (weight, offset) in enumerate(((share, 0.0), (1.0 - share, share))):
+        if phase == 1:
+            if numerics.lyapunov_periods == 0:
+                break
+            state = _run_stage("switch", *head, (state,))
+        while True:
+            state = _run_stage("advance", *head, (state, budget))
+            stage = state["stage"]["carry"]
+            done = int(np.sum(np.asarray(stage["next"]) - stage["point"].shape[1]))
+            report(offset + weight * min(done, lanes) / lanes)
+            if done >= lanes:
+                break
+    outs, carry, carry_ok = _run_stage("outputs", *head, (state,))
+    return jax.tree_util.tree_map(lambda x: x[None], outs), carry, carry_ok
 
 
 # ----------------------------------------------------------------------------------------
@@ -949,6 +1111,7 @@ def sweep(
     lanes: int | None = None,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
+    progress_steps: int | None = None,
     process_index: int | None = None,
     process_count: int | None = None,
 ):
@@ -1004,7 +1167,15 @@ def sweep(
       found again when the same sweep is rerun (resume). A store holding another sweep,
       written by another jaxgear version or in use by another process (other than the
       processes of this multi-process run) is refused with `ValueError`.
-    - `progress`: `True` for a progress line on stderr, or a callback `(done, total)`.
+    - `progress`: `True` for a progress line on stderr, or a callback `(done, total)`,
+      called once a chunk is done (and in its store).
+    - `progress_steps`: with `progress`, also show it within each chunk, every
+      `progress_steps` steps of the queue's lanes (independent sweeps on the queue
+      engine; others are shown once a chunk). The chunk's queues then run in several
+      compiled calls, which pause where the budget ends and give the same values bit for
+      bit; the callback gets `done` as a fraction of points within a chunk (the
+      integration counts as `(T + K) / (T + K + 2 L)` of a point for `T + K` periods
+      integrated and `L` for the Lyapunov exponent), an integer once the chunk is done.
     - `process_index`, `process_count`: this host's share of the chunks (default
       `jax.process_index()` / `jax.process_count()`, see `jax.distributed.initialize`).
       With several processes a store is required; each process computes chunks
@@ -1076,6 +1247,10 @@ def sweep(
         chunk_size = 256 if engine == "queue" else 32
     if chunk_size < 1 or chunk_steps < 1 or overlap < 0 or lanes < 1:
         raise ValueError("need chunk_size >= 1, chunk_steps >= 1, overlap >= 0 and lanes >= 1")
+    if progress_steps is not None and (
+        not isinstance(progress_steps, (int, np.integer)) or progress_steps < 1
+    ):
+        raise ValueError(f"progress_steps must be a positive integer, got {progress_steps!r}")
     if max_period is None:
         max_period = min(MAX_PERIOD, kept_periods - 1)
         if max_period < MAX_PERIOD:
@@ -1184,6 +1359,7 @@ def sweep(
             progress,
             process_index,
             process_count,
+            progress_steps,
         )
     finally:
         if store is not None:
@@ -1204,8 +1380,10 @@ def _compute(
     progress,
     process_index,
     process_count,
+    progress_steps=None,
 ):
-    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts."""
+    """Run (or load) every chunk of `plan`; returns the list of chunk result dicts.
+    `progress_steps`: see `sweep`."""
     lanes = plan.index.shape[2]
     kept_per_chunk = plan.keep.reshape(plan.n_chunks, -1).sum(1)
     total = int(kept_per_chunk.sum())
@@ -1216,6 +1394,14 @@ def _compute(
         bar = Progress(total, done=int(sum(kept_per_chunk[k] for k in have if k < plan.n_chunks)))
     callback = progress if callable(progress) else None
     done = int(sum(kept_per_chunk[k] for k in have if k < plan.n_chunks))
+    shown = done  # points shown done, a fraction of the running chunk's included
+    segmented = (
+        progress_steps is not None
+        and numerics.engine == "queue"
+        and not plan.continued
+        and plan.index.shape[1] == 1
+        and (bar is not None or callback is not None)
+    )
     results: dict[int, dict[str, np.ndarray]] = {}
     carry = np.zeros((lanes, model.n_states))
     carry_ok = np.zeros(lanes, dtype=bool)
@@ -1231,18 +1417,25 @@ def _compute(
                 continue
             values = jnp.asarray(grid_values[plan.index[k]])  # (steps, lanes, p)
             restart = jnp.asarray(plan.restart[k])
-            outs, carry_j, carry_ok_j = _run_chunk(
-                base,
-                params,
-                numerics,
-                n_devices,
-                values,
-                restart,
-                jnp.asarray(carry),
-                jnp.asarray(carry_ok),
-                jnp.asarray(y0),
-                jnp.asarray(has_y0),
-            )
+            args = (base, params, numerics, n_devices, values, restart, jnp.asarray(carry))
+            args += (jnp.asarray(carry_ok), jnp.asarray(y0), jnp.asarray(has_y0))
+            if segmented:
+
+                def report(fraction, before=done, size=int(kept_per_chunk[k])):
+                    nonlocal shown
+                    now = before + size * fraction
+                    if fraction < 1 and now > shown:
+                        if bar is not None:
+                            bar.update(now - shown)
+                        if callback is not None:
+                            callback(now, total)
+                        shown = now
+
+                outs, carry_j, carry_ok_j = _run_chunk_in_segments(
+                    *args, budget=progress_steps, report=report
+                )
+            else:
+                outs, carry_j, carry_ok_j = _run_chunk(*args)
             chunk = {key: np.asarray(v) for key, v in outs.items()}
             carry, carry_ok = np.asarray(carry_j), np.asarray(carry_ok_j)
             chunk["_carry"], chunk["_carry_ok"] = carry, carry_ok
@@ -1251,7 +1444,8 @@ def _compute(
             results[k] = chunk
             done += int(kept_per_chunk[k])
             if bar is not None:
-                bar.update(int(kept_per_chunk[k]))
+                bar.update(done - shown)
+            shown = done
             if callback is not None:
                 callback(done, total)
     finally:

@@ -61,6 +61,13 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
+from ._contact import (
+    AbstractDeadZone,
+    AbstractMeshDamping,
+    ContactMeshDamping,
+    SmoothDeadZone,
+    ViscousMeshDamping,
+)
 from ._custom_types import Scalar
 from ._elementary import cos_sin_turns
 from ._fourier import harmonic_sum
@@ -68,39 +75,6 @@ from ._geometry import GearPair, _is_concrete, pair_geometry
 from ._mesh_stiffness import AbstractMeshStiffness
 from ._model import LENGTH_SCALE, contact_terms
 from ._parameters import BODY, MESH, SHAFT
-
-
-# --- options as objects ---
-
-
-class AbstractDeadZone(eqx.Module):
-    """How the mesh force depends on the deflection across the backlash."""
-
-
-class ExactDeadZone(AbstractDeadZone):
-    """`f(delta) = delta - b` above `b`, `0` inside, `delta + b` below `-b` (reference
-    runs; the kink costs an adaptive solver steps)."""
-
-
-class SmoothDeadZone(AbstractDeadZone):
-    """The softplus-smoothed dead zone of width `width` (m), within `width log 2` of the
-    exact one (see `jaxgear.dead_zone`). Keep the width well below the backlash and the
-    static deflection."""
-
-    width: Scalar = eqx.field(converter=jnp.asarray, default=1e-7)
-
-
-class AbstractMeshDamping(eqx.Module):
-    """Where the viscous mesh damping `c_m delta'` acts."""
-
-
-class ViscousMeshDamping(AbstractMeshDamping):
-    """Always, also when the teeth are apart (the form of the reference paper)."""
-
-
-class ContactMeshDamping(AbstractMeshDamping):
-    """Only in contact: gated by the slope of the dead zone, so that the mesh pulls no
-    tension in the gap."""
 
 
 # --- parts ---
@@ -328,12 +302,6 @@ class GearTrain(eqx.Module):
             Body(model.pair.gear.mass, i2, kb[1], zeta[1]),
         )
         amplitudes, phases = model.error_coefficients()
-        contact = (
-            SmoothDeadZone(model.smoothing_width)
-            if model.dead_zone == "smooth"
-            else ExactDeadZone()
-        )
-        damping = ContactMeshDamping() if model.mesh_damping == "contact" else ViscousMeshDamping()
         mesh = Mesh(
             model.pair,
             0,
@@ -344,8 +312,8 @@ class GearTrain(eqx.Module):
             error_amplitudes=amplitudes,
             error_phases=phases,
             error_mean=model.error_mean,
-            contact=contact,
-            damping=damping,
+            contact=model.contact,
+            damping=model.damping,
         )
         return cls((bodies[0], bodies[1]), (mesh,), (), model.speed, model.torque, ("1", "2"))
 

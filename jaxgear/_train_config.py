@@ -42,6 +42,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from ._config import GEAR_KEYS, PAIR_KEYS, _coerce, preset_path
+from ._contact import ContactMeshDamping, ExactDeadZone, SmoothDeadZone, ViscousMeshDamping
 from ._geometry import Gear, GearPair
 from ._mesh_stiffness import (
     ConstantMeshStiffness,
@@ -51,16 +52,7 @@ from ._mesh_stiffness import (
 )
 from ._modifications import PairModification, ToothModification
 from ._parameters import kinds
-from ._train import (
-    Body,
-    ContactMeshDamping,
-    ExactDeadZone,
-    GearTrain,
-    Mesh,
-    Shaft,
-    SmoothDeadZone,
-    ViscousMeshDamping,
-)
+from ._train import Body, GearTrain, Mesh, Shaft
 
 
 # The keys of a train file and their kinds (as in `jaxgear._config`); units, bounds and

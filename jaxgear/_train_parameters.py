@@ -21,11 +21,12 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
+from ._contact import SmoothDeadZone
 from ._geometry import PAIR_FIELDS, Gear, GearPair
 from ._modifications import MODIFICATION_KEYS, ToothModification
 from ._modified_mesh import ModifiedMeshStiffness
 from ._parameters import GEAR, GROUPS, PAIR
-from ._train import GearTrain, SmoothDeadZone
+from ._train import GearTrain
 
 
 # path field -> attribute on the part; units and bounds in the registry (`jaxgear._parameters`)

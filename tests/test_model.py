@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from _dynamics_reference import hand_stiffness, numpy_model_like, preset_config, preset_pair
 
+import jaxgear as jg
 from jaxgear._dynamics_config import dynamics_from_config
 from jaxgear._model import MAX_PITCH_LINE_SPEED, HelicalPairDynamics, contact_gate, dead_zone
 
@@ -157,7 +158,24 @@ def test_bad_value_raises_value_error_naming_the_field(field, value, message):
 
 
 def test_exact_dead_zone_does_not_check_the_smoothing_width():
-    assert float(_model(dead_zone="exact", smoothing_width=0.0).smoothing_width) == 0.0
+    exact = _model(dead_zone="exact", smoothing_width=0.0)  # a file may give both
+    assert isinstance(exact.contact, jg.ExactDeadZone) and exact.smoothing_width is None
+
+
+def test_options_are_objects_with_their_configuration_names_as_aliases():
+    smooth = _model(contact=jg.SmoothDeadZone(2e-7), damping=jg.ContactMeshDamping())
+    assert (smooth.dead_zone, float(smooth.smoothing_width), smooth.mesh_damping) == (
+        "smooth",
+        2e-7,
+        "contact",
+    )
+    alias = _model(dead_zone="smooth", smoothing_width=2e-7, mesh_damping="contact")
+    assert float(alias.contact.width) == 2e-7 and type(alias.damping) is type(smooth.damping)
+    assert isinstance(_model().damping, jg.ViscousMeshDamping)
+    with pytest.raises(ValueError, match="not both"):
+        _model(contact=jg.ExactDeadZone(), dead_zone="smooth")
+    with pytest.raises(ValueError, match="damping must be ViscousMeshDamping"):
+        _model(damping="contact")
 
 
 def test_mean_stiffness_must_be_positive():

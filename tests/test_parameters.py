@@ -24,6 +24,10 @@ def test_every_model_field_is_declared():
     assert _fields(jg.Gear) == set(registry.GEAR)
     assert _fields(jg.GearPair) - {"pinion", "gear"} == set(registry.PAIR)
     pair_model = _fields(jg.HelicalPairDynamics) - {"pair", "stiffness", "stiffness_from_pair"}
+    options = {"contact": {"dead_zone", "smoothing_width"}, "damping": {"mesh_damping"}}
+    for option, keys in options.items():  # the option objects, by their configuration keys
+        pair_model.remove(option)
+        pair_model |= keys
     assert pair_model == set(registry.DYNAMICS)
     body = _fields(jg.Body)
     assert body <= set(registry.BODY)

@@ -15,6 +15,7 @@ from _dynamics_reference import (
     scipy_solve,
 )
 
+from jaxgear._contact import ExactDeadZone
 from jaxgear._model import HelicalPairDynamics, dead_zone
 from jaxgear._solve import SimulationError, integrate, simulate
 
@@ -148,7 +149,7 @@ def test_smoothed_dead_zone_converges_to_exact():
     """At 9,000 rpm with b = 10 um the teeth strike the back flank; the smoothed solution
     approaches the exact one as the width shrinks."""
     base = _with(preset_model(), speed=9000.0, backlash=1e-5)
-    exact = dataclasses.replace(base, dead_zone="exact")
+    exact = dataclasses.replace(base, contact=ExactDeadZone())
     ts = np.arange(40 * 8 + 1) * float(base.mesh_period) / 8
     y0 = base.static_equilibrium()
     ys_exact = np.asarray(integrate(exact, y0, ts, stepsize_controller=_controller(1e-10)))

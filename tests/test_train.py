@@ -18,17 +18,14 @@ from _dynamics_reference import numpy_model_like, preset_model
 from scipy.integrate import solve_ivp
 
 import jaxgear as jg
+from jaxgear._contact import ExactDeadZone
 from jaxgear._mesh_stiffness import (
     ConstantMeshStiffness,
     SliceMeshStiffness,
     TabulatedMeshStiffness,
 )
 from jaxgear._solve import simulate
-from jaxgear._train import (
-    ExactDeadZone,
-    GearTrain,
-    train_modes,
-)
+from jaxgear._train import GearTrain, train_modes
 from jaxgear._train_config import load_train_config, train_from_config
 
 
