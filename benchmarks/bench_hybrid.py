@@ -14,13 +14,13 @@ difference of the Poincare samples of y1, of the five displacements of the final
 and of `dte_rms` (m); elsewhere, or where the states differ by more than 1e-6 m, the sweep
 settled on another attractor than the one continued from the coarse neighbour (a window
 where attractors coexist). It also counts the points where both diagrams are periodic
-and their labels (motion class and period) differ. `--branches` then runs the hybrid once
-more with `branches=True` (its sweep and shooting compiled, the continuation compiling)
-and reports the branches' cost, orbits and bifurcations. The last line is
+and their labels (motion class and period) differ. `--branches` then runs the hybrid twice
+more with `branches=True` (its sweep and shooting compiled; the continuation compiling,
+then compiled) and reports the branches' cost, orbits and bifurcations. The last line is
 machine-readable:
 RESULT speeds=N brute_s=... hybrid_s=... speedup=... brute_warm_s=... hybrid_warm_s=...
 speedup_warm=... shooting=... brute_force=... max_difference_m=... other_attractor=...
-label_differences=... (and with --branches: branches_s=... branch_orbits=...
+label_differences=... (and with --branches: branches_s=... branches_warm_s=... branch_orbits=...
 bifurcations=...)
 """
 
@@ -139,6 +139,8 @@ def main(argv=None) -> None:
             "hybrid with branches (continuation compiling)", lambda: hybrid(branches=True)
         )
         print(f"  {phases(hb)}")
+        hb2, _ = _timed("hybrid with branches again (compiled)", lambda: hybrid(branches=True))
+        print(f"  {phases(hb2)}")
         for k in range(hb.sizes["branch"]):
             rows = hb["branch_id"].values == k
             print(
@@ -156,6 +158,7 @@ def main(argv=None) -> None:
         )
         extra = (
             f" branches_s={float(hb.attrs['seconds_branches']):.1f} "
+            f"branches_warm_s={float(hb2.attrs['seconds_branches']):.1f} "
             f"branch_orbits={hb.sizes['branch_point']} bifurcations={kinds.size}"
         )
         h = hb

@@ -5,7 +5,8 @@
 writes each finished chunk to `FILE.nc.chunks/` as it goes; rerunning the same command
 after an interruption resumes from there. The store is removed once the dataset is written
 (`--keep-store` keeps it). `--method continuation` writes a hybrid diagram instead
-(`jaxgear.hybrid_diagram`; not resumable).
+(`jaxgear.hybrid_diagram`, with its period-1 branches unless `--no-branches`; not
+resumable).
 """
 
 from __future__ import annotations
@@ -28,6 +29,12 @@ from ._cli_options import (
     write_replacing,
 )
 from ._config import config_from_options
+
+
+PROGRESS_STEPS = 5000
+"""Queue steps between two updates of the progress bar within a chunk (`sweep`'s
+`progress_steps`): about a fifth of a second on one core, and 20 to 25 updates a chunk of
+the README's main job (docs/sweeps.md, progress)."""
 
 
 class EngineChoice(str, enum.Enum):
@@ -146,7 +153,8 @@ def sweep(
         typer.Option(
             "--branches/--no-branches",
             help="--method continuation: also continue the period-1 branches, stable and "
-            "unstable, with their bifurcations (default on).",
+            "unstable, with their bifurcations (default on; --no-branches for the faster "
+            "diagram alone).",
             show_default=False,
         ),
     ] = None,
@@ -267,6 +275,7 @@ def sweep(
         devices=devices,
         store=store,
         progress=not quiet,
+        progress_steps=PROGRESS_STEPS,
         **options,
     )
     elapsed = time.perf_counter() - t0
