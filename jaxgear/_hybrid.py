@@ -140,7 +140,11 @@ def hybrid_diagram(
     (`num_steps` is 0 at a shooting point), and `method` (codes of `METHOD_NAMES`),
     `newton_steps` (Jacobian evaluations; 0 for brute force) and `spectral_radius` (the
     largest multiplier's modulus; NaN for brute force) per point. With `branches`, also
-    the variables of `BRANCH_VARIABLES` over `branch_point`, `bifurcation` and `branch`.
+    the branches' variables (`_hybrid.BRANCH_VARIABLES`): over `branch_point` the orbits'
+    parameter, branch index, SI state, outputs at the section, DTE mean, RMS and
+    peak-to-peak, spectral radius and stability; over `bifurcation` the located points'
+    kind (`BIFURCATION_LABELS`), parameter, branch, state and multipliers; over `branch`
+    each branch's start, end and status.
 
     **Raises:** `ValueError` for values that are not a strictly monotonic vector, the exact
     dead zone, `every < 1`, `batch < 1`, a train, or what `sweep` refuses.
