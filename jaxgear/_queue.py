@@ -20,6 +20,7 @@ logarithm of its growth is stored (for Lyapunov exponents).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -146,194 +147,309 @@ def solve_queue(
       other side). `None`: a smooth field (no extra work).
 
     **Returns:** a `QueueResult`.
+
+    The same as `QueueLoop(...).start`, `advance` to the end and `result`; a caller that
+    wants to see the queue part-way (a progress bar) runs `advance` with a step budget in
+    separate calls instead.
     """
-    n_points, n = y0.shape
-    dtype = y0.dtype
-    # Traced once and called at every stage (the jaxpr is reused; XLA inlines it): tracing
-    # the README job's chunk takes 0.8 s instead of 2.1 s, which a warm-cache rerun pays.
-    field = jax.jit(field)
-    lanes = max(1, min(lanes, n_points))
-    s = len(tableau.b)
-    n_samples = kept * samples_per_period
-    table = _lane_major(params)
-    y0t = y0.T
-    duration = (transient + kept) * period
-    order = jnp.argsort(-duration).astype(jnp.int32)  # longest first
-    if observe is None:
-
-        def observe(p, t, y):
-            nothing = jnp.zeros((0,) + t.shape, dtype)
-            return nothing, nothing
-
-    probe_p = _take(table, jnp.zeros(lanes, jnp.int32))
-    probe_sig, probe_val = jax.eval_shape(
-        observe, probe_p, jnp.zeros(lanes, dtype), jnp.zeros((n, lanes), dtype)
+    loop = QueueLoop(
+        field,
+        transient=transient,
+        kept=kept,
+        samples_per_period=samples_per_period,
+        observe=observe,
+        tangent=tangent,
+        tableau=tableau,
+        rtol=rtol,
+        atol=atol,
+        lanes=lanes,
+        max_steps=max_steps,
+        next_jump=next_jump,
     )
-    n_sig, n_val = probe_sig.shape[0], probe_val.shape[0]
-    n_store = 1 if tangent else n_val
-    half = n // 2
-    big = jnp.asarray(jnp.inf, dtype)
-    stats0 = jnp.stack(
-        [jnp.zeros((n_sig, lanes), dtype)] * 2
-        + [jnp.full((n_sig, lanes), -big)]
-        + [jnp.full((n_sig, lanes), big)]
-        + [jnp.zeros((n_sig, lanes), dtype)]
-    )  # (5, k, lane): sum, sum of squares, max, min, max |x|
+    return loop.result(loop.advance(loop.start(params, y0, tau0, period)))
 
-    def start(point, lane_p):
-        """Lane state for points `point (lane,)`."""
-        tau = tau0[point]
-        y = y0t[:, point]
-        return dict(
-            tau=tau,
-            h=period[point] / 64,
-            y=y,
-            k1=field(lane_p, tau, y),
-            j=jnp.zeros(lanes, jnp.int32),
-            steps=jnp.zeros(lanes, jnp.int32),
-            stats=stats0,
+
+class _Parts(NamedTuple):
+    """The lane start and the step of a `QueueLoop` over one batch."""
+
+    start: Callable
+    step: Callable
+    n_sig: int
+    n_store: int
+
+
+@dataclasses.dataclass(frozen=True)
+class QueueLoop:
+    """The queue as a loop whose state may leave a compiled program and come back: `start`
+    makes the state of a batch, `advance` steps it (to the end, or for at most `budget`
+    steps), `finished` counts the points done and `result` reads the `QueueResult` off a
+    finished state. The arguments are those of `solve_queue`. The state is a dict of
+    arrays (a PyTree); the parts of a loop run in one program or in several give the same
+    values, since each step does the same operations on the same carried values."""
+
+    field: Field
+    transient: int
+    kept: int
+    samples_per_period: int
+    tableau: Tableau
+    rtol: float
+    atol: float
+    lanes: int
+    max_steps: int
+    observe: Observe | None = None
+    tangent: bool = False
+    next_jump: Callable[[PyTree, Array], Array] | None = None
+
+    def start(
+        self,
+        params: PyTree,
+        y0: Float[Array, "point n"],
+        tau0: Float[Array, " point"],
+        period: Float[Array, " point"],
+    ) -> dict:
+        """The state before the first step: the first `lanes` points (longest first) in
+        the lanes, the queue of the others."""
+        n_points, n = y0.shape
+        dtype = y0.dtype
+        lanes = max(1, min(self.lanes, n_points))
+        table = _lane_major(params)
+        duration = (self.transient + self.kept) * period
+        const = dict(
+            table=table,
+            y0t=y0.T,
+            tau0=tau0,
+            period=period,
+            order=jnp.argsort(-duration).astype(jnp.int32),  # longest first
         )
-
-    first = order[:lanes]
-    lane_p = _take(table, first)
-    carry = dict(
-        point=first,
-        next=jnp.asarray(lanes, jnp.int32),
-        p=lane_p,
-        lane=start(first, lane_p),
-        final=jnp.zeros((n_points + 1, n), dtype),
-        samples=jnp.zeros((n_store, n_points * kept + 1), dtype),
-        stats=jnp.zeros((n_points + 1, n_sig, 5), dtype),
-        steps=jnp.zeros(n_points + 1, jnp.int32),
-        status=jnp.zeros(n_points + 1, jnp.int32),
-    )
-    c, a, b, e = (jnp.asarray(x, dtype) for x in tableau[:4])
-
-    def step(carry):
-        point, lane, p = carry["point"], carry["lane"], carry["p"]
-        active = point >= 0
-        tau, h, y, k1, j = lane["tau"], lane["h"], lane["y"], lane["k1"], lane["j"]
-        per = period[jnp.maximum(point, 0)] / samples_per_period
-        start_tau = tau0[jnp.maximum(point, 0)]
-        target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
-        if next_jump is not None:
-            jump = next_jump(p, tau)
-            to_sample = target <= jump
-            # a jump at the sample time (to rounding) is landed on too: k1 is taken again
-            on_jump = jump <= target + 64 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(target), 1.0)
-            target = jnp.minimum(target, jump)
-        remaining = target - tau
-        clipped = h >= remaining
-        dt = jnp.where(clipped, remaining, h)
-        ks = [k1]
-        for i in range(1, s):
-            yi = y + dt[None] * sum(a[i, m] * ks[m] for m in range(i) if tableau.a[i, m] != 0)
-            ks.append(jax.lax.optimization_barrier(field(p, tau + c[i] * dt, yi)))
-        y1 = y + dt[None] * sum(b[m] * ks[m] for m in range(s) if tableau.b[m] != 0)
-        err = dt[None] * sum(e[m] * ks[m] for m in range(s) if tableau.e[m] != 0)
-        scale = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))
-        ratio = jnp.sqrt(jnp.mean((err / scale) ** 2, 0))
-        ratio = jnp.where(jnp.isfinite(ratio), ratio, big)
-        accept = ratio < 1
-        factor = jnp.clip(
-            SAFETY * ratio ** (-1.0 / tableau.order),
-            jnp.where(accept, 1.0, FACTOR_MIN),
-            jnp.where(accept, FACTOR_MAX, SAFETY),
+        parts = self._parts(const, n_points, n, dtype, lanes)
+        first = const["order"][:lanes]
+        lane_p = _take(table, first)
+        carry = dict(
+            point=first,
+            next=jnp.asarray(lanes, jnp.int32),
+            p=lane_p,
+            lane=parts.start(first, lane_p),
+            final=jnp.zeros((n_points + 1, n), dtype),
+            samples=jnp.zeros((parts.n_store, n_points * self.kept + 1), dtype),
+            stats=jnp.zeros((n_points + 1, parts.n_sig, 5), dtype),
+            steps=jnp.zeros(n_points + 1, jnp.int32),
+            status=jnp.zeros(n_points + 1, jnp.int32),
         )
-        h_new = dt * factor
-        h_new = jnp.where(clipped & accept, jnp.maximum(h_new, h), h_new)
-        tau1 = jnp.where(clipped, target, tau + dt)
-        hit = active & accept & clipped
-        if next_jump is not None:
-            landed = hit & on_jump  # on a jump (perhaps also a sample)
-            hit = hit & to_sample
-        tau = jnp.where(accept, tau1, tau)
-        y = jnp.where(accept[None], y1, y)
-        k1 = jnp.where(accept[None], ks[-1], k1)
-        if next_jump is not None:  # the far side of the jump, a rounding past it
-            past = jnp.maximum(tau, jump)
-            past = past + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(past), 1.0)
-            k1 = jnp.where(landed[None], field(p, past, y), k1)
+        return dict(const=const, carry=carry)
 
-        stats = lane["stats"]
-        samples = carry["samples"]
-        stroboscopic = hit & (j % samples_per_period == 0)
-        column = jnp.maximum(point, 0) * kept + j // samples_per_period
-        if tangent:
-            growth = jnp.sqrt(jnp.sum(y[half:] ** 2, 0))
-            growth = jnp.where(growth > 0, growth, 1.0)
-            renorm = jnp.where(hit, growth, 1.0)
-            y = jnp.concatenate([y[:half], y[half:] / renorm[None]])
-            k1 = jnp.concatenate([k1[:half], k1[half:] / renorm[None]])
-            store = stroboscopic & (j > 0)
-            column = jnp.where(store, column - 1, n_points * kept)
-            samples = samples.at[:, column].set(jnp.log(growth)[None], mode="drop")
+    def advance(self, state: dict, budget: Array | int | None = None) -> dict:
+        """`state` after every point is done (`budget=None`), or after at most `budget`
+        more steps of the lanes."""
+        const, carry = state["const"], state["carry"]
+        n_points, n = carry["final"].shape[0] - 1, carry["final"].shape[1]
+        parts = self._parts(const, n_points, n, carry["final"].dtype, carry["point"].shape[0])
+        running = lambda c: jnp.any(c["point"] >= 0)
+        if budget is None:
+            carry = jax.lax.while_loop(running, parts.step, carry)
         else:
-            signals, values = observe(p, tau, y)
-            upd = jnp.stack(
-                [
-                    stats[0] + signals,
-                    stats[1] + signals**2,
-                    jnp.maximum(stats[2], signals),
-                    jnp.minimum(stats[3], signals),
-                    jnp.maximum(stats[4], jnp.abs(signals)),
-                ]
+            budget = jnp.asarray(budget, jnp.int32)
+
+            def counted(c):
+                carry, k = c
+                return parts.step(carry), k + 1
+
+            carry, _ = jax.lax.while_loop(
+                lambda c: running(c[0]) & (c[1] < budget),
+                counted,
+                (carry, jnp.asarray(0, jnp.int32)),
             )
-            stats = jnp.where(hit[None, None], upd, stats)
-            store = stroboscopic & (j < n_samples)
-            column = jnp.where(store, column, n_points * kept)
-            samples = samples.at[:, column].set(values, mode="drop")
-        j = j + hit.astype(jnp.int32)
-        steps = lane["steps"] + active.astype(jnp.int32)
-        done_ok = hit & (j > n_samples)
-        too_many = active & ~done_ok & (steps >= max_steps)
-        too_small = active & ~done_ok & (h_new <= 1e-13 * jnp.maximum(jnp.abs(tau), 1.0))
-        done = done_ok | too_many | too_small
-        status = jnp.where(
-            done_ok,
-            STATUS_SUCCESSFUL,
-            jnp.where(too_many, STATUS_MAX_STEPS, STATUS_STEP_SIZE),
-        )
-        lane = dict(tau=tau, h=h_new, y=y, k1=k1, j=j, steps=steps, stats=stats)
-        rest = {k: v for k, v in carry.items() if k != "samples"}
-        rest = jax.lax.cond(
-            jnp.any(done), _finish, lambda c, *_: c, dict(rest, lane=lane), done, status
-        )
-        return dict(rest, samples=samples)
+        return dict(const=const, carry=carry)
 
-    def _finish(carry, done, status):
-        point, lane = carry["point"], carry["lane"]
-        where = jnp.where(done, point, n_points)
-        acc = carry["lane"]["stats"]
-        stats = jnp.concatenate([acc[:2] / (n_samples + 1), acc[2:]])  # (5, k, lane)
-        rank = jnp.cumsum(done, dtype=jnp.int32) - 1
-        slot = carry["next"] + rank
-        refill = done & (slot < n_points)
-        new_point = order[jnp.minimum(slot, n_points - 1)]
-        point1 = jnp.where(refill, new_point, jnp.where(done, -1, point))
-        p_new = _take(table, jnp.where(refill, new_point, 0))
-        p = _select(refill, p_new, carry["p"])
-        fresh = start(jnp.where(refill, new_point, 0), p)
-        lane = _select(refill, fresh, lane)
-        return dict(
-            carry,
-            point=point1,
-            next=carry["next"] + jnp.sum(done, dtype=jnp.int32),
-            p=p,
-            lane=lane,
-            final=carry["final"].at[where].set(carry["lane"]["y"].T, mode="drop"),
-            stats=carry["stats"].at[where].set(jnp.transpose(stats, (2, 1, 0)), mode="drop"),
-            steps=carry["steps"].at[where].set(carry["lane"]["steps"], mode="drop"),
-            status=carry["status"].at[where].set(status, mode="drop"),
+    @staticmethod
+    def finished(state: dict) -> Array:
+        """Points of the batch done (an integer array)."""
+        carry = state["carry"]
+        return carry["next"] - carry["point"].shape[0]
+
+    def result(self, state: dict) -> QueueResult:
+        """The `QueueResult` of a finished state."""
+        out = state["carry"]
+        n_points = out["final"].shape[0] - 1
+        n_store = out["samples"].shape[0]
+        samples = out["samples"][:, : n_points * self.kept].reshape(n_store, n_points, self.kept)
+        samples = samples[0] if self.tangent else jnp.moveaxis(samples, 0, -1)
+        return QueueResult(
+            final=out["final"][:n_points],
+            samples=samples,
+            stats=out["stats"][:n_points],
+            steps=out["steps"][:n_points],
+            status=out["status"][:n_points],
         )
 
-    out = jax.lax.while_loop(lambda c: jnp.any(c["point"] >= 0), step, carry)
-    samples = out["samples"][:, : n_points * kept].reshape(n_store, n_points, kept)
-    samples = samples[0] if tangent else jnp.moveaxis(samples, 0, -1)
-    return QueueResult(
-        final=out["final"][:n_points],
-        samples=samples,
-        stats=out["stats"][:n_points],
-        steps=out["steps"][:n_points],
-        status=out["status"][:n_points],
-    )
+    def _parts(self, const, n_points, n, dtype, lanes) -> _Parts:
+        """The lane start and the step of the loop, over the batch constants `const`."""
+        transient, kept, samples_per_period = self.transient, self.kept, self.samples_per_period
+        tableau, rtol, atol, max_steps = self.tableau, self.rtol, self.atol, self.max_steps
+        tangent, next_jump = self.tangent, self.next_jump
+        # Traced once and called at every stage (the jaxpr is reused; XLA inlines it):
+        # tracing the README job's chunk takes 0.8 s instead of 2.1 s, which a warm-cache
+        # rerun pays.
+        field = jax.jit(self.field)
+        observe = self.observe
+        table, y0t, tau0, period, order = (
+            const[k] for k in ("table", "y0t", "tau0", "period", "order")
+        )
+        s = len(tableau.b)
+        n_samples = kept * samples_per_period
+        if observe is None:
+
+            def observe(p, t, y):
+                nothing = jnp.zeros((0,) + t.shape, dtype)
+                return nothing, nothing
+
+        probe_p = _take(table, jnp.zeros(lanes, jnp.int32))
+        probe_sig, probe_val = jax.eval_shape(
+            observe, probe_p, jnp.zeros(lanes, dtype), jnp.zeros((n, lanes), dtype)
+        )
+        n_sig, n_val = probe_sig.shape[0], probe_val.shape[0]
+        n_store = 1 if tangent else n_val
+        half = n // 2
+        big = jnp.asarray(jnp.inf, dtype)
+        stats0 = jnp.stack(
+            [jnp.zeros((n_sig, lanes), dtype)] * 2
+            + [jnp.full((n_sig, lanes), -big)]
+            + [jnp.full((n_sig, lanes), big)]
+            + [jnp.zeros((n_sig, lanes), dtype)]
+        )  # (5, k, lane): sum, sum of squares, max, min, max |x|
+
+        def start(point, lane_p):
+            """Lane state for points `point (lane,)`."""
+            tau = tau0[point]
+            y = y0t[:, point]
+            return dict(
+                tau=tau,
+                h=period[point] / 64,
+                y=y,
+                k1=field(lane_p, tau, y),
+                j=jnp.zeros(lanes, jnp.int32),
+                steps=jnp.zeros(lanes, jnp.int32),
+                stats=stats0,
+            )
+
+        c, a, b, e = (jnp.asarray(x, dtype) for x in tableau[:4])
+
+        def step(carry):
+            point, lane, p = carry["point"], carry["lane"], carry["p"]
+            active = point >= 0
+            tau, h, y, k1, j = lane["tau"], lane["h"], lane["y"], lane["k1"], lane["j"]
+            per = period[jnp.maximum(point, 0)] / samples_per_period
+            start_tau = tau0[jnp.maximum(point, 0)]
+            target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
+            if next_jump is not None:
+                jump = next_jump(p, tau)
+                to_sample = target <= jump
+                # a jump at the sample time (to rounding) is landed on too: k1 is taken again
+                rounding = 64 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(target), 1.0)
+                on_jump = jump <= target + rounding
+                target = jnp.minimum(target, jump)
+            remaining = target - tau
+            clipped = h >= remaining
+            dt = jnp.where(clipped, remaining, h)
+            ks = [k1]
+            for i in range(1, s):
+                yi = y + dt[None] * sum(a[i, m] * ks[m] for m in range(i) if tableau.a[i, m] != 0)
+                ks.append(jax.lax.optimization_barrier(field(p, tau + c[i] * dt, yi)))
+            y1 = y + dt[None] * sum(b[m] * ks[m] for m in range(s) if tableau.b[m] != 0)
+            err = dt[None] * sum(e[m] * ks[m] for m in range(s) if tableau.e[m] != 0)
+            scale = atol + rtol * jnp.maximum(jnp.abs(y), jnp.abs(y1))
+            ratio = jnp.sqrt(jnp.mean((err / scale) ** 2, 0))
+            ratio = jnp.where(jnp.isfinite(ratio), ratio, big)
+            accept = ratio < 1
+            factor = jnp.clip(
+                SAFETY * ratio ** (-1.0 / tableau.order),
+                jnp.where(accept, 1.0, FACTOR_MIN),
+                jnp.where(accept, FACTOR_MAX, SAFETY),
+            )
+            h_new = dt * factor
+            h_new = jnp.where(clipped & accept, jnp.maximum(h_new, h), h_new)
+            tau1 = jnp.where(clipped, target, tau + dt)
+            hit = active & accept & clipped
+            if next_jump is not None:
+                landed = hit & on_jump  # on a jump (perhaps also a sample)
+                hit = hit & to_sample
+            tau = jnp.where(accept, tau1, tau)
+            y = jnp.where(accept[None], y1, y)
+            k1 = jnp.where(accept[None], ks[-1], k1)
+            if next_jump is not None:  # the far side of the jump, a rounding past it
+                past = jnp.maximum(tau, jump)
+                past = past + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(past), 1.0)
+                k1 = jnp.where(landed[None], field(p, past, y), k1)
+
+            stats = lane["stats"]
+            samples = carry["samples"]
+            stroboscopic = hit & (j % samples_per_period == 0)
+            column = jnp.maximum(point, 0) * kept + j // samples_per_period
+            if tangent:
+                growth = jnp.sqrt(jnp.sum(y[half:] ** 2, 0))
+                growth = jnp.where(growth > 0, growth, 1.0)
+                renorm = jnp.where(hit, growth, 1.0)
+                y = jnp.concatenate([y[:half], y[half:] / renorm[None]])
+                k1 = jnp.concatenate([k1[:half], k1[half:] / renorm[None]])
+                store = stroboscopic & (j > 0)
+                column = jnp.where(store, column - 1, n_points * kept)
+                samples = samples.at[:, column].set(jnp.log(growth)[None], mode="drop")
+            else:
+                signals, values = observe(p, tau, y)
+                upd = jnp.stack(
+                    [
+                        stats[0] + signals,
+                        stats[1] + signals**2,
+                        jnp.maximum(stats[2], signals),
+                        jnp.minimum(stats[3], signals),
+                        jnp.maximum(stats[4], jnp.abs(signals)),
+                    ]
+                )
+                stats = jnp.where(hit[None, None], upd, stats)
+                store = stroboscopic & (j < n_samples)
+                column = jnp.where(store, column, n_points * kept)
+                samples = samples.at[:, column].set(values, mode="drop")
+            j = j + hit.astype(jnp.int32)
+            steps = lane["steps"] + active.astype(jnp.int32)
+            done_ok = hit & (j > n_samples)
+            too_many = active & ~done_ok & (steps >= max_steps)
+            too_small = active & ~done_ok & (h_new <= 1e-13 * jnp.maximum(jnp.abs(tau), 1.0))
+            done = done_ok | too_many | too_small
+            status = jnp.where(
+                done_ok,
+                STATUS_SUCCESSFUL,
+                jnp.where(too_many, STATUS_MAX_STEPS, STATUS_STEP_SIZE),
+            )
+            lane = dict(tau=tau, h=h_new, y=y, k1=k1, j=j, steps=steps, stats=stats)
+            rest = {k: v for k, v in carry.items() if k != "samples"}
+            rest = jax.lax.cond(
+                jnp.any(done), _finish, lambda c, *_: c, dict(rest, lane=lane), done, status
+            )
+            return dict(rest, samples=samples)
+
+        def _finish(carry, done, status):
+            point, lane = carry["point"], carry["lane"]
+            where = jnp.where(done, point, n_points)
+            acc = carry["lane"]["stats"]
+            stats = jnp.concatenate([acc[:2] / (n_samples + 1), acc[2:]])  # (5, k, lane)
+            rank = jnp.cumsum(done, dtype=jnp.int32) - 1
+            slot = carry["next"] + rank
+            refill = done & (slot < n_points)
+            new_point = order[jnp.minimum(slot, n_points - 1)]
+            point1 = jnp.where(refill, new_point, jnp.where(done, -1, point))
+            p_new = _take(table, jnp.where(refill, new_point, 0))
+            p = _select(refill, p_new, carry["p"])
+            fresh = start(jnp.where(refill, new_point, 0), p)
+            lane = _select(refill, fresh, lane)
+            return dict(
+                carry,
+                point=point1,
+                next=carry["next"] + jnp.sum(done, dtype=jnp.int32),
+                p=p,
+                lane=lane,
+                final=carry["final"].at[where].set(carry["lane"]["y"].T, mode="drop"),
+                stats=carry["stats"].at[where].set(jnp.transpose(stats, (2, 1, 0)), mode="drop"),
+                steps=carry["steps"].at[where].set(carry["lane"]["steps"], mode="drop"),
+                status=carry["status"].at[where].set(status, mode="drop"),
+            )
+
+        return _Parts(start=start, step=step, n_sig=n_sig, n_store=n_store)
