@@ -34,6 +34,7 @@ from ._diagnostics import indicators, time_synchronous_average
 from ._faulty_tvms import faulty_train
 from ._geometry import pair_geometry
 from ._model import HelicalPairDynamics
+from ._parameters import unit
 from ._stiffness import tooth_section
 from ._tooth_condition import ToothCondition, ToothConditions
 
@@ -256,7 +257,7 @@ def fault_dataset(
     )
     dataset["dte"].attrs["units"] = "m"
     dataset["acceleration"].attrs["units"] = "m/s^2"
-    dataset["speed"].attrs["units"] = "rpm"
+    dataset["speed"].attrs["units"] = unit("speed")
     dataset["angle"].attrs["units"] = "deg of pinion rotation"
     return dataset
 
