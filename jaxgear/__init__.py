@@ -116,14 +116,13 @@ from ._diagnostics import (
     sideband_level as sideband_level,
     time_synchronous_average as time_synchronous_average,
 )
-from ._dynamics_config import (  # importing it registers the model's config keys
+from ._dynamics_config import (
     dynamics_from_config as dynamics_from_config,
     simulate_options as simulate_options,
 )
 from ._faulty_tvms import (
     FaultyMeshStiffness as FaultyMeshStiffness,
     faulty_mesh_stiffness as faulty_mesh_stiffness,
-    faulty_train as faulty_train,
 )
 from ._fourier import FourierSeries as FourierSeries, fourier_fit as fourier_fit
 from ._geometry import (
@@ -259,6 +258,7 @@ from ._train import (
     Shaft as Shaft,
     TrainModes as TrainModes,
     TrainSystem as TrainSystem,
+    faulty_train as faulty_train,
     train_modes as train_modes,
 )
 from ._train_config import (

@@ -13,7 +13,7 @@ import typer
 from ._cli_faults import FaultOption, parse_faults
 from ._cli_options import ConfigOption, PresetOption, SetOption, check_writable
 from ._config import config_from_options
-from ._faulty_tvms import faulty_train
+from ._train import faulty_train
 
 
 def _is_train(preset, config) -> bool:

@@ -31,12 +31,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._diagnostics import indicators, time_synchronous_average
-from ._faulty_tvms import faulty_train
 from ._geometry import pair_geometry
 from ._model import HelicalPairDynamics
 from ._parameters import unit
 from ._stiffness import tooth_section
 from ._tooth_condition import ToothCondition, ToothConditions
+from ._train import faulty_train
 
 
 FAULTS = ("crack", "spall", "chip", "missing")

@@ -458,15 +458,3 @@ def _faulty_model(pair, conditions, n_nodes, quadrature, reach, spur) -> FaultyM
     return FaultyMeshStiffness(
         healthy, shape, passages, scale, mean, conditions, errors, entries, period, reach
     )
-
-
-def faulty_train(model, conditions: ToothConditions):
-    """The one-mesh train of the pair `model` (a `HelicalPairDynamics`) with the tooth
-    `conditions` in its stiffness (`FaultyMeshStiffness`): the model a fault is simulated
-    on.
-
-    **Raises:** `ValueError` for a condition a tooth cannot have."""
-    from ._train import GearTrain
-
-    stiffness = FaultyMeshStiffness.from_pair(model.pair, conditions)
-    return eqx.tree_at(lambda t: t.meshes[0].stiffness, GearTrain.from_pair(model), stiffness)

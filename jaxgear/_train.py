@@ -70,11 +70,13 @@ from ._contact import (
 )
 from ._custom_types import Scalar
 from ._elementary import cos_sin_turns
+from ._faulty_tvms import FaultyMeshStiffness
 from ._fourier import harmonic_sum
 from ._geometry import GearPair, _is_concrete, pair_geometry
 from ._mesh_stiffness import AbstractMeshStiffness
 from ._model import LENGTH_SCALE, contact_terms
 from ._parameters import BODY, MESH, SHAFT
+from ._tooth_condition import ToothConditions
 
 
 # --- parts ---
@@ -944,3 +946,13 @@ class TrainModes(NamedTuple):
     damping_ratios: Array
     shapes: Array
     mesh_energy_share: Array
+
+
+def faulty_train(model, conditions: ToothConditions):
+    """The one-mesh train of the pair `model` (a `HelicalPairDynamics`) with the tooth
+    `conditions` in its stiffness (`FaultyMeshStiffness`): the model a fault is simulated
+    on.
+
+    **Raises:** `ValueError` for a condition a tooth cannot have."""
+    stiffness = FaultyMeshStiffness.from_pair(model.pair, conditions)
+    return eqx.tree_at(lambda t: t.meshes[0].stiffness, GearTrain.from_pair(model), stiffness)
