@@ -51,8 +51,6 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxgear as jg
-from jaxgear._dataset import fault_dataset
-from jaxgear._faulty_tvms import faulty_train
 
 
 QUICK = os.environ.get("JAXGEAR_QUICK") == "1"
@@ -214,7 +212,7 @@ plt.show()
 # %% [markdown]
 # ## 2. The response of a cracked pair
 #
-# `faulty_train(model, conditions)` puts the faulty stiffness into the pair's one-mesh
+# `jg.faulty_train(model, conditions)` puts the faulty stiffness into the pair's one-mesh
 # train: its section period is one pinion revolution (21 mesh periods), so `simulate`'s
 # periods are revolutions and its Poincare section (`response.poincare_ys`) is taken once
 # per revolution. The healthy reference goes through the same path with a healthy tooth 0
@@ -233,7 +231,7 @@ deflection = eqx.filter_jit(jg.mesh_deflection_and_force)
 responses, dte = {}, {}
 for name, q in (("healthy", 0.0), ("crack 1.5 mm", 1.5e-3)):
     conditions = jg.ToothConditions(pinion={0: jg.ToothCondition(crack_depth=q)})
-    train = faulty_train(model, conditions)
+    train = jg.faulty_train(model, conditions)
     responses[name] = jg.simulate(train, samples_per_period=n_rev, **horizon)
     delta, force = deflection(responses[name])
     dte[name] = np.asarray(delta[:-1, 0])  # whole revolutions (the last sample starts the next)
@@ -356,7 +354,7 @@ else:
     severities = [0.0, 0.15, 0.3, 0.4, 0.5, 0.6]
     speeds = list(np.linspace(2000.0, 8000.0, 13))
     grid = dict(transient_revolutions=6, revolutions=4, samples_per_mesh=16, chunk_size=13)
-ds = fault_dataset(
+ds = jg.fault_dataset(
     model, fault="crack", severities=severities, speeds=speeds, noise=0.05, seed=0, **grid
 )
 print(f"{ds.sizes['point']} points, all successful: {bool(ds.successful.all())}")
