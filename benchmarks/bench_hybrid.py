@@ -44,7 +44,7 @@ def main(argv=None) -> None:
     parser.add_argument("--preset", default="zhang2025_v0")
     parser.add_argument("--range", nargs=2, type=float, metavar=("START", "STOP"))
     parser.add_argument("--branches", action="store_true")
-    parser.add_argument("--out", help="also write the diagram (with --branches, its) here")
+    parser.add_argument("--out", help="also write the diagram (with --branches, the one with branches) here")
     args = parser.parse_args(argv)
     lo, hi, n = (8000.0, 8400.0, 41) if args.quick else (8000.0, 11000.0, 301)
     if args.range:
