@@ -121,6 +121,32 @@ def test_figure_draws_branches_solid_and_dashed(diagrams):
     assert "--" not in _line_styles(plot_bifurcation(stable_only))
 
 
+def test_no_branch_gives_empty_variables(diagrams, tmp_path):
+    import xarray as xr
+
+    from jaxgear._hybrid import _branch_variables
+
+    hybrid, _ = diagrams
+    model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
+    settings = dict(solver=SETTINGS["solver"], controller=SETTINGS["stepsize_controller"])
+    empty = hybrid.assign(
+        _branch_variables(
+            jg.ModelFamily(model, "speed"),
+            hybrid,
+            [],
+            SETTINGS["outputs"],
+            8,
+            8,
+            settings=settings | {"n_devices": 1},
+            batch=16,
+        )
+    )
+    assert empty.sizes["branch_point"] == empty.sizes["bifurcation"] == empty.sizes["branch"] == 0
+    path = tmp_path / "e.nc"
+    jg.save_sweep(empty, path)
+    xr.testing.assert_identical(jg.load_sweep(path), empty)
+
+
 @pytest.mark.parametrize(
     ("values", "options", "message"),
     [
@@ -263,3 +289,6 @@ def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     assert figure.stat().st_size > 10_000
     result = CliRunner().invoke(app, ["plot", str(out), "--out", str(tmp_path / "again.png")])
     assert result.exit_code == 0, result.output
+    result = CliRunner().invoke(app, [*args, "--no-branches", "--out", str(tmp_path / "n.nc")])
+    assert result.exit_code == 0, result.output
+    assert "branch" not in jg.load_sweep(tmp_path / "n.nc").dims
