@@ -25,8 +25,8 @@ samples_per_period + 1` samples that the sweep takes, and its Lyapunov exponent 
 With `branches=True` the period-1 branches through the diagram's period-1 stretches are
 continued by pseudo-arclength (`continue_orbits` on the model's family, through folds),
 stable and unstable, with their folds, period doublings and Neimark-Sacker points located:
-from the first orbit of each stretch that no branch so far passes through, down to the
-first value and up to the last. They go into the dataset over their own dimensions
+from the first orbit of each stretch that no branch so far passes through, up to the
+last value and down to the first. They go into the dataset over their own dimensions
 (`branch_point`, `bifurcation`, `branch`), and `plot_bifurcation` draws them over the
 Poincare points.
 """
@@ -265,8 +265,8 @@ def _default_branch_options(values) -> ContinuationOptions:
 
 def _continue_branches(family, values, ds, options):
     """The period-1 branches through the period-1 stretches of the diagram `ds`: from the
-    first point of each stretch that no branch so far passes through, continued down to
-    `values[0]` and up to `values[-1]`. Returns `(branch, start index)` pairs."""
+    first point of each stretch that no branch so far passes through, continued up to
+    `values[-1]`, then down to `values[0]`. Returns `(branch, start index)` pairs."""
     options = options or _default_branch_options(values)
     p1 = (ds["motion"].values == MOTION_PERIODIC) & (ds["period"].values == 1)
     states = ds["final_state"].values
