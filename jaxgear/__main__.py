@@ -1,6 +1,21 @@
-"""`python -m jaxgear`: the command line (`jaxgear._cli`)."""
+"""`python -m jaxgear` and the `jaxgear` command: the command line (`jaxgear._cli`).
 
-from jaxgear._cli import main
+`jaxgear --version` is answered here, without importing the commands (and so JAX), which
+takes seconds; everything else goes to `jaxgear._cli.main`."""
+
+import sys
+
+
+def main() -> None:
+    """The `jaxgear` entry point."""
+    if sys.argv[1:] == ["--version"]:
+        from jaxgear import __version__
+
+        print(f"jaxgear {__version__}")
+        return
+    from jaxgear._cli import main as commands
+
+    commands()
 
 
 if __name__ == "__main__":
