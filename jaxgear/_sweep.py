@@ -482,6 +482,18 @@ def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0
     return stages.outputs(stages.advance(stages.switch(state)))
 
 
+def _vector_field(p, tau, u):
+    """The queue's vector field of a batch of systems `p` (module level, so that every
+    stage's `jax.jit` of it shares one trace)."""
+    return p(tau, u)
+
+
+def _tangent_field(p, tau, y):
+    """The state and a tangent vector, `y = (u, v)`, advanced together."""
+    n = y.shape[0] // 2
+    return jnp.concatenate(p.linearised(tau, y[:n], y[n:]))
+
+
 class _QueueStages:
     """`_solve_points_queue` in stages whose state (a dict of arrays) may leave a compiled
     program between them, so that a chunk can run in segments and its progress be shown:
@@ -528,7 +540,7 @@ class _QueueStages:
             return jnp.concatenate([values, products.reshape(rows)]), values
 
         return QueueLoop(
-            lambda p, tau, u: p(tau, u),
+            _vector_field,
             transient=T,
             kept=K,
             samples_per_period=S,
@@ -538,14 +550,9 @@ class _QueueStages:
         )
 
     def _tangent(self, systems) -> QueueLoop:
-        n = self.base.n_states
         n_lyap = self.numerics.lyapunov_transient + self.numerics.lyapunov_periods
-
-        def augmented(p, tau, y):
-            return jnp.concatenate(p.linearised(tau, y[:n], y[n:]))
-
         return QueueLoop(
-            augmented,
+            _tangent_field,
             transient=0,
             kept=n_lyap,
             samples_per_period=1,
