@@ -165,3 +165,32 @@ else:
         np.asarray(at.value), np.asarray(at.state), np.asarray(at.stable), strict=True
     ):
         print(f"{v:8.1f} rpm  y1 = {state[0]:+.6e} m  {'stable' if stable else 'unstable'}")
+
+# %% [markdown]
+# ## Folds and period doublings in two parameters
+#
+# `continue_fold` and `continue_period_doubling` follow a located fold or flip of the
+# branch in a second parameter (`ModelParameter("backlash")` sets the model's backlash).
+# The large-amplitude orbit's lower fold and its period doubling bound the speeds where it
+# is stable; both stay put while the orbit does not touch the back flank (backlash above
+# about 7.3 um) and move up in speed as the backlash closes below that.
+# `benchmarks/bench_two_parameter.py` checks the two curves against the brute-force
+# speed x backlash map (docs/continuation.md).
+
+# %%
+if QUICK:
+    print("quick run: the curves skipped (they compile the pair's augmented systems)")
+else:
+    family = jg.ModelFamily(model, "speed")
+    second = jg.ModelParameter("backlash")
+    found = branch.bifurcations()
+    fold = min((k for k, b in enumerate(found) if b[0] == "fold"), key=lambda k: found[k][1])
+    flip = next(k for k in range(fold + 1, len(found)) if found[k][0] == "period-doubling")
+    curve_options = jg.ContinuationOptions(step=0.02, max_step=0.2, max_points=200)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for k, follow in ((fold, jg.continue_fold), (flip, jg.continue_period_doubling)):
+        curve = follow(family, second, branch, k, 1e-5, 6.25e-6, options=curve_options)
+        ax.plot(curve.parameter, 1e6 * curve.parameter2, label=f"{curve.kind} at {found[k][1]:.1f}")
+    ax.set_xlabel("speed (rpm)")
+    ax.set_ylabel("backlash (um)")
+    ax.legend()
