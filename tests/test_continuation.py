@@ -564,7 +564,7 @@ def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     ok = np.isfinite(speed)
     assert np.nanmin(backlash) == 5e-6 and np.nanmax(backlash) == 1.5e-5
     # The orbit at this flip never touches the back flank: the flip does not move with the
-    # backlash (measured 2e-10 rpm over 4-10 um), and it is the located flip (6e-8 rpm).
+    # backlash (measured 1.8e-10 rpm over 5-15 um), and it is the located flip (4.5e-7 rpm).
     assert np.ptp(speed[ok]) < 1e-6
     np.testing.assert_allclose(speed[ok], flip, rtol=0, atol=1e-5)
     flips_figure = tmp_path / "branch_flips.png"
