@@ -141,6 +141,7 @@ def plot_flip_curves(ds, *, ax=None):
     name, name2 = ds.attrs.get("parameter", "parameter"), ds.attrs.get("parameter2", "parameter2")
     ax.set_xlabel(f"{name} ({unit})" if unit else name)
     ax.set_ylabel(f"{name2} ({unit2})" if unit2 else name2)
+    ax.ticklabel_format(axis="x", useOffset=False)
     ax.set_title("Period doublings of the branch in two parameters")
     ax.legend(fontsize=8)
     fig.tight_layout()
