@@ -569,3 +569,58 @@ def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     np.testing.assert_allclose(speed[ok], flip, rtol=0, atol=1e-5)
     flips_figure = tmp_path / "branch_flips.png"
     assert flips_figure.stat().st_size > 10_000
+
+
+@pytest.mark.slow  # ~2 min: the pair's branch, its fold system and one sweep row
+def test_fold_curve_lies_on_the_boundary_of_the_brute_force_map():
+    # The reduced check of benchmarks/bench_two_parameter.py: the large-amplitude orbit's
+    # lower fold of zhang2025_v0, followed in backlash from 10 um to 7 um (where it has
+    # moved up by 8 rpm), against the row at 7 um of the brute-force speed x backlash map.
+    from jaxgear._dynamics_config import simulate_options
+
+    cfg = jg.load_config("zhang2025_v0")
+    model = jg.dynamics_from_config(cfg)
+    options = ContinuationOptions(max_step=0.3, max_points=2000, samples=0)
+    branch = jg.continue_response(model, "speed", 8000.0, 9200.0, options=options)
+    found = branch.bifurcations()
+    folds = [k for k, (label, _, _) in enumerate(found) if label == "fold"]
+    fold = min(folds, key=lambda k: found[k][1])  # the large orbit's lower end, 8,493.44
+    flip = next(k for k in range(fold + 1, len(found)) if found[k][0] == "period-doubling")
+    family, second = jg.ModelFamily(model, "speed"), jg.ModelParameter("backlash")
+    curve_options = ContinuationOptions(step=0.02, max_step=0.2, max_points=100)
+    curve = jg.continue_fold(family, second, branch, fold, 1e-5, 7e-6, options=curve_options)
+    assert curve.status == "reached stop" and abs(float(curve.parameter2[-1]) - 7e-6) < 1e-18
+    target = float(curve.parameter[-1])  # measured 8,501.79 rpm
+    assert 8495 < target < 8510
+    assert np.all(np.min(np.abs(np.asarray(curve.multipliers) - 1), 1) < 1e-7)
+    # The map's row: a continuation sweep down from the large orbit at 8,750 rpm (its state
+    # at 10 um moved with the static equilibrium), the preset's transient and kept periods;
+    # 20 rpm apart down to 8,530 rpm (the large side is period-2 there: at 7 um the large
+    # orbit is stable only from its fold to its flip at 8,517 rpm), 10 rpm below.
+    at = jg.orbits_at(family, branch, [8750.0], batch=1)
+    lo, hi = (int(branch.bifurcation_index[k]) for k in (fold, flip))
+    (pick,) = np.flatnonzero((np.asarray(at.segment) >= lo) & (np.asarray(at.segment) <= hi))
+    row = second(family, jnp.asarray(7e-6)).base
+    y0 = at.state[pick] + row.static_equilibrium() - model.static_equilibrium()
+    speeds = np.concatenate([np.arange(8750.0, 8530.0, -20.0), np.arange(8530.0, 8475.0, -10.0)])
+    ds = jg.sweep(
+        row,
+        "speed",
+        speeds,
+        mode="continuation",
+        direction="up",  # through the values as given, downward in speed
+        chains=1,
+        y0=y0,
+        lyapunov_periods=0,
+        **simulate_options(cfg),
+    ).isel(direction=0)
+    periodic = (ds["motion"].values == 1) & (ds["period"].values == 1)
+    large = periodic & (ds["dte_peak_to_peak"].values > 15e-6)
+    small = periodic & ~large
+    # Down in speed the row is on the large side (period-2 above the flip, then large
+    # period-1) until it jumps to the small orbit: the fold lies in that cell (measured
+    # 8,500-8,510 rpm; the period-2 motion ends in 8,510-8,520 rpm).
+    (jump,) = np.flatnonzero(small[1:] & ~small[:-1]) + 1
+    assert not small[:jump].any() and small[jump:].all() and large[jump - 1]
+    assert speeds[jump] <= target <= speeds[jump - 1], (speeds, large, small, target)
+    assert np.all(ds["period"].values[: jump - 1] == 2)
