@@ -894,7 +894,8 @@ def _run_chunk_in_segments(
 class _Plan:
     """`index[chunk, step, lane]`: flat point index (into the grid), `keep` whether that
     evaluation is a result (not padding or warm-up), `restart` whether the lane starts
-    afresh, `route[lane]`: the direction index of the lane (0 up / independent, 1 down)."""
+    afresh, `route[lane]`: the position of the lane's direction in the sweep's directions
+    (`[up]`, `[down]` or `[up, down]`; 0 for independent points)."""
 
     index: np.ndarray
     keep: np.ndarray
@@ -947,7 +948,7 @@ def _continuation_plan(
     chains = -(-n1 // length)
     overlap = max(0, min(overlap, n1 - length))
     sequences, keeps, routes = [], [], []
-    for d in directions:
+    for route, d in enumerate(directions):
         order = np.arange(n1) if d == 0 else np.arange(n1)[::-1]
         for i2 in range(n2):
             for c in range(chains):
@@ -957,7 +958,7 @@ def _continuation_plan(
                 pos = np.clip(pos, 0, n1 - 1)
                 sequences.append(order[pos] * n2 + i2)
                 keeps.append(keep)
-                routes.append(d)
+                routes.append(route)
     lanes = _round_up(len(sequences), n_devices)
     while len(sequences) < lanes:  # padding lanes repeat the last one, nothing kept
         sequences.append(sequences[-1])

@@ -243,6 +243,23 @@ def test_continuation_carries_the_state(model):
     np.testing.assert_allclose(
         ds["poincare_y1"].values[1, -1], np.asarray(fresh.poincare_ys[:, 0]), rtol=1e-4, atol=1e-9
     )
+    # One direction alone is that direction of "both": the same chain, in fewer lanes (the
+    # lane count changes the roundoff of the step control, measured 3e-10 relative).
+    down = sweep(
+        model,
+        "speed",
+        values,
+        mode="continuation",
+        direction="down",
+        chains=1,
+        overlap=0,
+        chunk_steps=2,
+        **QUICK,
+    )
+    assert list(down["direction"].values) == ["down"]
+    np.testing.assert_allclose(
+        down["poincare_y1"].values[0], ds["poincare_y1"].values[1], rtol=1e-8, atol=1e-15
+    )
 
 
 def test_continuation_chains_cover_every_point_once(model):
