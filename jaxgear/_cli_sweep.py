@@ -31,12 +31,6 @@ from ._cli_options import (
 from ._config import config_from_options
 
 
-PROGRESS_STEPS = 5000
-"""Queue steps between two updates of the progress bar within a chunk (`sweep`'s
-`progress_steps`): about a fifth of a second on one core, and 20 to 25 updates a chunk of
-the README's main job (docs/sweeps.md, progress)."""
-
-
 class EngineChoice(str, enum.Enum):
     queue = "queue"
     diffrax = "diffrax"
@@ -138,6 +132,16 @@ def sweep(
         bool, typer.Option(help="Keep the chunk store after writing --out.")
     ] = False,
     quiet: Annotated[bool, typer.Option(help="No progress line.")] = False,
+    progress_steps: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="Also move the progress bar within each chunk, every N steps of the queue's "
+            "lanes (independent sweeps on the queue engine; the same results; on the README "
+            "job 37 updates instead of 2, and 3-9 % longer: docs/sweeps.md, Progress).",
+            show_default=False,
+        ),
+    ] = None,
     method: Annotated[
         MethodChoice,
         typer.Option(
@@ -275,7 +279,7 @@ def sweep(
         devices=devices,
         store=store,
         progress=not quiet,
-        progress_steps=PROGRESS_STEPS,
+        progress_steps=progress_steps,
         **options,
     )
     elapsed = time.perf_counter() - t0

@@ -132,3 +132,22 @@ def test_progress_within_a_chunk_sharded_over_two_devices(tmp_path):
     )
     assert run.returncode == 0, run.stderr[-3000:]
     assert run.stdout.split()[:2] == ["identical", "2"]
+
+
+def test_cli_progress_steps_gives_the_same_dataset(tmp_path):
+    """`jaxgear sweep --progress-steps N`: the bar moves within the chunk; the dataset is
+    the one without the option."""
+    from typer.testing import CliRunner
+
+    from jaxgear._cli import app
+    from jaxgear._sweep import load_sweep
+
+    command = "sweep speed 6000 11000 --points 4 --preset zhang2025_v0 --transient-periods 10"
+    command += " --kept-periods 12 --samples-per-period 4 --lyapunov-periods 3 --lanes 2"
+    runs = {}
+    for name, extra in (("whole", []), ("segments", ["--progress-steps", "40"])):
+        out = tmp_path / f"{name}.nc"
+        result = CliRunner().invoke(app, [*command.split(), "--out", str(out), *extra])
+        assert result.exit_code == 0, result.output
+        runs[name] = load_sweep(out)
+    xr.testing.assert_identical(runs["segments"], runs["whole"])
