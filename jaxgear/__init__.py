@@ -194,6 +194,7 @@ if TYPE_CHECKING:
         STABILITY_LABELS as STABILITY_LABELS,
         PeriodicOrbit as PeriodicOrbit,
         PeriodicResponse as PeriodicResponse,
+        describe_multipliers as describe_multipliers,
         floquet_multipliers as floquet_multipliers,
         period_map as period_map,
         periodic_orbit as periodic_orbit,

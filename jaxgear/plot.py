@@ -1,6 +1,11 @@
 """Figures of jaxgear (matplotlib). Imported on its own, `import jaxgear.plot`, so that
 the numerical core never imports matplotlib."""
 
+from ._plot_continuation import (
+    plot_branch as plot_branch,
+    plot_flip_curves as plot_flip_curves,
+    plot_fold_curves as plot_fold_curves,
+)
 from ._plot_design import (
     design_figure as design_figure,
     response_comparison as response_comparison,

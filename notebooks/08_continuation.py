@@ -43,7 +43,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import jaxgear as jg
-from jaxgear._plot_continuation import plot_branch
+from jaxgear.plot import plot_branch
 
 
 QUICK = os.environ.get("JAXGEAR_QUICK") == "1"
@@ -136,7 +136,7 @@ print(
     f"ended: {branch.status}"
 )
 for label, p, mu in branch.bifurcations():
-    print(f"  {label:16s} {p:9.2f} rpm  {jg._periodic.describe_multipliers(mu, 2)}")
+    print(f"  {label:16s} {p:9.2f} rpm  {jg.describe_multipliers(mu, 2)}")
 fig = plot_branch(branch.to_dataset())
 
 # %% [markdown]

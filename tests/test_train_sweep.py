@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._sweep import load_sweep, sweep
+from jaxgear._sweep import load_sweep, parse_parameter, sweep
 
 
 @functools.lru_cache(maxsize=1)
@@ -95,14 +95,14 @@ def test_train_sweep_parameters_are_paths():
         sweep(train, "meshes[1].backlash", [-1e-5, 2e-5])
     with pytest.raises(ValueError, match="unknown field of a gear"):
         sweep(train, "gears.p1.colour", [1.0, 2.0])
-    p = jg._sweep.parse_parameter(train, "meshes[0].helix_angle")
+    p = parse_parameter(train, "meshes[0].helix_angle")
     changed = p.set(train, jnp.asarray(0.40))
     # the stiffness follows the geometry (the slice TVMS is rebuilt); the other mesh does not
     assert float(changed.meshes[0].stiffness.mean) != float(train.meshes[0].stiffness.mean)
     np.testing.assert_array_equal(
         changed.meshes[1].stiffness.coefficients, train.meshes[1].stiffness.coefficients
     )
-    q = jg._sweep.parse_parameter(train, "gears.g2.bearing_stiffness[0]")
+    q = parse_parameter(train, "gears.g2.bearing_stiffness[0]")
     assert float(q.set(train, jnp.asarray(2e9)).bodies[3].bearing_stiffness[0]) == 2e9
 
 
