@@ -6,7 +6,7 @@ periods)."""
 import os
 import time
 
-from jaxgear._cli_options import cpu_xla_flags  # importing jaxgear starts no JAX backend
+from jaxgear._cli._options import cpu_xla_flags  # importing jaxgear starts no JAX backend
 
 
 os.environ["XLA_FLAGS"] = cpu_xla_flags(os.environ.get("XLA_FLAGS", ""))
@@ -30,7 +30,7 @@ def preset_pair(preset: str, outputs=("y1",)):
     """The preset's config, its `HelicalPairDynamics` and the keyword arguments of a
     `jaxgear.sweep` of it as `jaxgear sweep` runs it."""
     import jaxgear as jg
-    from jaxgear._dynamics_config import simulate_options
+    from jaxgear._config._dynamics_config import simulate_options
 
     cfg = jg.load_config(preset)
     kw = dict(

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxgear as jg
-from jaxgear._dataset import fault_conditions, fault_dataset
+from jaxgear._sweep._dataset import fault_conditions, fault_dataset
 
 
 def batch(model, stiffness_of, transient=8, kept=4, samples=21 * 16):

@@ -44,7 +44,9 @@ def main(argv=None) -> None:
     parser.add_argument("--preset", default="zhang2025_v0")
     parser.add_argument("--range", nargs=2, type=float, metavar=("START", "STOP"))
     parser.add_argument("--branches", action="store_true")
-    parser.add_argument("--out", help="also write the diagram (with --branches, the one with branches) here")
+    parser.add_argument(
+        "--out", help="also write the diagram (with --branches, the one with branches) here"
+    )
     args = parser.parse_args(argv)
     lo, hi, n = (8000.0, 8400.0, 41) if args.quick else (8000.0, 11000.0, 301)
     if args.range:
@@ -133,7 +135,7 @@ def main(argv=None) -> None:
     speedup, speedup_warm = t_brute / t_hybrid, t_brute_warm / t_hybrid_warm
     extra = ""
     if args.branches:
-        from jaxgear._continuation import BIFURCATION_LABELS
+        from jaxgear._sweep._continuation import BIFURCATION_LABELS
 
         hb, t_branches = _timed(
             "hybrid with branches (continuation compiling)", lambda: hybrid(branches=True)

@@ -23,9 +23,9 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _dynamics_reference import numpy_model_like, preset_config  # noqa: E402
 
-from jaxgear._config import load_config  # noqa: E402
-from jaxgear._dynamics_config import dynamics_from_config  # noqa: E402
-from jaxgear._solve import simulate  # noqa: E402
+from jaxgear._config._dynamics_config import dynamics_from_config  # noqa: E402
+from jaxgear._config._pair_config import load_config  # noqa: E402
+from jaxgear._solve._simulate import simulate  # noqa: E402
 
 
 def main():

@@ -22,7 +22,7 @@ import os
 import sys
 import time
 
-from jaxgear._cli_options import cpu_xla_flags  # importing jaxgear starts no JAX backend
+from jaxgear._cli._options import cpu_xla_flags  # importing jaxgear starts no JAX backend
 
 
 # As the CLI does: one XLA host device per core (unless --one-device), 512-bit vectors.
@@ -34,16 +34,15 @@ import jax
 
 
 jax.config.update("jax_enable_x64", True)
+import diffrax
 import jax.numpy as jnp
 import numpy as np
 from scipy.integrate import solve_ivp
 
-import diffrax
-
 import jaxgear as jg
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._queue import tableau_of
-from jaxgear._sweep import parse_parameter, sweep
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._solve._queue import tableau_of
+from jaxgear._sweep._sweeps import parse_parameter, sweep
 
 
 sys.path.insert(0, os.path.dirname(__file__))

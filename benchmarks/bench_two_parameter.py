@@ -35,7 +35,7 @@ import argparse
 import os
 import time
 
-from jaxgear._cli_options import cpu_xla_flags  # importing jaxgear starts no JAX backend
+from jaxgear._cli._options import cpu_xla_flags  # importing jaxgear starts no JAX backend
 
 
 os.environ["XLA_FLAGS"] = cpu_xla_flags(os.environ.get("XLA_FLAGS", ""))
@@ -48,7 +48,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxgear as jg  # noqa: E402
-from jaxgear._dynamics_config import simulate_options  # noqa: E402
+from jaxgear._config._dynamics_config import simulate_options  # noqa: E402
 
 
 BASE = 1e-5  # the preset's backlash, m

@@ -2,9 +2,10 @@
 `bench_sweep.py`. Benchmark-only: numba is not a dependency of jaxgear
 (`pip install numba` to run it).
 
-The right-hand side is the nondimensional vector field of `jaxgear._model.NondimensionalSystem`
-(same coefficients, exported to NumPy by `system_arrays`, and the same evaluation: one cosine
-and sine of the mesh angle, the stiffness and error harmonics by Horner's rule). The method
+The right-hand side is the nondimensional vector field of
+`jaxgear._dynamics._helical_pair.NondimensionalSystem` (same coefficients, exported to NumPy
+by `system_arrays`, and the same evaluation: one cosine and sine of the mesh angle, the
+stiffness and error harmonics by Horner's rule). The method
 is any first-same-as-last Runge-Kutta pair given as arrays (the benchmark passes diffrax's
 Dopri8 tableau, as jaxgear uses, or Dormand-Prince 5(4)); the step-size control is diffrax's
 integral controller (RMS norm of `err / (atol + rtol max(|y0|, |y1|))`, factor
@@ -121,8 +122,34 @@ if numba is not None:
 
     @njit(cache=True)
     def _solve_one(
-        u0, period, n_transient, n_kept, rtol, atol, max_steps, tc, ta, tb, te, order,
-        kc, ks, rate, kb, cb, mc, g, load, xi2, b, w, e0, ec, es, gated, samples,
+        u0,
+        period,
+        n_transient,
+        n_kept,
+        rtol,
+        atol,
+        max_steps,
+        tc,
+        ta,
+        tb,
+        te,
+        order,
+        kc,
+        ks,
+        rate,
+        kb,
+        cb,
+        mc,
+        g,
+        load,
+        xi2,
+        b,
+        w,
+        e0,
+        ec,
+        es,
+        gated,
+        samples,
     ):
         n = 10
         s = tb.shape[0]
@@ -150,8 +177,26 @@ if numba is not None:
                     for m in range(i):
                         acc += ta[i, m] * k[m, j]
                     ytmp[j] = y[j] + h * acc
-                _rhs(tau + tc[i] * h, ytmp, k[i], kc, ks, rate, kb, cb, mc, g, load, xi2, b, w,
-                     e0, ec, es, gated)
+                _rhs(
+                    tau + tc[i] * h,
+                    ytmp,
+                    k[i],
+                    kc,
+                    ks,
+                    rate,
+                    kb,
+                    cb,
+                    mc,
+                    g,
+                    load,
+                    xi2,
+                    b,
+                    w,
+                    e0,
+                    ec,
+                    es,
+                    gated,
+                )
             err = 0.0
             for j in range(n):
                 acc = 0.0
@@ -183,8 +228,33 @@ if numba is not None:
 
     @njit(parallel=True, cache=True)
     def solve_points(
-        u0, period, n_transient, n_kept, rtol, atol, max_steps, tc, ta, tb, te, order,
-        kc, ks, rate, kb, cb, mc, g, load, xi2, b, w, e0, ec, es, gated,
+        u0,
+        period,
+        n_transient,
+        n_kept,
+        rtol,
+        atol,
+        max_steps,
+        tc,
+        ta,
+        tb,
+        te,
+        order,
+        kc,
+        ks,
+        rate,
+        kb,
+        cb,
+        mc,
+        g,
+        load,
+        xi2,
+        b,
+        w,
+        e0,
+        ec,
+        es,
+        gated,
     ):
         """Poincare samples `(points, n_kept, 10)` (nondimensional) and step counts of
         every point (`prange` over points: `numba.set_num_threads` sets the cores)."""
@@ -193,9 +263,34 @@ if numba is not None:
         steps = np.zeros(n_points, dtype=np.int64)
         for p in prange(n_points):
             steps[p] = _solve_one(
-                u0[p], period[p], n_transient, n_kept, rtol, atol, max_steps, tc, ta, tb, te,
-                order, kc[p], ks[p], rate[p], kb[p], cb[p], mc[p], g[p], load[p], xi2[p], b[p],
-                w[p], e0[p], ec[p], es[p], gated, samples[p],
+                u0[p],
+                period[p],
+                n_transient,
+                n_kept,
+                rtol,
+                atol,
+                max_steps,
+                tc,
+                ta,
+                tb,
+                te,
+                order,
+                kc[p],
+                ks[p],
+                rate[p],
+                kb[p],
+                cb[p],
+                mc[p],
+                g[p],
+                load[p],
+                xi2[p],
+                b[p],
+                w[p],
+                e0[p],
+                ec[p],
+                es[p],
+                gated,
+                samples[p],
             )
         return samples, steps
 
@@ -214,9 +309,9 @@ def poincare_samples(
     tableau=None,
 ):
     """Nondimensional Poincare samples `(points, n_kept, 10)` and step counts of a batched
-    `NondimensionalSystem` (leading axis = points) from nondimensional states `u0 (points, 10)`, with the
-    mesh periods `period (points,)` in nondimensional time. `tableau`: `(c, a, b, e, order)`
-    of a first-same-as-last Runge-Kutta pair (default Dormand-Prince 5(4))."""
+    `NondimensionalSystem` (leading axis = points) from nondimensional states `u0 (points,
+    10)`, with the mesh periods `period (points,)` in nondimensional time. `tableau`: `(c, a,
+    b, e, order)` of a first-same-as-last Runge-Kutta pair (default Dormand-Prince 5(4))."""
     if numba is None:
         raise ImportError(
             "numba is not installed (pip install numba): the compiled reference is skipped"

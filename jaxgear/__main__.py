@@ -1,7 +1,7 @@
-"""`python -m jaxgear` and the `jaxgear` command: the command line (`jaxgear._cli`).
+"""`python -m jaxgear` and the `jaxgear` command: the command line (`jaxgear._cli._app`).
 
 `jaxgear --version` is answered here, without importing the commands (and so JAX), which
-takes seconds; everything else goes to `jaxgear._cli.main`."""
+takes seconds; everything else goes to `jaxgear._cli._app.main`."""
 
 import sys
 
@@ -13,7 +13,7 @@ def main() -> None:
 
         print(f"jaxgear {__version__}")
         return
-    from jaxgear._cli import main as commands
+    from jaxgear._cli._app import main as commands
 
     commands()
 

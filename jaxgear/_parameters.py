@@ -2,10 +2,9 @@
 declared once with its kind, SI unit, admissible range, default design bounds and whether
 the mesh stiffness depends on it.
 
-Configuration keys (`jaxgear._config`, `jaxgear._dynamics_config`, `jaxgear._train_config`),
-the value checks of the models, sweep parameters and their dataset units, and the design
-variables' default bounds and display units are all read from here. A leaf module: it
-imports nothing from jaxgear.
+Configuration keys (`jaxgear._config`), the value checks of the models, sweep parameters
+and their dataset units, and the design variables' default bounds and display units are all
+read from here. A leaf module: it imports nothing from jaxgear.
 """
 
 from __future__ import annotations
@@ -244,7 +243,7 @@ SOLUTION = _group(
     *_TOLERANCES,
 )
 
-# --- a gear train file (`jaxgear._train_config`) ---
+# --- a gear train file (`jaxgear._config._train_config`) ---
 
 TRAIN = _group(
     SPEED,

@@ -48,9 +48,9 @@ import optax
 
 import jaxgear as jg
 from jaxgear import DesignSpace, band_response, dynamics_from_config, optimize
-from jaxgear._periodic import STABILITY_LABELS
-from jaxgear._screening import Horizon, evaluate_designs, screen
-from jaxgear._sweep import MOTION_NAMES
+from jaxgear._solve._periodic import STABILITY_LABELS
+from jaxgear._design._screening import Horizon, evaluate_designs, screen
+from jaxgear._sweep._sweeps import MOTION_NAMES
 from jaxgear.plot import design_figure
 
 

@@ -11,8 +11,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgear._config import gear_pair_from_config, load_config
-from jaxgear._fourier import FourierSeries
+from jaxgear._config._pair_config import gear_pair_from_config, load_config
+from jaxgear._stiffness._fourier import FourierSeries
 
 
 def hand_stiffness(mean=6e8, cos=(5e7, 1e7), sin=(2e7, 0.0)) -> FourierSeries:
@@ -186,6 +186,6 @@ def scipy_solve(ref: NumpyModel, y0, ts, rtol=1e-10):
 @functools.lru_cache(maxsize=1)
 def preset_model():
     """The zhang2025 preset model with its TVMS (computed once per test session)."""
-    from jaxgear._dynamics_config import dynamics_from_config
+    from jaxgear._config._dynamics_config import dynamics_from_config
 
     return dynamics_from_config(preset_config())

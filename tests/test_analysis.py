@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from _dynamics_reference import numpy_model_like, preset_config, preset_model
 
-from jaxgear._analysis import (
+from jaxgear._analysis._response import (
     amplitude_spectrum,
     classify_motion,
     lyapunov_exponent,
@@ -15,7 +15,7 @@ from jaxgear._analysis import (
     signal_stats,
     summarise,
 )
-from jaxgear._solve import simulate
+from jaxgear._solve._simulate import simulate
 
 
 def lorenz(t, y, args):
@@ -135,9 +135,9 @@ def test_lyapunov_of_period_one_orbit_is_its_floquet_exponent(response_3000):
     independently by Newton shooting, and is near minus the decay rate of the slowest
     linear mode (gear bearing). The estimate is the least-squares slope of the log-growth;
     the plain average is biased by 10 % here (exponents 82 and 96 1/s lie close)."""
-    from jaxgear._analysis import largest_lyapunov_exponent
-    from jaxgear._modal import modes
-    from jaxgear._periodic import periodic_orbit
+    from jaxgear._analysis._response import largest_lyapunov_exponent
+    from jaxgear._dynamics._modal import modes
+    from jaxgear._solve._periodic import periodic_orbit
 
     model = response_3000.model
     system = model.nondimensional()

@@ -366,7 +366,7 @@ def test_the_command_line_takes_a_body(tmp_path):
     body model as one line naming it."""
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     runner = CliRunner()
     args = ["tvms", "--preset", "zhang2025_v0", "--json"]

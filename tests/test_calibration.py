@@ -1,4 +1,4 @@
-"""Calibration (`jaxgear._calibration`, `jaxgear calibrate`): the problem's checks, the
+"""Calibration (`jaxgear._design._calibration`, `jaxgear calibrate`): the problem's checks, the
 scoring, and the recovery of known inputs from landmarks and a DTE curve generated with
 them, from a start far from them."""
 
@@ -12,7 +12,8 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 import jaxgear as jg  # noqa: E402
-from jaxgear._calibration import (  # noqa: E402
+from jaxgear._config._dynamics_config import dynamics_from_config  # noqa: E402
+from jaxgear._design._calibration import (  # noqa: E402
     CalibrationProblem,
     CalibrationSearch,
     Landmark,
@@ -25,9 +26,8 @@ from jaxgear._calibration import (  # noqa: E402
     problem_from_dict,
     score_points,
 )
-from jaxgear._dynamics_config import dynamics_from_config  # noqa: E402
-from jaxgear._screening import DesignPoints, Horizon  # noqa: E402
-from jaxgear._sweep import MOTION_CHAOTIC, MOTION_PERIODIC, MOTION_QUASI_PERIODIC  # noqa: E402
+from jaxgear._design._screening import DesignPoints, Horizon  # noqa: E402
+from jaxgear._sweep._sweeps import MOTION_CHAOTIC, MOTION_PERIODIC, MOTION_QUASI_PERIODIC  # noqa: E402
 
 
 SHORT = Horizon(transient=150, kept=40, samples_per_period=16, lyapunov=20)
@@ -226,7 +226,7 @@ def test_calibration_with_gradients_recovers_two_inputs():
 
 
 def test_cli_refuses_a_bad_targets_file_in_one_line(tmp_path, monkeypatch, capsys):
-    from jaxgear._cli import main
+    from jaxgear._cli._app import main
 
     bad = tmp_path / "t.toml"
     bad.write_text('[[unknown]]\nname = "torque"\nlow = 1.0\n')

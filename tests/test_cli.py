@@ -9,7 +9,7 @@ import sys
 import pytest
 from typer.testing import CliRunner
 
-from jaxgear._cli import app
+from jaxgear._cli._app import app
 
 
 runner = CliRunner()
@@ -119,7 +119,7 @@ def test_bad_config_file_is_named(tmp_path):
 
 
 def test_error_in_a_real_process_has_no_traceback():
-    code = "from jaxgear._cli import app; app()"
+    code = "from jaxgear._cli._app import app; app()"
     args = ["tvms", "--preset", "zhang2025_v0", "--set", "pinion.foo=1"]
     done = subprocess.run(
         [sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120
@@ -191,7 +191,7 @@ def test_the_commands_xla_flags_compute_the_geometry_right():
     """Under the XLA flags the commands set for themselves, a batch of pairs (helix angles,
     `vmap`) has the contact ratios of the pairs one by one: 512-bit vectors once made XLA
     miscompile this (4.07 instead of 1.72)."""
-    from jaxgear._cli_options import cpu_xla_flags
+    from jaxgear._cli._options import cpu_xla_flags
 
     code = (
         "import jax; jax.config.update('jax_enable_x64', True)\n"
@@ -228,7 +228,7 @@ def test_tvms_reports_the_foundation_fit_range():
 def test_an_abort_is_one_line_and_exit_code_1(monkeypatch, capsys):
     import typer
 
-    import jaxgear._cli as cli
+    import jaxgear._cli._app as cli
 
     def abort(**kwargs):
         raise typer.Abort()

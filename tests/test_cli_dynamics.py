@@ -4,9 +4,10 @@ import jax.numpy as jnp
 import pytest
 from typer.testing import CliRunner
 
-from jaxgear import _analysis, _solve
-from jaxgear._analysis import Motion, ResponseSummary, SignalStats
-from jaxgear._cli import app
+from jaxgear._analysis import _response as _analysis
+from jaxgear._analysis._response import Motion, ResponseSummary, SignalStats
+from jaxgear._cli._app import app
+from jaxgear._solve import _simulate as _solve
 
 
 def test_simulate_json_and_figure(tmp_path):

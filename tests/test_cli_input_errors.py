@@ -4,7 +4,7 @@ names the input, exit code 2, before computing anything and without writing its 
 import pytest
 from typer.testing import CliRunner
 
-from jaxgear._cli import app
+from jaxgear._cli._app import app
 
 
 COMMANDS = {
@@ -118,7 +118,7 @@ def test_smoothing_width_warning_is_one_line(tmp_path):
 def test_usage_errors_are_one_line_with_exit_code_2(args, message, monkeypatch, capsys):
     """The entry point reports what the argument parser refuses as the commands report bad
     values: one line `error: ...`, exit code 2 (no box, no traceback)."""
-    from jaxgear._cli import main
+    from jaxgear._cli._app import main
 
     monkeypatch.setattr("sys.argv", ["jaxgear", *args])
     with pytest.raises(SystemExit) as exit_:

@@ -19,8 +19,8 @@ import pytest
 from hypothesis import example, given, settings, strategies as st
 from typer.testing import CliRunner
 
-from jaxgear._cli import app
-from jaxgear._config import GEAR_KEYS, MODEL_KEYS, PAIR_KEYS, TABLES
+from jaxgear._cli._app import app
+from jaxgear._config._pair_config import GEAR_KEYS, MODEL_KEYS, PAIR_KEYS, TABLES
 
 
 KEYS = [(None, k, kind) for k, kind in {**PAIR_KEYS, **MODEL_KEYS}.items()] + [

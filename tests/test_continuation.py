@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._continuation import (
+from jaxgear._sweep._continuation import (
     BIFURCATION_LABELS,
     ContinuationOptions,
     ForcedFamily,
@@ -480,7 +480,7 @@ def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
 def test_continue_command_refuses_bad_input(args, message, tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out = tmp_path / "branch.nc"
     result = CliRunner().invoke(
@@ -496,7 +496,7 @@ def test_continue_command_refuses_bad_input(args, message, tmp_path):
 def test_continue_command_writes_branch_and_figure(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out, figure = tmp_path / "branch.nc", tmp_path / "branch.png"
     args = ["continue", "speed", "8000", "8400", "--preset", "zhang2025_v0"]
@@ -521,7 +521,7 @@ def test_continue_command_writes_branch_and_figure(tmp_path):
 def test_continue_command_follows_the_folds_in_backlash(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out = tmp_path / "branch.nc"
     args = ["continue", "speed", "8700", "8900", "--preset", "zhang2025_v0", "--samples", "0"]
@@ -547,7 +547,7 @@ def test_continue_command_follows_the_folds_in_backlash(tmp_path):
 def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out, figure = tmp_path / "branch.nc", tmp_path / "branch.png"
     args = ["continue", "speed", "8700", "9100", "--preset", "zhang2025_v0", "--samples", "0"]
@@ -576,7 +576,7 @@ def test_fold_curve_lies_on_the_boundary_of_the_brute_force_map():
     # The reduced check of benchmarks/bench_two_parameter.py: the large-amplitude orbit's
     # lower fold of zhang2025_v0, followed in backlash from 10 um to 7 um (where it has
     # moved up by 8 rpm), against the row at 7 um of the brute-force speed x backlash map.
-    from jaxgear._dynamics_config import simulate_options
+    from jaxgear._config._dynamics_config import simulate_options
 
     cfg = jg.load_config("zhang2025_v0")
     model = jg.dynamics_from_config(cfg)

@@ -8,10 +8,10 @@ import pytest
 from typer.testing import CliRunner
 
 import jaxgear as jg
-from jaxgear._cli import app
-from jaxgear._cli_faults import parse_faults
-from jaxgear._dataset import fault_conditions, fault_dataset
-from jaxgear._sweep_store import SweepStore
+from jaxgear._cli._app import app
+from jaxgear._cli._faults import parse_faults
+from jaxgear._sweep._dataset import fault_conditions, fault_dataset
+from jaxgear._sweep._store import SweepStore
 
 
 SMALL = dict(transient_revolutions=3, revolutions=2, samples_per_mesh=8)

@@ -10,19 +10,19 @@ import optax
 import pytest
 
 import jaxgear as jg
-from jaxgear._design import (
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._design._objectives import (
+    IrregularMotionError,
+    band_response,
+    check_regular,
+    compiled_memory,
+)
+from jaxgear._design._optimise import (
     DesignSpace,
     design_objective,
     max_axial_force,
     optimize,
     value_and_gradient,
-)
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._objectives import (
-    IrregularMotionError,
-    band_response,
-    check_regular,
-    compiled_memory,
 )
 
 
@@ -167,7 +167,7 @@ def test_cli_optimize_json(tmp_path):
 
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     args = [
         "optimize",

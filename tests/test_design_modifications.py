@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from jaxgear._cli import app
-from jaxgear._cli_design import _design_model
-from jaxgear._design import DesignSpace, design_objective, value_and_gradient
-from jaxgear._geometry import pair_geometry
-from jaxgear._modifications import PairModification, ToothModification
-from jaxgear._modified_mesh import ModifiedMeshStiffness
-from jaxgear._sweep import _check_values, parse_parameter
-from jaxgear._train_config import load_train_config, train_from_config
+from jaxgear._cli._app import app
+from jaxgear._cli._design import _design_model
+from jaxgear._config._train_config import load_train_config, train_from_config
+from jaxgear._design._optimise import DesignSpace, design_objective, value_and_gradient
+from jaxgear._geometry._involute import pair_geometry
+from jaxgear._stiffness._modifications import PairModification, ToothModification
+from jaxgear._stiffness._modified_mesh import ModifiedMeshStiffness
+from jaxgear._sweep._sweeps import _check_values, parse_parameter
 
 
 RELIEF = ("meshes[0].pinion_tip_relief=1e-5", "meshes[0].pinion_tip_relief_length=2e-3")

@@ -13,16 +13,16 @@ import optax
 import pytest
 
 import jaxgear as jg
-from jaxgear._design import (
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._design._objectives import band_response
+from jaxgear._design._optimise import (
     DEFAULT_MARGIN,
     DesignSpace,
     margin_penalty,
     optimize,
     penalised_objective,
 )
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._objectives import band_response
-from jaxgear._screening import (
+from jaxgear._design._screening import (
     Horizon,
     band_score,
     evaluate_designs,

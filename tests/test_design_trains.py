@@ -15,13 +15,13 @@ import pytest
 from _dynamics_reference import preset_model
 
 import jaxgear as jg
-from jaxgear._cli_design import _design_model, parse_bounds
-from jaxgear._design import DesignSpace, design_objective, value_and_gradient
-from jaxgear._geometry import pair_geometry
-from jaxgear._objectives import combine_meshes, vibration_measures
-from jaxgear._sweep import parse_parameter, set_parameters
-from jaxgear._train import GearTrain
-from jaxgear._train_config import load_train_config, train_from_config
+from jaxgear._cli._design import _design_model, parse_bounds
+from jaxgear._config._train_config import load_train_config, train_from_config
+from jaxgear._design._objectives import combine_meshes, vibration_measures
+from jaxgear._design._optimise import DesignSpace, design_objective, value_and_gradient
+from jaxgear._dynamics._train import GearTrain
+from jaxgear._geometry._involute import pair_geometry
+from jaxgear._sweep._sweeps import parse_parameter, set_parameters
 
 
 @functools.lru_cache(maxsize=1)
@@ -176,7 +176,7 @@ def test_a_trains_design_gradient_matches_central_differences():
 def test_cli_optimizes_the_two_stage_backlashes(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out = tmp_path / "design.json"
     args = [

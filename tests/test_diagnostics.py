@@ -9,7 +9,7 @@ import pytest
 import scipy.signal
 import scipy.stats
 
-from jaxgear._diagnostics import (
+from jaxgear._analysis._diagnostics import (
     Indicators,
     angle_resample,
     crest_factor,

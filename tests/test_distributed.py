@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._sweep import sweep
+from jaxgear._sweep._sweeps import sweep
 
 
 ROOT = Path(__file__).parents[1]

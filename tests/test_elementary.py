@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgear._elementary import cos_sin_turns, log1p_near_one
-from jaxgear._fourier import harmonic_sum
+from jaxgear._stiffness._fourier import harmonic_sum
 
 
 def test_cos_sin_turns_against_numpy():

@@ -9,7 +9,12 @@ from helpers import HELIX, with_field, zhang_pair
 from scipy.integrate import quad
 
 import jaxgear as jg
-from jaxgear._stiffness import _beam_compliances, _load_angle, root_crack_offset, tooth_section
+from jaxgear._stiffness._slice import (
+    _beam_compliances,
+    _load_angle,
+    root_crack_offset,
+    tooth_section,
+)
 
 
 Z1 = 21  # pinion teeth of the preset

@@ -66,7 +66,7 @@ def test_diagram_is_a_sweep_dataset(diagrams, tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from jaxgear._plot_sweep import plot_bifurcation
+    from jaxgear._plot._sweep import plot_bifurcation
 
     hybrid, brute = diagrams
     assert set(brute.data_vars) <= set(hybrid.data_vars)
@@ -108,7 +108,7 @@ def test_figure_draws_branches_solid_and_dashed(diagrams):
     import matplotlib
 
     matplotlib.use("Agg")
-    from jaxgear._plot_sweep import plot_bifurcation
+    from jaxgear._plot._sweep import plot_bifurcation
 
     hybrid, _ = diagrams
     assert "branch_point" not in hybrid.dims  # branches=False by default
@@ -124,7 +124,7 @@ def test_figure_draws_branches_solid_and_dashed(diagrams):
 def test_no_branch_gives_empty_variables(diagrams, tmp_path):
     import xarray as xr
 
-    from jaxgear._hybrid import _branch_variables
+    from jaxgear._sweep._hybrid import _branch_variables
 
     hybrid, _ = diagrams
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
@@ -166,7 +166,7 @@ def test_refuses_bad_input(values, options, message):
 def test_sweep_command_refuses_a_grid_with_continuation(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     args = ["sweep", "speed", "8000", "9000", "--preset", "zhang2025_v0"]
     args += ["--method", "continuation", "--grid", "backlash", "1e-5", "2e-5"]
@@ -179,7 +179,7 @@ def test_sweep_command_refuses_a_grid_with_continuation(tmp_path):
 def test_sweep_command_refuses_branches_without_continuation(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     args = ["sweep", "speed", "8000", "9000", "--preset", "zhang2025_v0", "--branches"]
     result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "h.nc")])
@@ -217,7 +217,7 @@ def test_branches_start_at_the_period1_stretches(branched):
 
 @pytest.mark.slow
 def test_branch_orbits_are_the_shot_orbits_and_its_bifurcations(branched):
-    from jaxgear._hybrid import _default_branch_options
+    from jaxgear._sweep._hybrid import _default_branch_options
 
     model, ds = branched
     family = jg.ModelFamily(model, "speed")
@@ -256,7 +256,7 @@ def test_branch_stability_dataset_and_figure(branched, tmp_path):
     import xarray as xr
 
     matplotlib.use("Agg")
-    from jaxgear._plot_sweep import plot_bifurcation
+    from jaxgear._plot._sweep import plot_bifurcation
 
     _, ds = branched
     radius, stable = ds["branch_spectral_radius"].values, ds["branch_stable"].values
@@ -274,7 +274,7 @@ def test_branch_stability_dataset_and_figure(branched, tmp_path):
 def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out, figure = tmp_path / "h.nc", tmp_path / "h.png"
     args = ["sweep", "speed", "8000", "8300", "--points", "13", "--preset", "zhang2025_v0"]

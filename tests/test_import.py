@@ -8,7 +8,7 @@ import sys
 
 def test_importing_jaxgear_starts_no_backend():
     code = (
-        "import jaxgear, jaxgear.plot, jaxgear._cli\n"
+        "import jaxgear, jaxgear.plot, jaxgear._cli._app\n"
         "from jax._src import xla_bridge\n"
         "assert not xla_bridge._backends, 'a JAX backend started at import'\n"
         "print('ok')\n"

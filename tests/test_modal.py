@@ -2,8 +2,8 @@ import numpy as np
 import scipy.linalg
 from _dynamics_reference import hand_stiffness, numpy_model_like, solid_disc_config, solid_disc_pair
 
-from jaxgear._modal import campbell, linear_matrices, modes
-from jaxgear._model import HelicalPairDynamics
+from jaxgear._dynamics._helical_pair import HelicalPairDynamics
+from jaxgear._dynamics._modal import campbell, linear_matrices, modes
 
 
 def _model():

@@ -6,8 +6,13 @@ import pytest
 from _dynamics_reference import hand_stiffness, numpy_model_like, preset_config, preset_pair
 
 import jaxgear as jg
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._model import MAX_PITCH_LINE_SPEED, HelicalPairDynamics, contact_gate, dead_zone
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._dynamics._helical_pair import (
+    MAX_PITCH_LINE_SPEED,
+    HelicalPairDynamics,
+    contact_gate,
+    dead_zone,
+)
 
 
 def _model(**kw):

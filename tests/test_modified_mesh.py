@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._modified_mesh import ModifiedMeshStiffness
+from jaxgear._stiffness._modified_mesh import ModifiedMeshStiffness
 
 
 def _model(speed=2000.0):

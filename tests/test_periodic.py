@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._periodic import (
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._solve._periodic import (
     STABILITY_LABELS,
     floquet_multipliers,
     periodic_orbit,
     periodic_response,
     stability_code,
 )
-from jaxgear._solve import simulate
+from jaxgear._solve._simulate import simulate
 
 
 class ForcedOscillator(eqx.Module):

@@ -10,7 +10,7 @@ import scipy.linalg
 from _dynamics_reference import preset_model
 
 from jaxgear import sweep
-from jaxgear._queue import STATUS_MAX_STEPS, solve_queue, tableau_of
+from jaxgear._solve._queue import STATUS_MAX_STEPS, solve_queue, tableau_of
 
 
 OMEGA = np.array([0.6, 0.9, 1.3, 2.0, 3.1])  # forcing frequencies (natural frequency 1)

@@ -13,9 +13,9 @@ from _runup_reference import linear_pair, steady_state
 from typer.testing import CliRunner
 
 import jaxgear as jg
-from jaxgear._cli import app
-from jaxgear._profile import ConstantProfile
-from jaxgear._runup import RunUpSystem, runup_dataset, simulate_runups
+from jaxgear._cli._app import app
+from jaxgear._solve._profile import ConstantProfile
+from jaxgear._sweep._runup import RunUpSystem, runup_dataset, simulate_runups
 
 
 runner = CliRunner()

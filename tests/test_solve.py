@@ -15,9 +15,9 @@ from _dynamics_reference import (
     scipy_solve,
 )
 
-from jaxgear._contact import ExactDeadZone
-from jaxgear._model import HelicalPairDynamics, dead_zone
-from jaxgear._solve import SimulationError, integrate, simulate
+from jaxgear._dynamics._contact import ExactDeadZone
+from jaxgear._dynamics._helical_pair import HelicalPairDynamics, dead_zone
+from jaxgear._solve._simulate import SimulationError, integrate, simulate
 
 
 def _controller(rtol):

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import jaxgear
+from jaxgear._lazy import exports
 
 
 def _modules_after(code: str) -> set[str]:
@@ -38,9 +39,11 @@ def test_version_loads_no_jax():
 
 def test_every_public_name_is_its_module_object():
     assert len(jaxgear.__all__) > 200 and set(jaxgear.__all__) <= set(dir(jaxgear))
+    names = exports(jaxgear.__file__)  # name -> subpackage (`._sweep`)
     for name in jaxgear.__all__:
-        module = importlib.import_module(f"jaxgear.{jaxgear._EXPORTS[name]}")
-        assert getattr(jaxgear, name) is getattr(module, name), name
+        subpackage = importlib.import_module(names[name], "jaxgear")
+        module = importlib.import_module(exports(subpackage.__file__)[name], subpackage.__name__)
+        assert getattr(jaxgear, name) is getattr(subpackage, name) is getattr(module, name), name
     try:
         jaxgear.no_such_name  # noqa: B018
     except AttributeError as error:

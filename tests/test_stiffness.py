@@ -210,7 +210,7 @@ def test_foundation_parameters_by_hand():
 def test_foundation_fit_range_warns_once_naming_the_gear_and_value(capsys):
     import warnings
 
-    from jaxgear._cli import input_errors
+    from jaxgear._cli._app import input_errors
 
     pair = zhang_pair()
     with pytest.warns(UserWarning) as record:

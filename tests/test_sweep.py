@@ -18,12 +18,12 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import jaxgear as jg
-from jaxgear import _sweep
-from jaxgear._analysis import mesh_deflection_and_force
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._solve import simulate
-from jaxgear._sweep import load_sweep, parse_parameter, save_sweep, sweep
-from jaxgear._sweep_store import SweepStore
+from jaxgear._analysis._response import mesh_deflection_and_force
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._solve._simulate import simulate
+from jaxgear._sweep import _sweeps as _sweep
+from jaxgear._sweep._store import SweepStore
+from jaxgear._sweep._sweeps import load_sweep, parse_parameter, save_sweep, sweep
 
 
 QUICK = dict(
@@ -291,7 +291,7 @@ def test_grid_with_helix_angle_recomputes_stiffness(model):
     assert ds["poincare_y1"].dims == ("helix_angle", "backlash", "poincare_sample")
     # equal to the 1-D point with the pair and its stiffness rebuilt by hand
     pair = eqx_set(model, "helix_angle", angles[1]).pair
-    from jaxgear._tvms import mesh_stiffness_series
+    from jaxgear._stiffness._tvms import mesh_stiffness_series
 
     rebuilt = jg.HelicalPairDynamics(
         pair,
@@ -353,7 +353,7 @@ def test_plots(speed_sweep, model):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from jaxgear._plot_sweep import motion_category, plot_bifurcation, plot_map
+    from jaxgear._plot._sweep import motion_category, plot_bifurcation, plot_map
 
     fig = plot_bifurcation(speed_sweep)
     top, bottom = fig.axes
@@ -394,7 +394,7 @@ def test_plots(speed_sweep, model):
 
 
 def test_cli_sweep_and_plot(tmp_path):
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out, png = tmp_path / "b.nc", tmp_path / "b.png"
     args = [
@@ -453,8 +453,8 @@ SHARDED = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import jaxgear as jg
-    from jaxgear._dynamics_config import dynamics_from_config
-    from jaxgear._sweep import sweep
+    from jaxgear._config._dynamics_config import dynamics_from_config
+    from jaxgear._sweep._sweeps import sweep
     assert len(jax.devices()) == 2, jax.devices()
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
     kw = dict(transient_periods=10, kept_periods=12, samples_per_period=4, lyapunov_periods=3,
@@ -507,7 +507,7 @@ def test_motion_codes_from_period_and_exponent():
     threshold, unsettled below minus it, quasi-periodic between; failed points are 0."""
     from types import SimpleNamespace
 
-    from jaxgear._analysis import SignalStats
+    from jaxgear._analysis._response import SignalStats
 
     numerics = SimpleNamespace(lyapunov_periods=50, chaos_threshold=0.01)
     stats = SignalStats(*(jnp.zeros(()) for _ in range(4)))
@@ -542,8 +542,8 @@ def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
     transform of the same window from `simulate` (the queue engine samples the window with
     both ends and must leave the end out of its sums: with a mean DTE of 12 um an extra
     sample would add 37 nm to every order)."""
-    from jaxgear._analysis import mesh_deflection_and_force
-    from jaxgear._objectives import at_speed
+    from jaxgear._analysis._response import mesh_deflection_and_force
+    from jaxgear._design._objectives import at_speed
 
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
     options = dict(transient_periods=60, kept_periods=24, samples_per_period=16)

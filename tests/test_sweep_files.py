@@ -13,9 +13,9 @@ import pytest
 from typer.testing import CliRunner
 
 import jaxgear as jg
-from jaxgear._cli import app
-from jaxgear._sweep import sweep
-from jaxgear._sweep_store import SweepStore
+from jaxgear._cli._app import app
+from jaxgear._sweep._store import SweepStore
+from jaxgear._sweep._sweeps import sweep
 
 
 ROOT = Path(__file__).parents[1]
@@ -95,7 +95,7 @@ def test_a_store_in_use_is_refused_to_another_process(tmp_path):
     store.open(SPEC)
     child = textwrap.dedent(
         f"""
-        from jaxgear._sweep_store import SweepStore
+        from jaxgear._sweep._store import SweepStore
         try:
             SweepStore({str(store.path)!r}).open({SPEC!r})
         except ValueError as error:

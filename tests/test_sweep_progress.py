@@ -14,8 +14,8 @@ import pytest
 import xarray as xr
 
 import jaxgear as jg
-from jaxgear._dynamics_config import dynamics_from_config
-from jaxgear._sweep import sweep
+from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._sweep._sweeps import sweep
 
 
 ROOT = Path(__file__).parents[1]
@@ -105,8 +105,8 @@ SHARDED = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np, xarray as xr
     import jaxgear as jg
-    from jaxgear._dynamics_config import dynamics_from_config
-    from jaxgear._sweep import sweep
+    from jaxgear._config._dynamics_config import dynamics_from_config
+    from jaxgear._sweep._sweeps import sweep
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
     kw = {options!r}
     speeds = np.linspace(5000.0, 12000.0, 8)
@@ -139,8 +139,8 @@ def test_cli_progress_steps_gives_the_same_dataset(tmp_path):
     the one without the option."""
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
-    from jaxgear._sweep import load_sweep
+    from jaxgear._cli._app import app
+    from jaxgear._sweep._sweeps import load_sweep
 
     command = "sweep speed 6000 11000 --points 4 --preset zhang2025_v0 --transient-periods 10"
     command += " --kept-periods 12 --samples-per-period 4 --lyapunov-periods 3 --lanes 2"

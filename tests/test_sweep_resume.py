@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
-from jaxgear._sweep import load_sweep
-from jaxgear._sweep_store import SweepStore
+from jaxgear._sweep._store import SweepStore
+from jaxgear._sweep._sweeps import load_sweep
 
 
 ROOT = Path(__file__).parents[1]
@@ -27,8 +27,8 @@ SCRIPT = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import jaxgear as jg
-    from jaxgear._dynamics_config import dynamics_from_config
-    from jaxgear._sweep import save_sweep, sweep
+    from jaxgear._config._dynamics_config import dynamics_from_config
+    from jaxgear._sweep._sweeps import save_sweep, sweep
     store, out, mode = sys.argv[1], sys.argv[2], sys.argv[3]
     kill_after_first = len(sys.argv) > 4 and sys.argv[4] == "kill-after-first-chunk"
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))

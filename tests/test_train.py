@@ -18,15 +18,15 @@ from _dynamics_reference import numpy_model_like, preset_model
 from scipy.integrate import solve_ivp
 
 import jaxgear as jg
-from jaxgear._contact import ExactDeadZone
-from jaxgear._mesh_stiffness import (
+from jaxgear._config._train_config import load_train_config, train_from_config
+from jaxgear._dynamics._contact import ExactDeadZone
+from jaxgear._dynamics._train import GearTrain, train_modes
+from jaxgear._solve._simulate import simulate
+from jaxgear._stiffness._mesh_stiffness import (
     ConstantMeshStiffness,
     SliceMeshStiffness,
     TabulatedMeshStiffness,
 )
-from jaxgear._solve import simulate
-from jaxgear._train import GearTrain, train_modes
-from jaxgear._train_config import load_train_config, train_from_config
 
 
 @functools.lru_cache(maxsize=1)
@@ -110,7 +110,7 @@ def test_spur_slice_stiffness_keeps_its_jumps_without_overshoot():
 def test_spur_response_matches_scipy_stopping_at_every_jump():
     cfg, pair = spur_pair()
     cfg = {**cfg, "speed": 3000.0}
-    from jaxgear._dynamics_config import dynamics_from_config
+    from jaxgear._config._dynamics_config import dynamics_from_config
 
     pair_model = dynamics_from_config(cfg)
     train = GearTrain.from_pair(pair_model)
@@ -391,7 +391,7 @@ def test_bad_tables_and_train_files_are_refused_naming_the_input(tmp_path):
 def _cli(*args):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     return CliRunner().invoke(app, list(args))
 
@@ -443,7 +443,7 @@ def test_a_users_stiffness_is_kept_when_a_pair_field_changes():
     and keeps a stiffness the user gave (the pair and a train alike)."""
     from _dynamics_reference import hand_stiffness
 
-    from jaxgear._sweep import parse_parameter
+    from jaxgear._sweep._sweeps import parse_parameter
 
     model = preset_model()
     mine = jg.HelicalPairDynamics(model.pair, hand_stiffness(), 10000.0, 20.0)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._sweep import load_sweep, parse_parameter, sweep
+from jaxgear._sweep._sweeps import load_sweep, parse_parameter, sweep
 
 
 @functools.lru_cache(maxsize=1)
@@ -109,7 +109,7 @@ def test_train_sweep_parameters_are_paths():
 def test_cli_sweeps_the_two_stage_preset(tmp_path):
     from typer.testing import CliRunner
 
-    from jaxgear._cli import app
+    from jaxgear._cli._app import app
 
     out = tmp_path / "s.nc"
     result = CliRunner().invoke(
@@ -176,7 +176,7 @@ def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
     jumps as `simulate` does (diffrax jump times), and the two agree to the tolerance."""
     import diffrax
 
-    from jaxgear._dynamics_config import dynamics_from_config
+    from jaxgear._config._dynamics_config import dynamics_from_config
 
     cfg = jg.load_config("zhang2025_v0", overrides=["helix_angle=0", "speed=3000"])
     model = dynamics_from_config(cfg)
@@ -196,7 +196,7 @@ def test_a_table_with_a_jump_sweeps_on_the_queue_engine_like_simulate():
     runs the table per lane and lands on the jump, and agrees with `simulate`."""
     import diffrax
 
-    from jaxgear._dynamics_config import dynamics_from_config
+    from jaxgear._config._dynamics_config import dynamics_from_config
 
     cfg = jg.load_config("zhang2025_v0", overrides=["helix_angle=0", "speed=3000"])
     model = dynamics_from_config(cfg)
@@ -232,7 +232,7 @@ def test_a_train_whose_forcing_has_no_short_common_period():
     assert not section.periodic and section.input_mesh_periods == 1
     with pytest.raises(ValueError, match="not periodic at its section"):
         jg.periodic_response(short, transient_periods=0)
-    from jaxgear._sweep import _no_period_unless_periodic_forcing
+    from jaxgear._sweep._sweeps import _no_period_unless_periodic_forcing
 
     assert int(_no_period_unless_periodic_forcing(short, jnp.asarray(1))) == 0
     assert int(_no_period_unless_periodic_forcing(train, jnp.asarray(1))) == 1

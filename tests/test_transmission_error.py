@@ -15,7 +15,7 @@ from scipy import integrate, optimize
 from typer.testing import CliRunner
 
 import jaxgear as jg
-from jaxgear._cli import app
+from jaxgear._cli._app import app
 
 
 N_PHASE = 64  # one phase count throughout, so that the solve compiles once per structure

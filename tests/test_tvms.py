@@ -285,7 +285,7 @@ def test_the_models_stiffness_program_has_no_host_callback():
     a host callback, so JAX's persistent compilation cache keeps it and a warm start
     loads it; its contact-ratio check runs on the host instead. Under a trace the check
     stays `eqx.error_if` (a callback), and the two programs agree bit for bit."""
-    from jaxgear import _tvms
+    from jaxgear._stiffness import _tvms
 
     pair = zhang_pair()
     q = jg.StiffnessQuadrature(n_path=8, n_profile=8)

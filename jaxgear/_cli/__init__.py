@@ -1,0 +1,1 @@
+"""The `jaxgear` command line (a leaf of the package)."""

@@ -1,0 +1,257 @@
+"""The `jaxgear continue` command (registered by `jaxgear._cli._app`): a branch of periodic
+orbits of a pair or train in one parameter by pseudo-arclength continuation, with its
+stability and bifurcation points. A leaf of the package.
+
+`jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]
+[--fold PARAM2 START2 STOP2] [--flip PARAM2 START2 STOP2]`
+"""
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .._config._pair_config import config_from_options
+from ._options import ConfigOption, PresetOption, SetOption, check_writable, write_replacing
+from ._sweep import _value
+
+
+def continue_branch(
+    parameter: Annotated[
+        str, typer.Argument(help="Continued model parameter (speed, backlash, ...).")
+    ],
+    start: Annotated[str, typer.Argument(help="Start value (SI; speed in rpm; deg for angles).")],
+    stop: Annotated[str, typer.Argument(help="Stop value.")],
+    preset: PresetOption = None,
+    config: ConfigOption = None,
+    overrides: SetOption = None,
+    speed: Annotated[float | None, typer.Option(help="Base speed, rpm (--set speed=).")] = None,
+    n_periods: Annotated[
+        int, typer.Option("--n-periods", min=1, help="Continue period-n orbits.")
+    ] = 1,
+    transient_periods: Annotated[
+        int, typer.Option(min=0, help="Mesh periods simulated at START for the first guess.")
+    ] = 300,
+    step: Annotated[float, typer.Option(help="First arclength step (scaled).")] = 0.02,
+    max_step: Annotated[float, typer.Option(help="Largest arclength step (scaled).")] = 0.3,
+    max_points: Annotated[int, typer.Option(min=2, help="Most points on the branch.")] = 1000,
+    state_scale: Annotated[
+        float, typer.Option(help="State unit in the arclength (nondimensional, um).")
+    ] = 1.0,
+    samples: Annotated[int, typer.Option(min=0, help="Samples over each orbit.")] = 64,
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="The netCDF dataset.")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Also write the branch figure.")] = None,
+    fold: Annotated[
+        tuple[str, str, str] | None,
+        typer.Option(
+            help="Follow every fold of the branch in a second parameter, from its base value "
+            "to START2 and to STOP2: PARAM2 START2 STOP2 (figure: --plot's name + _folds).",
+            show_default=False,
+        ),
+    ] = None,
+    flip: Annotated[
+        tuple[str, str, str] | None,
+        typer.Option(
+            help="Follow every period doubling of the branch in a second parameter, as --fold "
+            "does folds: PARAM2 START2 STOP2 (figure: --plot's name + _flips).",
+            show_default=False,
+        ),
+    ] = None,
+) -> None:
+    """Continue the periodic orbits of a gear pair or train in one parameter.
+
+    Pseudo-arclength continuation of the period-n orbits of the mesh-period (section)
+    map from START to STOP, through folds, with the Floquet multipliers of every orbit and
+    the folds, period doublings and Neimark-Sacker points located. Writes the branch as
+    netCDF (--out) and its figure (--plot): stable orbits solid, unstable dashed. --fold and
+    --flip follow its folds and period doublings in a second parameter.
+    """
+    check_writable(out, "--out")
+    check_writable(plot, "--plot", figure=True)
+    a, b = _value("START", start), _value("STOP", stop)
+    if a == b:
+        raise ValueError(f"START and STOP must differ, got {start} and {stop}")
+    for option, value in (
+        ("--step", step),
+        ("--max-step", max_step),
+        ("--state-scale", state_scale),
+    ):
+        if not value > 0:
+            raise ValueError(f"{option} {value!r}: must be > 0")
+    if step > max_step:
+        raise ValueError(f"--step {step!r}: larger than --max-step {max_step!r}")
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+    from .._config._dynamics_config import dynamics_from_config
+    from .._config._train_config import is_train_source
+    from .._sweep._continuation import ContinuationOptions, continue_response
+    from .._sweep._sweeps import save_sweep
+
+    extra = [f"speed={speed!r}"] if speed is not None else []
+    if is_train_source(preset, config):
+        from .._config._train_config import load_train_config, train_from_config
+
+        model = train_from_config(load_train_config(preset, config, [*extra, *(overrides or [])]))
+    else:
+        model = dynamics_from_config(config_from_options(preset, config, overrides, extra))
+    second = None
+    curve_options = [(o, v) for o, v in (("--fold", fold), ("--flip", flip)) if v is not None]
+    if len(curve_options) == 2 and fold[0] != flip[0]:
+        raise ValueError(
+            f"--fold {fold[0]} and --flip {flip[0]}: follow both in the same second parameter"
+        )
+    ends2_of = {}
+    for option, (name2, first2, last2) in curve_options:
+        from .._sweep._continuation import ModelParameter, parameter_value
+        from .._sweep._sweeps import _check_values, parse_parameter
+
+        ends2 = (_value(f"{option} START2", first2), _value(f"{option} STOP2", last2))
+        base2 = parameter_value(model, name2)
+        if not min(ends2) <= base2 <= max(ends2):
+            raise ValueError(
+                f"{option} {name2}: the branch is at {name2} = {base2:g}; START2 and STOP2 "
+                "must bracket it"
+            )
+        _check_values(model, parse_parameter(model, name2), list(ends2))
+        second = ModelParameter(name2)
+        ends2_of["fold" if option == "--fold" else "period-doubling"] = ends2
+    options = ContinuationOptions(
+        step=step,
+        max_step=max_step,
+        min_step=min(1e-6, step),
+        max_points=max_points,
+        state_scale=state_scale,
+        samples=samples,
+    )
+    t0 = time.perf_counter()
+    branch = continue_response(
+        model,
+        parameter,
+        a,
+        b,
+        transient_periods=transient_periods,
+        options=options,
+        n_periods=n_periods,
+    )
+    elapsed = time.perf_counter() - t0
+    unit = branch.parameter_unit
+    stable = int(branch.stable.sum())
+    typer.echo(
+        f"{branch.parameter.shape[0]} orbits in {elapsed:.1f} s ({stable} stable), "
+        f"{parameter} {float(branch.parameter.min()):.6g} to "
+        f"{float(branch.parameter.max()):.6g} {unit}; ended: {branch.status}"
+    )
+    from .._solve._periodic import describe_multipliers
+
+    for label, value, mu in branch.bifurcations():
+        typer.echo(
+            f"  {label:16s} {parameter} = {value:.8g} {unit}  mu: {describe_multipliers(mu, 3)}"
+        )
+    ds = branch.to_dataset()
+    for kind, ends2 in ends2_of.items():
+        ds = _with_curves(ds, model, branch, second, base2, ends2, parameter, kind)
+    if out is None:
+        out = Path(f"continuation_{branch.parameter_name}.nc".replace("[", "_").replace("]", ""))
+    write_replacing(out, lambda path: save_sweep(ds, path))
+    typer.echo(f"wrote {out}")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .._plot._continuation import plot_branch
+
+        fig = plot_branch(ds)
+        fig.savefig(plot, dpi=140)
+        plt.close(fig)
+        typer.echo(f"wrote {plot}")
+        if "fold_curve" in ds.dims:
+            from .._plot._continuation import plot_fold_curves
+
+            folds_path = plot.with_name(f"{plot.stem}_folds{plot.suffix}")
+            fig = plot_fold_curves(ds)
+            fig.savefig(folds_path, dpi=140)
+            plt.close(fig)
+            typer.echo(f"wrote {folds_path}")
+        if "flip_curve" in ds.dims:
+            from .._plot._continuation import plot_flip_curves
+
+            flips_path = plot.with_name(f"{plot.stem}_flips{plot.suffix}")
+            fig = plot_flip_curves(ds)
+            fig.savefig(flips_path, dpi=140)
+            plt.close(fig)
+            typer.echo(f"wrote {flips_path}")
+
+
+def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):
+    """`ds` with every fold (`kind` "fold") or period doubling ("period-doubling") of
+    `branch` followed in the second parameter: variables `fold_curve_parameter`,
+    `fold_curve_parameter2` over `fold_curve, fold_point` (`flip_curve_...` over `flip_curve,
+    flip_point` for period doublings), NaN padded."""
+    import numpy as np
+
+    from .._sweep._continuation import (
+        ContinuationOptions,
+        ModelFamily,
+        continue_fold,
+        continue_period_doubling,
+    )
+    from .._sweep._sweeps import _unit
+
+    follow = continue_fold if kind == "fold" else continue_period_doubling
+    prefix = "fold" if kind == "fold" else "flip"
+    family = ModelFamily(model, parameter)
+    options = ContinuationOptions(step=0.02, max_step=0.2, max_points=200)
+    curves = []
+    for k, (label, value, _) in enumerate(branch.bifurcations()):
+        if label != kind:
+            continue
+        halves = [
+            follow(family, second, branch, k, base2, end, options=options)
+            for end in ends2
+            if end != base2
+        ]
+        parts = [(np.asarray(h.parameter), np.asarray(h.parameter2)) for h in halves]
+        if len(parts) == 2:  # from START2 through the base value to STOP2
+            (p0, q0), (p1, q1) = parts
+            p, q = np.concatenate([p0[::-1], p1[1:]]), np.concatenate([q0[::-1], q1[1:]])
+        else:
+            p, q = parts[0]
+        curves.append((p, q))
+        typer.echo(
+            f"  {kind} at {value:.6g}: {second.name} {q.min():.6g} to {q.max():.6g}, "
+            f"{parameter} {p.min():.8g} to {p.max():.8g} ({'; '.join(h.status for h in halves)})"
+        )
+    if not curves:
+        typer.echo(f"  no {kind.replace('-', ' ')} on the branch to follow")
+        return ds
+    size = max(p.size for p, _ in curves)
+
+    def pad(a):
+        return np.concatenate([a, np.full(size - a.size, np.nan)])
+
+    unit2 = _unit(model, second.name)
+    dims = (f"{prefix}_curve", f"{prefix}_point")
+    ds = ds.assign(
+        {
+            f"{prefix}_curve_parameter": (
+                dims,
+                np.stack([pad(p) for p, _ in curves]),
+                {"units": branch.parameter_unit, "long_name": parameter},
+            ),
+            f"{prefix}_curve_parameter2": (
+                dims,
+                np.stack([pad(q) for _, q in curves]),
+                {"units": unit2, "long_name": second.name},
+            ),
+        }
+    )
+    ds.attrs["parameter2"] = second.name
+    return ds
+
+
+continue_branch.__name__ = "continue"  # the command's name (`continue` is a keyword)

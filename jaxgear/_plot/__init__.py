@@ -1,0 +1,1 @@
+"""Figures (matplotlib; a leaf of the package, re-exported by `jaxgear.plot`)."""

@@ -1,0 +1,64 @@
+"""Sweeps: brute-force bifurcation diagrams and maps, their chunk stores, run-ups, fault
+datasets, continuation of periodic orbits and hybrid diagrams.
+
+The public names are imported on first use (`jaxgear._lazy`)."""
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+
+if TYPE_CHECKING:
+    from ._continuation import (
+        BIFURCATION_LABELS as BIFURCATION_LABELS,
+        AbstractForcedFamily as AbstractForcedFamily,
+        BifurcationCurve as BifurcationCurve,
+        Branch as Branch,
+        ContinuationOptions as ContinuationOptions,
+        Crossings as Crossings,
+        FoldCurve as FoldCurve,
+        ForcedFamily as ForcedFamily,
+        ModelFamily as ModelFamily,
+        ModelParameter as ModelParameter,
+        continue_fold as continue_fold,
+        continue_orbits as continue_orbits,
+        continue_period_doubling as continue_period_doubling,
+        continue_response as continue_response,
+        orbits_at as orbits_at,
+        switch_period_doubling as switch_period_doubling,
+    )
+    from ._dataset import (
+        FAULTS as FAULTS,
+        fault_conditions as fault_conditions,
+        fault_dataset as fault_dataset,
+    )
+    from ._hybrid import (
+        METHOD_NAMES as METHOD_NAMES,
+        hybrid_diagram as hybrid_diagram,
+    )
+    from ._runup import (
+        AbstractRunUpOutput as AbstractRunUpOutput,
+        AccelerationOutput as AccelerationOutput,
+        BearingForceOutput as BearingForceOutput,
+        DTEOutput as DTEOutput,
+        MeshForceOutput as MeshForceOutput,
+        RunUpResponse as RunUpResponse,
+        RunUpSystem as RunUpSystem,
+        load_runup as load_runup,
+        runup as runup,
+        runup_dataset as runup_dataset,
+        save_runup as save_runup,
+        simulate_runup as simulate_runup,
+        simulate_runups as simulate_runups,
+    )
+    from ._sweeps import (
+        MOTION_NAMES as MOTION_NAMES,
+        Diffrax as Diffrax,
+        Queue as Queue,
+        load_sweep as load_sweep,
+        parameter_names as parameter_names,
+        save_sweep as save_sweep,
+        sweep as sweep,
+    )
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, __file__)

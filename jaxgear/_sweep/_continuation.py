@@ -1,0 +1,1410 @@
+"""Pseudo-arclength continuation of the periodic orbits of a forced system in one scalar
+parameter, with their Floquet multipliers and the folds, period doublings and
+Neimark-Sacker points along the branch.
+
+A point of the branch is `x = (u / sigma, s)`: an orbit's state at the section time `t0`
+(`sigma` the `state_scale`) and the scaled parameter `s = (p - start) / (stop - start)`,
+so that the range is `s in [0, 1]` whatever the unit. It solves the shooting equations
+`G(x) = P(u; p) - u = 0`, `P` the stroboscopic map over `n_periods` forcing periods
+(`jaxgear._solve._periodic.period_map`). From a point `x_k` with unit tangent `t_k` (the null
+vector of `dG/dx`, oriented along the branch) the next point is predicted at
+`x_k + h t_k` and corrected by Newton's method on the bordered system
+
+    [ M - I   dP/ds ] dx = -[ G(x)                  ]
+    [      t_k^T    ]       [ t_k . (x - x_k - h t_k)]
+
+(`M = dP/du`, the monodromy matrix; both blocks by one `jax.jacfwd` of the map, and the
+last Jacobian of a converged solve is taken at its solution). The arclength equation
+keeps the system regular at a fold, where `M - I` is singular, so the branch is followed
+round it. The step `h` grows when Newton converges in few iterations and shrinks when it
+needs many, fails, or the tangent turns by more than `max_turn`.
+
+At every point the eigenvalues of `M` are the Floquet multipliers. Three test functions
+change sign at the three codimension-one bifurcations of a forced orbit:
+
+- fold (a real multiplier through +1): the parameter component of the tangent;
+- period doubling (a real multiplier through -1): `det(M + I) = prod(mu + 1)`;
+- Neimark-Sacker (a complex pair through the unit circle): the bialternate-product
+  determinant `det(M (.) M - I) = prod_{i<j} (mu_i mu_j - 1)`, whose sign changes also
+  when two real multipliers pass `mu_i mu_j = 1` (a neutral saddle); such roots are
+  discarded by the multipliers found there.
+
+A sign change between two points is located by the Illinois false-position method on the
+arclength step from the first of them, each trial a corrected point of the branch, to
+`locate_tol` in arclength.
+"""
+
+import abc
+import math
+import typing
+from collections.abc import Callable
+from typing import Any
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+import numpy as np
+from jaxtyping import Array, ArrayLike, Complex, Float, Int
+
+from .._custom_types import Scalar
+from .._dynamics._helical_pair import HelicalPairDynamics
+from .._dynamics._train import GearTrain
+from .._dynamics._train_parameters import TrainParameter as _TrainParameter
+from .._solve._periodic import (
+    ORBIT_SOLVER,
+    ORBIT_STEPSIZE_CONTROLLER,
+    STABILITY_LABELS,
+    period_map,
+    stability_code,
+)
+from ._sweeps import _check_values, _unit, _version, model_attributes, parse_parameter
+
+
+BIFURCATION_LABELS = ("fold", "period-doubling", "neimark-sacker")
+"""`Branch.bifurcation_kind` indexes these."""
+
+
+# ----------------------------------------------------------------------------------------
+# Families: a forced system at each value of the parameter
+# ----------------------------------------------------------------------------------------
+
+
+class AbstractForcedFamily(eqx.Module):
+    """A one-parameter family of periodically forced systems: at each value `p` of the
+    parameter a diffrax vector field `(t, u, args) -> du/dt` and its forcing period.
+
+    Subclasses implement `__call__`; `state_names`, `to_si` and `outputs` have plain
+    defaults (the state's own units, no derived outputs).
+    """
+
+    @abc.abstractmethod
+    def __call__(self, parameter: Scalar) -> tuple[Callable[..., Array], Scalar]:
+        """`(vector_field, period)` at `parameter` (the period in the vector field's time
+        unit)."""
+
+    def state_names(self, n: int) -> tuple[str, ...]:
+        """Names of the `n` states."""
+        return tuple(f"u{i}" for i in range(n))
+
+    def parameter_unit(self) -> str:
+        """The parameter's unit ("" if dimensionless or unknown)."""
+        return ""
+
+    def to_si(self, parameter: Scalar, t: Array, u: Array) -> tuple[Array, Array]:
+        """Time and state of the vector field -> reported units (identity here)."""
+        del parameter
+        return t, u
+
+    def from_si(self, parameter: Scalar, u: Array) -> Array:
+        """A reported state -> the vector field's state (the inverse of `to_si`)."""
+        del parameter
+        return u
+
+    def outputs(self, parameter: Scalar, t: Array, u: Array) -> dict[str, Array]:
+        """Derived quantities at one time `t` and state `u` of the vector field (none
+        here)."""
+        del parameter, t, u
+        return {}
+
+    def output_units(self) -> dict[str, str]:
+        return {}
+
+    def model(self) -> Any:
+        """The model whose parameters go into a dataset's attributes (`None` here)."""
+        return None
+
+
+class ForcedFamily(AbstractForcedFamily):
+    """A vector field with one of its array fields as the parameter.
+
+    **Arguments:**
+
+    - `vector_field`: an `equinox.Module` diffrax vector field `(t, u, args) -> du/dt`.
+    - `where`: picks the parameter's field, `lambda f: f.drive` (static).
+    - `period`: the forcing period, a number, or a function of the vector field (static),
+      `lambda f: 2 * jnp.pi / f.drive`, when it depends on the parameter.
+    - `unit`: the parameter's unit, for datasets and figures.
+    """
+
+    vector_field: eqx.Module
+    where: Callable[[Any], Array] = eqx.field(static=True)
+    period: Any = eqx.field(static=True)
+    unit: str = eqx.field(static=True, default="")
+
+    def __call__(self, parameter: Scalar) -> tuple[Callable[..., Array], Scalar]:
+        old = self.where(self.vector_field)
+        value = jnp.broadcast_to(parameter, jnp.shape(old)).astype(jnp.result_type(old))
+        field = eqx.tree_at(self.where, self.vector_field, value)
+        period = self.period(field) if callable(self.period) else jnp.asarray(self.period)
+        return field, period
+
+    def parameter_unit(self) -> str:
+        return self.unit
+
+
+class ModelFamily(AbstractForcedFamily):
+    """A `HelicalPairDynamics` or `GearTrain` in one of its sweep parameters (the names of
+    `jaxgear.sweep`: `speed` in rpm, `backlash` in m, `mesh_damping_ratio`,
+    `error_amplitude`, pair and gear fields; a train's paths). The vector field is the
+    model's nondimensional system, the period its mesh (section) period; reported states
+    are SI and the outputs the dynamic transmission error `dte` (m) and mesh force
+    `mesh_force` (N).
+
+    **Raises:** `ValueError` for an unknown parameter (as `sweep`), or a train whose forcing
+    is not periodic at its section.
+    """
+
+    base: HelicalPairDynamics | GearTrain
+    parameter: Any = eqx.field(static=True)
+
+    def __init__(self, model: HelicalPairDynamics | GearTrain, parameter: str):
+        excitation = getattr(model, "excitation", None)
+        if excitation is not None and not excitation().periodic:
+            raise ValueError(
+                "the forcing of this train is not periodic at its section (Excitation."
+                "periodic is false): raise max_section_periods to its common period"
+            )
+        self.base = model
+        self.parameter = parse_parameter(model, parameter)
+
+    def at(self, parameter: ArrayLike) -> HelicalPairDynamics | GearTrain:
+        """The model at `parameter`."""
+        return self.parameter.set(self.base, jnp.asarray(parameter))
+
+    def __call__(self, parameter: Scalar) -> tuple[Callable[..., Array], Scalar]:
+        model = self.at(parameter)
+        system = model.nondimensional()
+        return system, system.time_scale * model.mesh_period
+
+    def state_names(self, n: int) -> tuple[str, ...]:
+        return tuple(self.base.state_names())
+
+    def parameter_unit(self) -> str:
+        return _unit(self.base, self.parameter.name)
+
+    def to_si(self, parameter: Scalar, t: Array, u: Array) -> tuple[Array, Array]:
+        system, _ = self(parameter)
+        return t / system.time_scale, system.to_si(u)
+
+    def from_si(self, parameter: Scalar, u: Array) -> Array:
+        system, _ = self(parameter)
+        return system.to_nondimensional(u)
+
+    def outputs(self, parameter: Scalar, t: Array, u: Array) -> dict[str, Array]:
+        system, _ = self(parameter)
+        delta, force = system.mesh(t, u)
+        return {"dte": delta * system.length_scale, "mesh_force": force * system.force_scale}
+
+    def output_units(self) -> dict[str, str]:
+        return {"dte": "m", "mesh_force": "N"}
+
+    def model(self) -> Any:
+        return self.base
+
+
+# ----------------------------------------------------------------------------------------
+# Options and results
+# ----------------------------------------------------------------------------------------
+
+
+class ContinuationOptions(eqx.Module):
+    """How `continue_orbits` steps along a branch. Lengths are in the scaled variables
+    `(u / state_scale, (p - start) / parameter_scale)`.
+
+    **Fields:**
+
+    - `step`, `min_step`, `max_step`: first, smallest and largest arclength step. The
+      branch ends when a step below `min_step` fails.
+    - `max_points`: the most points kept.
+    - `max_newton_steps`: Jacobian evaluations per corrector; `target_newton_steps`:
+      Newton updates at which the step is kept (fewer grow it by `growth`, more shrink
+      it).
+    - `growth`: step factor after an easy correction (its inverse after a hard one).
+    - `max_turn`: the largest angle (rad) between successive tangents; a step that
+      turns more is halved.
+    - `rtol`, `atol`: Newton stops when `max|P(u) - u| <= atol + rtol max|u|` (scaled
+      state).
+    - `locate_tol`, `max_locate_steps`: arclength accuracy and iteration limit of the
+      location of a bifurcation.
+    - `parameter_scale`: the parameter's unit length; default `stop - start`.
+    - `state_scale`: the state's unit length (a number).
+    - `stability_tolerance`: a point is stable when every multiplier has modulus below
+      `1 - stability_tolerance`.
+    - `samples`: states kept over one period of each orbit (0: none).
+
+    **Raises:** `ValueError` for steps out of order or non-positive tolerances.
+    """
+
+    step: float = 0.02
+    min_step: float = 1e-6
+    max_step: float = 0.1
+    max_points: int = 500
+    max_newton_steps: int = 8
+    target_newton_steps: int = 3
+    growth: float = 1.5
+    max_turn: float = 0.4
+    rtol: float = 1e-8
+    atol: float = 1e-9
+    locate_tol: float = 1e-9
+    max_locate_steps: int = 40
+    parameter_scale: float | None = None
+    state_scale: float = 1.0
+    stability_tolerance: float = 0.0
+    samples: int = 64
+
+    def __check_init__(self):
+        if not 0 < self.min_step <= self.step <= self.max_step:
+            raise ValueError(
+                "ContinuationOptions: need 0 < min_step <= step <= max_step, got "
+                f"{self.min_step}, {self.step}, {self.max_step}"
+            )
+        for name in ("rtol", "atol", "locate_tol", "state_scale", "max_turn"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ContinuationOptions: {name} must be > 0")
+        if self.growth <= 1:
+            raise ValueError("ContinuationOptions: growth must be > 1")
+        for name in ("max_points", "max_newton_steps", "target_newton_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ContinuationOptions: {name} must be >= 1")
+        if self.samples < 0:
+            raise ValueError("ContinuationOptions: samples must be >= 0")
+        if self.parameter_scale is not None and not self.parameter_scale > 0:
+            raise ValueError("ContinuationOptions: parameter_scale must be > 0")
+
+
+class Branch(eqx.Module):
+    """A branch of periodic orbits, as `continue_orbits` follows it.
+
+    **Fields** (`point` along the branch, `state` the system's states, `sample` over one
+    orbit period, `bifurcation` the detected points):
+
+    - `parameter`: `(point,)`, in the parameter's unit. `arclength`: `(point,)`, scaled.
+    - `state`: the orbit's state at the section, `(point, state)` (SI for a model).
+    - `multipliers`: Floquet multipliers, largest modulus first, `(point, state)`.
+    - `stability_code`: `(point,)`, indices into `jaxgear._solve._periodic.STABILITY_LABELS`.
+    - `newton_steps`, `residual`: Jacobian evaluations of the corrector and `max|P(u) -
+      u|` (vector-field units), `(point,)`.
+    - `period`: the orbit's period, `(point,)` (s for a model).
+    - `times`, `samples`: `(point, sample)` times from the section and the states there,
+      `(point, sample, state)`; `outputs`: derived quantities there (`dte`, `mesh_force`
+      for a model), each `(point, sample, ...)`.
+    - `bifurcation_kind`: `(bifurcation,)`, indices into `BIFURCATION_LABELS`;
+      `bifurcation_parameter`, `bifurcation_state`, `bifurcation_multipliers`; and
+      `bifurcation_index`, the point after which each lies.
+    - `parameter_name`, `parameter_unit`, `state_names`, `n_periods`, `status` (why the
+      branch ended: `"reached stop"`, `"returned to start"`, `"max_points"`,
+      `"step below min_step"`).
+    """
+
+    parameter: Float[Array, " point"]
+    arclength: Float[Array, " point"]
+    state: Float[Array, "point state"]
+    multipliers: Complex[Array, "point state"]
+    stability_code: Int[Array, " point"]
+    newton_steps: Int[Array, " point"]
+    residual: Float[Array, " point"]
+    period: Float[Array, " point"]
+    times: Float[Array, "point sample"]
+    samples: Float[Array, "point sample state"]
+    outputs: dict[str, Array]
+    bifurcation_kind: Int[Array, " bifurcation"]
+    bifurcation_parameter: Float[Array, " bifurcation"]
+    bifurcation_state: Float[Array, "bifurcation state"]
+    bifurcation_multipliers: Complex[Array, "bifurcation state"]
+    bifurcation_index: Int[Array, " bifurcation"]
+    model: Any
+    parameter_name: str = eqx.field(static=True)
+    parameter_unit: str = eqx.field(static=True)
+    state_names: tuple[str, ...] = eqx.field(static=True)
+    output_units: tuple[tuple[str, str], ...] = eqx.field(static=True)
+    n_periods: int = eqx.field(static=True)
+    status: str = eqx.field(static=True)
+
+    @property
+    def stable(self) -> Array:
+        """`(point,)` booleans: every multiplier inside the unit circle."""
+        return self.stability_code == 0
+
+    @property
+    def spectral_radius(self) -> Array:
+        """`(point,)`: the largest modulus of the multipliers."""
+        return jnp.abs(self.multipliers[:, 0])
+
+    def bifurcations(self) -> list[tuple[str, float, np.ndarray]]:
+        """`(label, parameter, multipliers)` of each detected point, in branch order."""
+        return [
+            (BIFURCATION_LABELS[int(k)], float(p), np.asarray(mu))
+            for k, p, mu in zip(
+                self.bifurcation_kind,
+                self.bifurcation_parameter,
+                self.bifurcation_multipliers,
+                strict=True,
+            )
+        ]
+
+    def to_dataset(self):
+        """The branch as an `xarray.Dataset`: variables over `point` (and `state`,
+        `sample`), the bifurcation points over `bifurcation`, multipliers as real and
+        imaginary parts, and the model's parameters and the jaxgear version as
+        attributes. Write it with `jaxgear.save_sweep` (netCDF)."""
+        import xarray as xr
+
+        units = dict(self.output_units)
+        state_units = _state_units(self.state_names, self.model is not None)
+        coords = {
+            "point": ("point", np.arange(self.parameter.shape[0])),
+            "state": ("state", np.asarray(self.state_names)),
+            "sample": ("sample", np.arange(self.times.shape[1])),
+            "bifurcation": ("bifurcation", np.arange(self.bifurcation_kind.shape[0])),
+        }
+        p_attrs = {"units": self.parameter_unit, "long_name": self.parameter_name}
+        variables = {
+            "parameter": ("point", np.asarray(self.parameter), p_attrs),
+            "arclength": ("point", np.asarray(self.arclength)),
+            "state_at_section": (("point", "state"), np.asarray(self.state), state_units),
+            "multipliers_real": (("point", "state"), np.asarray(self.multipliers.real)),
+            "multipliers_imag": (("point", "state"), np.asarray(self.multipliers.imag)),
+            "spectral_radius": ("point", np.asarray(self.spectral_radius)),
+            "stable": ("point", np.asarray(self.stable).astype(np.int8)),
+            "stability": (
+                "point",
+                np.asarray(self.stability_code).astype(np.int8),
+                {
+                    "flag_values": np.arange(len(STABILITY_LABELS), dtype=np.int8),
+                    "flag_meanings": " ".join(s.replace("-", "_") for s in STABILITY_LABELS),
+                },
+            ),
+            "newton_steps": ("point", np.asarray(self.newton_steps)),
+            "residual": ("point", np.asarray(self.residual)),
+            "period": ("point", np.asarray(self.period)),
+            "time": (("point", "sample"), np.asarray(self.times)),
+            "orbit": (("point", "sample", "state"), np.asarray(self.samples), state_units),
+            "bifurcation_kind": (
+                "bifurcation",
+                np.asarray(self.bifurcation_kind).astype(np.int8),
+                {
+                    "flag_values": np.arange(len(BIFURCATION_LABELS), dtype=np.int8),
+                    "flag_meanings": " ".join(s.replace("-", "_") for s in BIFURCATION_LABELS),
+                },
+            ),
+            "bifurcation_parameter": (
+                "bifurcation",
+                np.asarray(self.bifurcation_parameter),
+                p_attrs,
+            ),
+            "bifurcation_state": (
+                ("bifurcation", "state"),
+                np.asarray(self.bifurcation_state),
+                state_units,
+            ),
+            "bifurcation_multipliers_real": (
+                ("bifurcation", "state"),
+                np.asarray(self.bifurcation_multipliers.real),
+            ),
+            "bifurcation_multipliers_imag": (
+                ("bifurcation", "state"),
+                np.asarray(self.bifurcation_multipliers.imag),
+            ),
+            "bifurcation_index": ("bifurcation", np.asarray(self.bifurcation_index)),
+        }
+        for name, value in self.outputs.items():
+            value = np.asarray(value)
+            dims = ("point", "sample") + (("mesh",) if value.ndim == 3 else ())
+            variables[f"orbit_{name}"] = (dims, value, {"units": units.get(name, "")})
+        attrs = {
+            "title": "jaxgear continuation",
+            "jaxgear_version": _version(),
+            "parameter": self.parameter_name,
+            "n_periods": self.n_periods,
+            "status": self.status,
+        }
+        if self.model is not None:
+            attrs.update(model_attributes(self.model))
+        return xr.Dataset(variables, coords=coords, attrs=attrs)
+
+
+def _state_units(names: tuple[str, ...], si: bool) -> dict[str, str]:
+    del names
+    return {"units": "m (displacements), m/s (velocities)"} if si else {}
+
+
+# ----------------------------------------------------------------------------------------
+# The corrector (compiled) and the analysis of a point (host)
+# ----------------------------------------------------------------------------------------
+
+
+class _Numerics(eqx.Module):
+    """What the compiled corrector needs besides the point: the section, the scales and
+    the solver (static)."""
+
+    t0: Scalar
+    start: Scalar
+    scale: Scalar
+    sigma: Scalar
+    n_periods: int = eqx.field(static=True)
+    solver: diffrax.AbstractSolver = eqx.field(static=True)
+    controller: diffrax.AbstractStepSizeController = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    max_newton_steps: int = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+
+
+def _mapped(family, numerics: _Numerics, x: Array) -> Array:
+    """The scaled stroboscopic map `P(sigma z; p(s)) / sigma` at `x = (z, s)`."""
+    n = x.shape[0] - 1
+    vector_field, period = family(numerics.start + numerics.scale * x[n])
+    u = period_map(
+        vector_field,
+        x[:n] * numerics.sigma,
+        t0=numerics.t0,
+        period=numerics.n_periods * period,
+        solver=numerics.solver,
+        stepsize_controller=numerics.controller,
+        max_steps=numerics.max_steps,
+    )
+    return u / numerics.sigma
+
+
+@eqx.filter_jit
+def _correct(family, numerics: _Numerics, predicted: Array, tangent: Array):
+    """Newton on the bordered system from `predicted` with the arclength equation
+    `tangent . (x - predicted) = 0`. Returns `(x, jacobian (n, n + 1) at x, residual,
+    evaluations, converged)`."""
+    n = predicted.shape[0] - 1
+    eye = jnp.eye(n, n + 1, dtype=predicted.dtype)
+
+    def evaluate(x):
+        value = _mapped(family, numerics, x)
+        return value, value
+
+    def body(carry):
+        x, _, _, k, _, _ = carry
+        jacobian, value = jax.jacfwd(evaluate, has_aux=True)(x)
+        g = value - x[:n]
+        residual = jnp.max(jnp.abs(g))
+        finite = jnp.all(jnp.isfinite(jacobian)) & jnp.all(jnp.isfinite(g))
+        converged = finite & (residual <= numerics.atol + numerics.rtol * jnp.max(jnp.abs(x[:n])))
+        matrix = jnp.concatenate([jacobian - eye, tangent[None]], 0)
+        rhs = jnp.concatenate([g, jnp.dot(tangent, x - predicted)[None]])
+        operator = lx.MatrixLinearOperator(jnp.where(finite, matrix, jnp.eye(n + 1)))
+        dx = lx.linear_solve(operator, -jnp.where(finite, rhs, 0), lx.LU(), throw=False).value
+        x_new = jnp.where(converged | ~finite, x, x + dx)
+        return x_new, jacobian, residual, k + 1, converged, ~finite
+
+    def cond(carry):
+        _, _, _, k, converged, failed = carry
+        return (~converged) & (~failed) & (k < numerics.max_newton_steps)
+
+    zero = jnp.zeros((), predicted.dtype)
+    init = (predicted, jnp.zeros((n, n + 1), predicted.dtype), zero, 0, False, False)
+    x, jacobian, residual, k, converged, _ = jax.lax.while_loop(cond, body, init)
+    return x, jacobian, residual * numerics.sigma, k, converged
+
+
+def _sorted_multipliers(monodromy: np.ndarray) -> np.ndarray:
+    mu = np.linalg.eigvals(monodromy)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+def _tests(mu: np.ndarray, tangent: np.ndarray) -> np.ndarray:
+    """Fold, period-doubling and Neimark-Sacker test functions at a point."""
+    i, j = np.triu_indices(mu.shape[0], 1)
+    ns = np.prod(mu[i] * mu[j] - 1).real if i.size else 1.0
+    return np.asarray([tangent[-1], np.prod(mu + 1).real, ns])
+
+
+class _Point(typing.NamedTuple):
+    x: np.ndarray
+    tangent: np.ndarray
+    multipliers: np.ndarray
+    tests: np.ndarray
+    residual: float
+    steps: int
+
+
+def _point(family, numerics, predicted, tangent, orient=None) -> _Point | None:
+    """Correct `predicted` with the border `tangent` and analyse it: the new tangent
+    (oriented along `orient`, default `tangent`), multipliers and test functions; `None`
+    if Newton fails."""
+    x, jacobian, residual, k, converged = _correct(
+        family, numerics, jnp.asarray(predicted), jnp.asarray(tangent)
+    )
+    if not bool(converged):
+        return None
+    return _analyse(x, jacobian, residual, k, tangent if orient is None else orient)
+
+
+def _analyse(x, jacobian, residual, k, orient) -> _Point | None:
+    x, jacobian = np.asarray(x), np.asarray(jacobian)
+    n = x.shape[0] - 1
+    matrix = np.concatenate([jacobian - np.eye(n, n + 1), orient[None]], 0)
+    rhs = np.zeros(n + 1)
+    rhs[-1] = 1.0
+    try:
+        new = np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    new = new / np.linalg.norm(new)
+    mu = _sorted_multipliers(jacobian[:, :n])
+    return _Point(x, new, mu, _tests(mu, new), float(residual), int(k))
+
+
+@eqx.filter_jit
+def _correct_many(family, numerics: _Numerics, starts, predicted, tangent):
+    """`_correct` at fixed parameters `starts (m,)` from `predicted (m, n + 1)`, side by
+    side (`vmap`)."""
+
+    def one(start, x):
+        return _correct(family, eqx.tree_at(lambda m: m.start, numerics, start), x, tangent)
+
+    return jax.vmap(one)(starts, predicted)
+
+
+def _confirmed(kind: int, mu: np.ndarray) -> bool:
+    """Whether the multipliers at a located root show the bifurcation: a multiplier near
+    +1 for a fold (not a bound of the range), near -1 for a period doubling, a complex
+    pair on the circle for Neimark-Sacker (not a neutral saddle)."""
+    if kind == 0:
+        return bool(np.min(np.abs(mu - 1)) < 1e-3)
+    if kind == 1:
+        return bool(np.min(np.abs(mu + 1)) < 1e-3)
+    pair = np.abs(mu.imag) > 1e-6
+    return bool(np.any(pair & (np.abs(np.abs(mu) - 1) < 1e-3)))
+
+
+def _locate(family, numerics, a: _Point, b: _Point, kind: int, options) -> _Point | None:
+    """The root of test function `kind` between `a` and `b` on the branch, by the
+    Illinois false-position method on the arclength step from `a`."""
+    lo, hi = 0.0, float(np.dot(a.tangent, b.x - a.x))
+    f_lo, f_hi = a.tests[kind], b.tests[kind]
+    best, side = None, 0
+    for _ in range(options.max_locate_steps):
+        h = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not min(lo, hi) < h < max(lo, hi):
+            h = 0.5 * (lo + hi)
+        trial = _point(family, numerics, a.x + h * a.tangent, a.tangent)
+        if trial is None:
+            return best
+        best = trial
+        f = trial.tests[kind]
+        if np.sign(f) == np.sign(f_lo):
+            lo, f_lo = h, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            hi, f_hi = h, f
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+        if abs(hi - lo) < options.locate_tol or f == 0:
+            break
+    return best
+
+
+# ----------------------------------------------------------------------------------------
+# The driver
+# ----------------------------------------------------------------------------------------
+
+
+def continue_orbits(
+    family: AbstractForcedFamily,
+    start: float,
+    stop: float,
+    guess: Float[Array, " state"],
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    n_periods: int = 1,
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+    parameter_name: str = "parameter",
+) -> Branch:
+    """Follow the period-`n_periods` orbits of `family` from parameter `start` toward
+    `stop` by pseudo-arclength continuation, through folds, with the Floquet multipliers
+    of every point and the folds, period doublings and Neimark-Sacker points located.
+
+    **Arguments:**
+
+    - `family`: an `AbstractForcedFamily` (`ForcedFamily`, `ModelFamily`).
+    - `start`, `stop`: the parameter range (its unit). The branch ends where it leaves
+      the range (the last point is put on the bound), or after `options.max_points`.
+    - `guess`: a state near the orbit at `start`, at the section time `t0`, in the
+      vector field's units, shape `(n,)` (typically the state after a transient).
+    - `options`: a `ContinuationOptions`.
+    - `n_periods`: `n` of a period-`n` orbit (static); `t0`: the section time.
+    - `solver`, `stepsize_controller`, `max_steps`: of the period map (defaults those of
+      `periodic_orbit`).
+    - `parameter_name`: for the dataset.
+
+    **Returns:** a `Branch`.
+
+    **Raises:** `ValueError` for `start == stop`, a `guess` that is not a vector, or
+    `n_periods < 1`; `RuntimeError` if no orbit is found at `start` from `guess`.
+    """
+    if n_periods < 1:
+        raise ValueError(f"n_periods must be >= 1, got {n_periods}")
+    guess = jnp.asarray(guess)
+    if guess.ndim != 1:
+        raise ValueError(f"guess must be a state vector, shape (n,), got {guess.shape}")
+    if not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
+        raise ValueError(f"start and stop must be finite and differ, got {start}, {stop}")
+    dtype = guess.dtype
+    scale = options.parameter_scale or abs(stop - start)
+    scale = math.copysign(scale, stop - start)
+    end = (stop - start) / scale
+    numerics = _Numerics(
+        t0=jnp.asarray(t0, dtype),
+        start=jnp.asarray(start, dtype),
+        scale=jnp.asarray(scale, dtype),
+        sigma=jnp.asarray(options.state_scale, dtype),
+        n_periods=n_periods,
+        solver=solver,
+        controller=stepsize_controller,
+        max_steps=max_steps,
+        max_newton_steps=options.max_newton_steps,
+        rtol=options.rtol,
+        atol=options.atol,
+    )
+    n = guess.shape[0]
+    e_s = np.zeros(n + 1)
+    e_s[n] = 1.0
+    first = _point(family, numerics, np.append(np.asarray(guess) / options.state_scale, 0.0), e_s)
+    if first is None:
+        raise RuntimeError(
+            f"no periodic orbit found at {parameter_name} = {start:g} from the guess "
+            "(Newton did not converge): start from a settled state"
+        )
+    points, arclength, found, status = _follow(family, numerics, first, options, end)
+    return _assemble(family, numerics, points, arclength, found, options, parameter_name, status)
+
+
+def _follow(family, numerics, first: _Point, options, end: float):
+    """Step along the branch from `first` until it leaves `s in [0, end]`: the points,
+    their arclength, the located bifurcations and why it ended."""
+    n = first.x.shape[0] - 1
+    e_s = np.zeros(n + 1)
+    e_s[n] = 1.0
+    points, found = [first], []
+    arclength = [0.0]
+    h = options.step
+    status = "max_points"
+    cos_turn = math.cos(options.max_turn)
+    while len(points) < options.max_points:
+        a = points[-1]
+        b = _point(family, numerics, a.x + h * a.tangent, a.tangent)
+        if b is None or np.dot(b.tangent, a.tangent) < cos_turn:
+            if h <= options.min_step:
+                status = "step below min_step"
+                break
+            h = max(0.5 * h, options.min_step)
+            continue
+        ended = None
+        if not 0 <= b.x[n] <= end:
+            bound = end if b.x[n] > end else 0.0
+            fraction = (bound - a.x[n]) / (b.x[n] - a.x[n])
+            on_bound = _point(family, numerics, a.x + fraction * (b.x - a.x), e_s, a.tangent)
+            if on_bound is not None:
+                b = on_bound
+            ended = "reached stop" if bound == end else "returned to start"
+        for kind in range(3):
+            if np.sign(a.tests[kind]) != np.sign(b.tests[kind]):
+                located = _locate(family, numerics, a, b, kind, options)
+                if located is not None and _confirmed(kind, located.multipliers):
+                    found.append((kind, len(points) - 1, located))
+        arclength.append(arclength[-1] + float(np.linalg.norm(b.x - a.x)))
+        points.append(b)
+        if ended is not None:
+            status = ended
+            break
+        updates = b.steps - 1
+        if updates < options.target_newton_steps:
+            h = min(h * options.growth, options.max_step)
+        elif updates > options.target_newton_steps:
+            h = max(h / options.growth, options.min_step)
+    return points, arclength, found, status
+
+
+def switch_period_doubling(
+    family: AbstractForcedFamily,
+    branch: Branch,
+    index: int,
+    stop: float,
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+) -> Branch:
+    """Follow the period-doubled branch born at the period doubling `index` of `branch`
+    toward `stop`: the orbits of period `2 n_periods`.
+
+    At the flip the map over `2 n` periods has a pitchfork: its new branch leaves the old
+    one along the eigenvector `v` of the multiplier -1, with no change of parameter. The
+    first point is predicted at `u* + step v` and corrected with the border `(v, 0)` (so
+    Newton cannot fall back onto the period-`n` orbit), then the branch is followed as by
+    `continue_orbits`, its bifurcations located (a period doubling on it is the next of
+    the cascade: switch again).
+
+    **Arguments:** `family`, and `branch` from `continue_orbits` or `continue_response`
+    (with `ModelFamily(model, name)`); `index` into its bifurcations; `stop`, the end of the
+    parameter range, on the side where the new branch exists (a supercritical flip: where
+    the old orbit is unstable); `options`, `t0` and the solver as for `continue_orbits`.
+
+    **Returns:** the `Branch` of period-`2 n` orbits, from the period doubling.
+
+    **Raises:** `ValueError` if bifurcation `index` is not a period doubling or `stop` is the
+    flip's parameter; `RuntimeError` if no period-doubled orbit is found next to it.
+    """
+    if BIFURCATION_LABELS[int(branch.bifurcation_kind[index])] != "period-doubling":
+        raise ValueError(f"bifurcation {index} of the branch is not a period doubling")
+    start = float(branch.bifurcation_parameter[index])
+    if stop == start or not math.isfinite(stop):
+        raise ValueError(f"stop must be finite and differ from the flip at {start:g}")
+    dtype = branch.state.dtype
+    u = np.asarray(
+        _from_si_many(
+            family,
+            jnp.asarray([start], dtype),
+            jnp.asarray(branch.bifurcation_state[index])[None],
+        )[0]
+    )
+    scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
+
+    def numerics_for(n_periods):
+        return _Numerics(
+            t0=jnp.asarray(t0, dtype),
+            start=jnp.asarray(start, dtype),
+            scale=jnp.asarray(scale, dtype),
+            sigma=jnp.asarray(options.state_scale, dtype),
+            n_periods=n_periods,
+            solver=solver,
+            controller=stepsize_controller,
+            max_steps=max_steps,
+            max_newton_steps=options.max_newton_steps,
+            rtol=options.rtol,
+            atol=options.atol,
+        )
+
+    n = u.shape[0]
+    e_s = np.zeros(n + 1)
+    e_s[n] = 1.0
+    x_flip = np.append(u / options.state_scale, 0.0)
+    # The flip's eigenvector, from the monodromy of the old orbit there.
+    _, jacobian, _, _, _ = _correct(
+        family, numerics_for(branch.n_periods), jnp.asarray(x_flip), jnp.asarray(e_s)
+    )
+    mu, vectors = np.linalg.eig(np.asarray(jacobian)[:, :n])
+    v = np.real(vectors[:, np.argmin(np.abs(mu + 1))])
+    border = np.append(v / np.linalg.norm(v), 0.0)
+    doubled = numerics_for(2 * branch.n_periods)
+    first = None
+    for h in options.step * 0.5 ** np.arange(6):
+        first = _point(family, doubled, x_flip + h * border, border, border)
+        if first is not None and np.linalg.norm(first.x[:n] - x_flip[:n]) > 0.5 * h:
+            break
+        first = None
+    if first is None:
+        raise RuntimeError(f"no period-doubled orbit found next to the flip at {start:g}")
+    if first.tangent[n] < 0:  # head toward stop
+        first = first._replace(tangent=-first.tangent)
+    points, arclength, found, status = _follow(family, doubled, first, options, 1.0)
+    name = branch.parameter_name
+    return _assemble(family, doubled, points, arclength, found, options, name, status)
+
+
+def parameter_value(model: HelicalPairDynamics | GearTrain, name: str) -> float:
+    """The value of sweep parameter `name` on `model` (its unit)."""
+    parsed = parse_parameter(model, name)
+    if isinstance(parsed, _TrainParameter):
+        value = parsed._where(model)(model)
+    else:
+        owner = {"model": model, "pair": getattr(model, "pair", None)}.get(parsed.owner)
+        owner = owner if owner is not None else getattr(model.pair, parsed.owner)
+        value = getattr(owner, parsed.field)
+    return float(np.asarray(value).reshape(-1)[parsed.index or 0])
+
+
+class ModelParameter(eqx.Module):
+    """`second` of `continue_fold` and `continue_period_doubling` for a `ModelFamily`: sets
+    the model's sweep parameter `name` (`backlash`, `mesh_damping_ratio`, ...; the names of
+    `jaxgear.sweep`)."""
+
+    name: str = eqx.field(static=True)
+
+    def __call__(self, family: ModelFamily, value: Array) -> ModelFamily:
+        parameter = parse_parameter(family.base, self.name)
+        return eqx.tree_at(lambda f: f.base, family, parameter.set(family.base, value))
+
+
+class BifurcationCurve(eqx.Module):
+    """A curve of folds or of period doublings in two parameters, as `continue_fold` and
+    `continue_period_doubling` follow it.
+
+    **Fields:** `parameter` and `parameter2` `(point,)`, the first (continued) and the
+    second parameter of each point; `state` `(point, state)` (the branch's units);
+    `multipliers` `(point, state)`, one of which is +1 (fold) or -1 (period doubling) at
+    each point; `status`, why it ended (`"reached stop"`, `"returned to start"`,
+    `"max_points"`, `"step below min_step"`); `kind`, `"fold"` or `"period-doubling"`.
+    """
+
+    parameter: Float[Array, " point"]
+    parameter2: Float[Array, " point"]
+    state: Float[Array, "point state"]
+    multipliers: Complex[Array, "point state"]
+    status: str = eqx.field(static=True)
+    kind: str = eqx.field(static=True, default="fold")
+
+
+FoldCurve = BifurcationCurve
+"""The name of `BifurcationCurve` from before period doublings could be followed."""
+
+
+@eqx.filter_jit
+def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, critical):
+    """The minimally augmented system of a fold (`critical = 1.0`) or a period doubling
+    (`-1.0`, static) at `x = (z, s, s2)`: `(P - z, g)` with `g` the last entry of the
+    solution of `[[M - critical I, b], [c^T, 0]] (w, g) = (0, 1)` (zero exactly where
+    `critical` is a multiplier), its Jacobian `(n + 1, n + 2)` (the derivative of `g` by
+    `-psi^T d(M w)`, a second derivative of the map in forward mode) and the monodromy."""
+    n = x.shape[0] - 2
+
+    def mapped(x):
+        at = second(family, start2 + scale2 * x[n + 1])
+        return _mapped(at, numerics, x[: n + 1])
+
+    def both(x):
+        value = mapped(x)
+        return value, value
+
+    jacobian, value = jax.jacfwd(both, has_aux=True)(x)
+    a = jacobian[:, :n] - critical * jnp.eye(n, dtype=x.dtype)
+    matrix = jnp.block([[a, b[:, None]], [c[None], jnp.zeros((1, 1), x.dtype)]])
+    e = jnp.zeros(n + 1, x.dtype).at[n].set(1.0)
+    wg = jnp.linalg.solve(matrix, e)
+    psi = jnp.linalg.solve(matrix.T, e)
+    w = jax.lax.stop_gradient(jnp.concatenate([wg[:n], jnp.zeros(2, x.dtype)]))
+    second_derivative = jax.jacfwd(lambda y: jax.jvp(mapped, (y,), (w,))[1])(x)
+    dg = -psi[:n] @ second_derivative
+    residual = jnp.concatenate([value - x[:n], wg[n:]])
+    full = jnp.concatenate([jacobian - jnp.eye(n, n + 2, dtype=x.dtype), dg[None]], 0)
+    return residual, full, jacobian[:, :n]
+
+
+def continue_fold(
+    family: AbstractForcedFamily,
+    second: Callable[[AbstractForcedFamily, Array], AbstractForcedFamily],
+    branch: Branch,
+    index: int,
+    start2: float,
+    stop2: float,
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+) -> BifurcationCurve:
+    """Follow the fold `index` of `branch` in a second parameter: the curve of folds in the
+    (parameter, parameter2) plane, by pseudo-arclength continuation of the minimally
+    augmented system `P(u; p, p2) - u = 0`, `g(u, p, p2) = 0` (`g` of the bordered
+    matrix `[[M - I, b], [c^T, 0]]`, bordered by the left and right null vectors of
+    `M - I` at the first fold). The curve goes through cusps (where two folds meet) as
+    regular points.
+
+    **Arguments:** `family` and `branch` as from `continue_orbits`; `second(family,
+    value)`, the family with the second parameter set to `value` (static; for a model,
+    `ModelParameter(name)`); `start2`, the second parameter's value of `branch`, and
+    `stop2`; `options` (steps in the scaled variables, Newton tolerances), `t0` and the
+    solver as for `continue_orbits`.
+
+    **Returns:** a `BifurcationCurve` of kind `"fold"`.
+
+    **Raises:** `ValueError` if bifurcation `index` is not a fold or `start2 == stop2`;
+    `RuntimeError` if Newton fails at the first point.
+    """
+    return _continue_curve(
+        "fold",
+        family,
+        second,
+        branch,
+        index,
+        start2,
+        stop2,
+        options=options,
+        t0=t0,
+        solver=solver,
+        stepsize_controller=stepsize_controller,
+        max_steps=max_steps,
+    )
+
+
+def continue_period_doubling(
+    family: AbstractForcedFamily,
+    second: Callable[[AbstractForcedFamily, Array], AbstractForcedFamily],
+    branch: Branch,
+    index: int,
+    start2: float,
+    stop2: float,
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+) -> BifurcationCurve:
+    """Follow the period doubling `index` of `branch` in a second parameter: the curve of
+    flips (a Floquet multiplier at -1) in the (parameter, parameter2) plane, as
+    `continue_fold` follows a fold, with `M + I` in place of `M - I` in the bordered
+    matrix `[[M + I, b], [c^T, 0]]` (bordered by the left and right null vectors of
+    `M + I` at the first flip).
+
+    **Arguments:** as for `continue_fold`.
+
+    **Returns:** a `BifurcationCurve` of kind `"period-doubling"`.
+
+    **Raises:** `ValueError` if bifurcation `index` is not a period doubling or `start2 ==
+    stop2`; `RuntimeError` if Newton fails at the first point.
+    """
+    return _continue_curve(
+        "period-doubling",
+        family,
+        second,
+        branch,
+        index,
+        start2,
+        stop2,
+        options=options,
+        t0=t0,
+        solver=solver,
+        stepsize_controller=stepsize_controller,
+        max_steps=max_steps,
+    )
+
+
+def _continue_curve(
+    kind,
+    family,
+    second,
+    branch,
+    index,
+    start2,
+    stop2,
+    *,
+    options,
+    t0,
+    solver,
+    stepsize_controller,
+    max_steps,
+) -> BifurcationCurve:
+    """`continue_fold` (`kind` "fold") and `continue_period_doubling` ("period-doubling")."""
+    if BIFURCATION_LABELS[int(branch.bifurcation_kind[index])] != kind:
+        raise ValueError(f"bifurcation {index} of the branch is not a {kind.replace('-', ' ')}")
+    if start2 == stop2 or not (math.isfinite(start2) and math.isfinite(stop2)):
+        raise ValueError(f"start2 and stop2 must be finite and differ, got {start2}, {stop2}")
+    critical = 1.0 if kind == "fold" else -1.0
+    dtype = branch.state.dtype
+    p1 = float(branch.bifurcation_parameter[index])
+    p_range = np.asarray(branch.parameter)
+    scale1 = options.parameter_scale or float(np.ptp(p_range)) or 1.0
+    scale2 = stop2 - start2
+    u = np.asarray(
+        _from_si_many(
+            family, jnp.asarray([p1], dtype), jnp.asarray(branch.bifurcation_state[index])[None]
+        )[0]
+    )
+    numerics = _Numerics(
+        t0=jnp.asarray(t0, dtype),
+        start=jnp.asarray(p1, dtype),
+        scale=jnp.asarray(scale1, dtype),
+        sigma=jnp.asarray(options.state_scale, dtype),
+        n_periods=branch.n_periods,
+        solver=solver,
+        controller=stepsize_controller,
+        max_steps=max_steps,
+        max_newton_steps=options.max_newton_steps,
+        rtol=options.rtol,
+        atol=options.atol,
+    )
+    n = u.shape[0]
+    args = (family, second, numerics, jnp.asarray(start2, dtype), jnp.asarray(scale2, dtype))
+    x = np.concatenate([u / options.state_scale, [0.0, 0.0]])
+    # Borders: the right and left null vectors of M - critical I at the first point.
+    guess = jnp.asarray(np.ones(n) / math.sqrt(n))
+    _, _, monodromy = _curve_system(*args, jnp.asarray(x), guess, guess, critical)
+    left, _, right = np.linalg.svd(np.asarray(monodromy) - critical * np.eye(n))
+    b, c = jnp.asarray(left[:, -1]), jnp.asarray(right[-1])
+
+    def solve(predicted, tangent):
+        """Newton on (the augmented system, tangent . (x - predicted) = 0)."""
+        y = predicted
+        for k in range(options.max_newton_steps):
+            residual, jacobian, monodromy = (
+                np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, critical)
+            )
+            if not np.all(np.isfinite(jacobian)):
+                return None
+            size = np.max(np.abs(residual[:n]))
+            if k and size <= options.atol + options.rtol * np.max(np.abs(y[:n])):
+                if abs(residual[n]) < 1e-8:
+                    return y, jacobian, monodromy
+            matrix = np.concatenate([jacobian, tangent[None]], 0)
+            rhs = np.concatenate([residual, [np.dot(tangent, y - predicted)]])
+            y = y - np.linalg.solve(matrix, rhs)
+        return None
+
+    def tangent_at(jacobian, orient):
+        matrix = np.concatenate([jacobian, orient[None]], 0)
+        t = np.linalg.solve(matrix, np.eye(n + 2)[-1])
+        return t / np.linalg.norm(t)
+
+    e2 = np.eye(n + 2)[-1]
+    found = solve(x, e2)
+    if found is None:
+        raise RuntimeError(f"Newton did not converge on the {kind} at {p1:g}")
+    x, jacobian, monodromy = found
+    tangent = tangent_at(jacobian, e2)
+    points = [(x, _sorted_multipliers(monodromy))]
+    h, status = options.step, "max_points"
+    cos_turn = math.cos(options.max_turn)
+    while len(points) < options.max_points:
+        found = solve(x + h * tangent, tangent)
+        new = None if found is None else tangent_at(found[1], tangent)
+        if new is None or np.dot(new, tangent) < cos_turn:
+            if h <= options.min_step:
+                status = "step below min_step"
+                break
+            h = max(0.5 * h, options.min_step)
+            continue
+        if not 0 <= found[0][n + 1] <= 1:  # onto the bound of the second parameter
+            bound = 1.0 if found[0][n + 1] > 1 else 0.0
+            fraction = (bound - x[n + 1]) / (found[0][n + 1] - x[n + 1])
+            on_bound = solve(x + fraction * (found[0] - x), e2)
+            found = on_bound if on_bound is not None else found
+            status = "reached stop" if bound == 1 else "returned to start"
+        x, jacobian, monodromy = found
+        tangent = new
+        points.append((x, _sorted_multipliers(monodromy)))
+        if status != "max_points":
+            break
+        h = min(h * options.growth, options.max_step)
+    xs = np.stack([q for q, _ in points])
+    parameter, parameter2 = p1 + scale1 * xs[:, n], start2 + scale2 * xs[:, n + 1]
+    states = [
+        _si_state(second(family, jnp.asarray(q2, dtype)), numerics.t0, q1, z)
+        for q1, q2, z in zip(parameter, parameter2, xs[:, :n] * options.state_scale, strict=True)
+    ]
+    return BifurcationCurve(
+        parameter=jnp.asarray(parameter),
+        parameter2=jnp.asarray(parameter2),
+        state=jnp.stack(states),
+        multipliers=jnp.asarray(np.stack([m for _, m in points])),
+        status=status,
+        kind=kind,
+    )
+
+
+def _assemble(family, numerics, points, arclength, found, options, parameter_name, status):
+    n = points[0].x.shape[0] - 1
+    x = np.stack([p.x for p in points])
+    parameter = float(numerics.start) + float(numerics.scale) * x[:, n]
+    states = x[:, :n] * options.state_scale
+    mu = np.stack([p.multipliers for p in points])
+    times, samples, outputs, periods = _orbit_samples(
+        family, numerics, jnp.asarray(parameter), jnp.asarray(states), options.samples
+    )
+    si_states = _to_si(family, numerics, parameter, states)
+    kinds = np.asarray([k for k, _, _ in found], dtype=np.int64)
+    index = np.asarray([i for _, i, _ in found], dtype=np.int64)
+    b_x = np.stack([p.x for _, _, p in found]) if found else np.zeros((0, n + 1))
+    b_parameter = float(numerics.start) + float(numerics.scale) * b_x[:, n]
+    b_state = _to_si(family, numerics, b_parameter, b_x[:, :n] * options.state_scale)
+    b_mu = np.stack([p.multipliers for _, _, p in found]) if found else np.zeros((0, n), complex)
+    return Branch(
+        parameter=jnp.asarray(parameter),
+        arclength=jnp.asarray(arclength),
+        state=jnp.asarray(si_states),
+        multipliers=jnp.asarray(mu),
+        stability_code=stability_code(jnp.asarray(mu), options.stability_tolerance),
+        newton_steps=jnp.asarray([p.steps for p in points]),
+        residual=jnp.asarray([p.residual for p in points]),
+        period=periods,
+        times=times,
+        samples=samples,
+        outputs=outputs,
+        bifurcation_kind=jnp.asarray(kinds),
+        bifurcation_parameter=jnp.asarray(b_parameter),
+        bifurcation_state=jnp.asarray(b_state),
+        bifurcation_multipliers=jnp.asarray(b_mu),
+        bifurcation_index=jnp.asarray(index),
+        model=family.model(),
+        parameter_name=parameter_name,
+        parameter_unit=family.parameter_unit(),
+        state_names=family.state_names(n),
+        output_units=tuple(family.output_units().items()),
+        n_periods=numerics.n_periods,
+        status=status,
+    )
+
+
+def _to_si(family, numerics, parameter, states) -> np.ndarray:
+    if states.shape[0] == 0:
+        return states
+    return np.asarray(_si_states(family, numerics, jnp.asarray(parameter), jnp.asarray(states)))
+
+
+@eqx.filter_jit
+def _si_state(family, t0, parameter, state):
+    return family.to_si(jnp.asarray(parameter), t0, jnp.asarray(state))[1]
+
+
+@eqx.filter_jit
+def _si_states(family, numerics, parameter, states):
+    return jax.vmap(lambda p, u: family.to_si(p, numerics.t0, u)[1])(parameter, states)
+
+
+def _orbit_samples(family, numerics, parameter, states, samples):
+    """Times, SI states and outputs over one period of every orbit, and the periods, in
+    batches of a fixed size (one compilation)."""
+    count = parameter.shape[0]
+    if samples == 0:
+        _, period = jax.vmap(lambda p: family(p))(parameter)
+        si_period = jax.vmap(lambda p, t, u: family.to_si(p, t, u)[0])(
+            parameter, numerics.n_periods * period, states
+        )
+        empty = jnp.zeros((count, 0), parameter.dtype)
+        return empty, jnp.zeros((count, 0, states.shape[1]), states.dtype), {}, si_period
+    batch = 32
+    padded = -(-count // batch) * batch
+    p = jnp.concatenate([parameter, jnp.full(padded - count, parameter[-1])])
+    u = jnp.concatenate([states, jnp.broadcast_to(states[-1], (padded - count, states.shape[1]))])
+    pieces = [
+        _sample_batch(family, numerics, p[i : i + batch], u[i : i + batch], samples)
+        for i in range(0, padded, batch)
+    ]
+    joined = jax.tree_util.tree_map(lambda *a: jnp.concatenate(a)[:count], *pieces)
+    return joined
+
+
+@eqx.filter_jit
+def _sample_batch(family, numerics, parameter, states, samples: int):
+    def one(p, u):
+        vector_field, period = family(p)
+        period = numerics.n_periods * period
+        ts = numerics.t0 + period * jnp.arange(samples, dtype=u.dtype) / max(samples, 1)
+        if samples:
+            solution = diffrax.diffeqsolve(
+                diffrax.ODETerm(vector_field),
+                numerics.solver,
+                t0=numerics.t0,
+                t1=numerics.t0 + period,
+                dt0=period / 64,
+                y0=u,
+                saveat=diffrax.SaveAt(ts=jnp.concatenate([ts, (numerics.t0 + period)[None]])),
+                stepsize_controller=numerics.controller,
+                max_steps=numerics.max_steps,
+                throw=False,
+            )
+            us = solution.ys[:-1]
+        else:
+            us = jnp.zeros((0, u.shape[0]), u.dtype)
+        outputs = jax.vmap(lambda t, y: family.outputs(p, t, y))(ts, us)
+        si_ts, si_us = jax.vmap(lambda t, y: family.to_si(p, t, y))(ts, us)
+        si_period, _ = family.to_si(p, period, u)
+        return si_ts - si_ts[:1] if samples else si_ts, si_us, outputs, si_period
+
+    return jax.vmap(one)(parameter, states)
+
+
+class Crossings(eqx.Module):
+    """The orbits of a branch at given parameter values (see `orbits_at`).
+
+    **Fields:** `value` `(k,)`, the parameter value of each orbit; `value_index` `(k,)`,
+    its index in the values asked for; `segment` `(k,)`, the branch point after which it
+    lies; `state` `(k, state)` (the branch's units), `multipliers` `(k, state)`,
+    `residual` `(k,)`; `stable` `(k,)`.
+    """
+
+    value: Float[Array, " k"]
+    value_index: Int[Array, " k"]
+    segment: Int[Array, " k"]
+    state: Float[Array, "k state"]
+    multipliers: Complex[Array, "k state"]
+    residual: Float[Array, " k"]
+
+    @property
+    def stable(self) -> Array:
+        return jnp.abs(self.multipliers[:, 0]) < 1
+
+
+def orbits_at(
+    family: AbstractForcedFamily,
+    branch: Branch,
+    values: ArrayLike,
+    *,
+    options: ContinuationOptions = ContinuationOptions(),
+    t0: float = 0.0,
+    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    max_steps: int = 100_000,
+    batch: int = 16,
+) -> Crossings:
+    """Every orbit of `branch` at each of `values`: where a segment between two points of
+    the branch spans a value, Newton at that fixed value from the state interpolated
+    along the segment (a few iterations; every crossing, so a value inside a fold window
+    gets all its coexisting orbits). A point that does not converge is left out.
+
+    **Arguments:** `family` and `branch` as from `continue_orbits` (or `ModelFamily(model,
+    name)` and the branch of `continue_response`); `values` `(m,)` in the parameter's
+    unit; `options` (its Newton tolerances, `state_scale`), `t0` and the solver: as for
+    `continue_orbits`; `batch`, orbits corrected side by side (`vmap`; 1: one at a time,
+    with the corrector `continue_orbits` compiled).
+
+    **Returns:** `Crossings`, in order of `values`, then along the branch.
+    """
+    values = np.asarray(values, float).reshape(-1)
+    p = np.asarray(branch.parameter)
+    states = np.asarray(branch.state)
+    dtype = branch.state.dtype
+    numerics = _Numerics(
+        t0=jnp.asarray(t0, dtype),
+        start=jnp.asarray(0.0, dtype),
+        scale=jnp.asarray(1.0, dtype),
+        sigma=jnp.asarray(options.state_scale, dtype),
+        n_periods=branch.n_periods,
+        solver=solver,
+        controller=stepsize_controller,
+        max_steps=max_steps,
+        max_newton_steps=options.max_newton_steps,
+        rtol=options.rtol,
+        atol=options.atol,
+    )
+    n = states.shape[1]
+    e_s = np.zeros(n + 1)
+    e_s[n] = 1.0
+    jobs = []
+    for k, v in enumerate(values):
+        for i in range(p.size - 1):
+            # Each segment from its first point (included) to the next (excluded), the
+            # last one to the end.
+            lo, hi = sorted((p[i], p[i + 1]))
+            inside = v == p[i] or lo < v < hi or (i == p.size - 2 and v == p[-1])
+            if not inside:
+                continue
+            w = (v - p[i]) / (p[i + 1] - p[i]) if p[i + 1] != p[i] else 0.0
+            jobs.append((v, k, i, (1 - w) * states[i] + w * states[i + 1]))
+    if batch < 1:
+        raise ValueError(f"batch must be >= 1, got {batch}")
+    rows = []
+    for first in range(0, len(jobs), batch):
+        chunk = jobs[first : first + batch]
+        pad = chunk + [chunk[-1]] * (batch - len(chunk))
+        v = jnp.asarray([j[0] for j in pad], dtype)
+        guess = jnp.asarray(np.stack([j[3] for j in pad]), dtype)
+        u = _from_si_many(family, v, guess) / options.state_scale
+        x0 = jnp.concatenate([u, jnp.zeros((batch, 1), dtype)], 1)
+        if batch == 1:
+            at = eqx.tree_at(lambda m: m.start, numerics, v[0])
+            out = [np.asarray(a)[None] for a in _correct(family, at, x0[0], jnp.asarray(e_s))]
+        else:
+            out = [np.asarray(a) for a in _correct_many(family, numerics, v, x0, jnp.asarray(e_s))]
+        for m, (value, k, i, _) in enumerate(chunk):
+            x, jacobian, residual, steps, converged = (a[m] for a in out)
+            point = _analyse(x, jacobian, residual, steps, e_s) if converged else None
+            if point is not None:
+                rows.append((value, k, i, point))
+    si = _to_si(
+        family,
+        numerics,
+        np.asarray([r[0] for r in rows]),
+        np.stack([r[3].x[:n] * options.state_scale for r in rows]) if rows else np.zeros((0, n)),
+    )
+    return Crossings(
+        value=jnp.asarray([r[0] for r in rows], dtype),
+        value_index=jnp.asarray([r[1] for r in rows], int),
+        segment=jnp.asarray([r[2] for r in rows], int),
+        state=jnp.asarray(si, dtype).reshape(len(rows), n),
+        multipliers=jnp.asarray(
+            np.stack([r[3].multipliers for r in rows]) if rows else np.zeros((0, n), complex)
+        ),
+        residual=jnp.asarray([r[3].residual for r in rows], dtype),
+    )
+
+
+@eqx.filter_jit
+def _from_si_many(family, parameter, states):
+    return jax.vmap(family.from_si)(parameter, states)
+
+
+# ----------------------------------------------------------------------------------------
+# Models in SI units
+# ----------------------------------------------------------------------------------------
+
+
+def continue_response(
+    model: HelicalPairDynamics | GearTrain,
+    parameter: str,
+    start: float,
+    stop: float,
+    guess: Float[Array, " state"] | None = None,
+    *,
+    transient_periods: int = 300,
+    options: ContinuationOptions = ContinuationOptions(),
+    n_periods: int = 1,
+    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+) -> Branch:
+    """The branch of periodic steady states of a gear pair or train in one of its sweep
+    parameters, by shooting on the stroboscopic mesh-period (section) map and
+    pseudo-arclength continuation (`continue_orbits` with a `ModelFamily`). States and
+    times in the branch are SI; its outputs are the DTE (m) and mesh force (N) over each
+    orbit.
+
+    **Arguments:**
+
+    - `model`: a `HelicalPairDynamics` (the smooth dead zone: the exact one has no
+      monodromy matrix) or a `GearTrain` whose forcing is periodic at its section.
+    - `parameter`: a sweep parameter name (`speed` in rpm, `backlash`, ...; see
+      `jaxgear.sweep`).
+    - `start`, `stop`: its range, in its unit.
+    - `guess`: SI state near the orbit at `start` at a multiple of the mesh period;
+      default the state after `transient_periods` mesh periods of `simulate` from the
+      static equilibrium at `start`.
+    - `options`, `n_periods`, `stepsize_controller`: as for `continue_orbits`.
+
+    **Returns:** a `Branch` (SI).
+
+    **Raises:** `ValueError` for an unknown parameter, values the model refuses at
+    `start` or `stop`, or the exact dead zone.
+    """
+    from .._solve._simulate import simulate
+
+    if getattr(model, "dead_zone", "smooth") == "exact":
+        raise ValueError(
+            "continuation needs the smooth dead zone (dead_zone='smooth'): the exact one "
+            "has no derivative at contact, so no monodromy matrix"
+        )
+    family = ModelFamily(model, parameter)
+    _check_values(model, family.parameter, np.asarray([start, stop], float))
+    at_start = family.at(start)
+    if guess is None:
+        response = simulate(
+            at_start, transient_periods=transient_periods, kept_periods=1, samples_per_period=1
+        )
+        guess = response.poincare_ys[0]
+    system = at_start.nondimensional()
+    u = system.to_nondimensional(jnp.asarray(guess))
+    return continue_orbits(
+        family,
+        start,
+        stop,
+        u,
+        options=options,
+        n_periods=n_periods,
+        stepsize_controller=stepsize_controller,
+        parameter_name=family.parameter.name,
+    )

@@ -1,0 +1,92 @@
+"""The package's layout: every private module sits in the subpackage of its domain, data
+flows one way (no module imports a higher layer, not even inside a function), only the leaves
+import matplotlib, and each core subpackage re-exports what `jaxgear` exports from it."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import jaxgear
+
+
+PACKAGE = Path(jaxgear.__file__).parent
+LAYERS = {
+    "_parameters": 0,
+    "_custom_types": 0,
+    "_elementary": 0,
+    "_lazy": 0,
+    "_geometry": 1,
+    "_stiffness": 2,
+    "_dynamics": 3,
+    "_config": 4,
+    "_solve": 4,
+    "_analysis": 5,
+    "_sweep": 6,
+    "_design": 7,
+    "_plot": 8,
+    "plot": 8,
+    "_cli": 9,
+}
+LEAVES = {"_plot", "plot", "_cli"}
+
+
+def _modules():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(PACKAGE).with_suffix("").parts
+        if parts[0] in ("__init__", "__main__"):
+            continue
+        yield path, parts
+
+
+def _imports(path: Path, parts: tuple[str, ...]):
+    """(top-level part of jaxgear it imports, line) for every import, nested ones too."""
+    package = parts[:-1]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = list(package[: len(package) - (node.level - 1)])
+                target = base + (node.module.split(".") if node.module else [])
+            elif node.module and node.module.split(".")[0] == "jaxgear":
+                target = node.module.split(".")[1:]
+            else:
+                yield node.module.split(".")[0] if node.module else "", node.lineno, False
+                continue
+            if not target:  # `from . import __version__`
+                continue
+            yield target[0], node.lineno, True
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                top = alias.name.split(".")
+                if top[0] == "jaxgear" and len(top) > 1:
+                    yield top[1], node.lineno, True
+                else:
+                    yield top[0], node.lineno, False
+
+
+def test_every_private_module_is_in_a_subpackage():
+    flat = [parts[0] for _, parts in _modules() if len(parts) == 1]
+    assert set(flat) <= {"_parameters", "_custom_types", "_elementary", "_lazy", "plot"}
+    assert {parts[0] for _, parts in _modules()} <= set(LAYERS)
+
+
+@pytest.mark.parametrize(
+    "path, parts", list(_modules()), ids=lambda x: "/".join(x) if isinstance(x, tuple) else ""
+)
+def test_no_module_imports_a_higher_layer_or_matplotlib_outside_the_leaves(path, parts):
+    layer = LAYERS[parts[0]]
+    for target, line, internal in _imports(path, parts):
+        where = f"{path.relative_to(PACKAGE)}:{line}"
+        if internal:
+            assert LAYERS[target] <= layer, f"{where} imports the higher layer {target}"
+        elif target == "matplotlib":
+            assert parts[0] in LEAVES, f"{where} imports matplotlib outside the plots and the CLI"
+
+
+def test_core_subpackages_re_export_what_jaxgear_exports_from_them():
+    init = ast.parse((PACKAGE / "__init__.py").read_text())
+    for node in init.body:
+        if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module in LAYERS:
+            sub = __import__(f"jaxgear.{node.module}", fromlist=["_"])
+            for alias in node.names:
+                assert getattr(sub, alias.name) is getattr(jaxgear, alias.name)
