@@ -163,28 +163,18 @@ def continue_branch(
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from .._plot._continuation import plot_branch
+        from .._plot._continuation import plot_branch, plot_flip_curves, plot_fold_curves
 
-        fig = plot_branch(ds)
-        fig.savefig(plot, dpi=140)
-        plt.close(fig)
-        typer.echo(f"wrote {plot}")
+        figures = [(plot, plot_branch)]
         if "fold_curve" in ds.dims:
-            from .._plot._continuation import plot_fold_curves
-
-            folds_path = plot.with_name(f"{plot.stem}_folds{plot.suffix}")
-            fig = plot_fold_curves(ds)
-            fig.savefig(folds_path, dpi=140)
-            plt.close(fig)
-            typer.echo(f"wrote {folds_path}")
+            figures.append((plot.with_name(f"{plot.stem}_folds{plot.suffix}"), plot_fold_curves))
         if "flip_curve" in ds.dims:
-            from .._plot._continuation import plot_flip_curves
-
-            flips_path = plot.with_name(f"{plot.stem}_flips{plot.suffix}")
-            fig = plot_flip_curves(ds)
-            fig.savefig(flips_path, dpi=140)
+            figures.append((plot.with_name(f"{plot.stem}_flips{plot.suffix}"), plot_flip_curves))
+        for path, draw in figures:
+            fig = draw(ds)
+            fig.savefig(path, dpi=140)
             plt.close(fig)
-            typer.echo(f"wrote {flips_path}")
+            typer.echo(f"wrote {path}")
 
 
 def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):

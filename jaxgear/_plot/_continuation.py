@@ -94,28 +94,38 @@ def plot_branch(ds, *, ax=None):
     return fig
 
 
+def _curves_figure(ds, kind: str, label: str, title: str, ax, with_folds: bool = False):
+    """The `kind` (`"fold"` or `"flip"`) curves of a branch dataset: each bifurcation's
+    parameter against the second parameter (the fold curves dashed too if `with_folds`)."""
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+    else:
+        fig = ax.figure
+    first, second = ds[f"{kind}_curve_parameter"], ds[f"{kind}_curve_parameter2"]
+    for k in range(first.shape[0]):
+        ax.plot(first.values[k], second.values[k], "-", lw=1.6, label=f"{label} {k + 1}")
+    if with_folds and "fold_curve" in ds.dims:
+        pf, qf = ds["fold_curve_parameter"].values, ds["fold_curve_parameter2"].values
+        for k in range(pf.shape[0]):
+            ax.plot(pf[k], qf[k], "--", lw=1.2, color="0.3", label="folds" if k == 0 else None)
+    unit, unit2 = first.attrs.get("units", ""), second.attrs.get("units", "")
+    name, name2 = ds.attrs.get("parameter", "parameter"), ds.attrs.get("parameter2", "parameter2")
+    ax.set_xlabel(f"{name} ({unit})" if unit else name)
+    ax.set_ylabel(f"{name2} ({unit2})" if unit2 else name2)
+    ax.ticklabel_format(axis="x", useOffset=False)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def plot_fold_curves(ds, *, ax=None):
     """Draw the fold curves of a branch dataset written with `jaxgear continue --fold`: each
     fold's parameter against the second parameter.
 
     **Returns:** the figure.
     """
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-    else:
-        fig = ax.figure
-    p, q = ds["fold_curve_parameter"].values, ds["fold_curve_parameter2"].values
-    for k in range(p.shape[0]):
-        ax.plot(p[k], q[k], "-", lw=1.6, label=f"fold {k + 1}")
-    unit = ds["fold_curve_parameter"].attrs.get("units", "")
-    unit2 = ds["fold_curve_parameter2"].attrs.get("units", "")
-    name, name2 = ds.attrs.get("parameter", "parameter"), ds.attrs.get("parameter2", "parameter2")
-    ax.set_xlabel(f"{name} ({unit})" if unit else name)
-    ax.set_ylabel(f"{name2} ({unit2})" if unit2 else name2)
-    ax.set_title("Folds of the branch in two parameters")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _curves_figure(ds, "fold", "fold", "Folds of the branch in two parameters", ax)
 
 
 def plot_flip_curves(ds, *, ax=None):
@@ -125,24 +135,5 @@ def plot_flip_curves(ds, *, ax=None):
 
     **Returns:** the figure.
     """
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-    else:
-        fig = ax.figure
-    p, q = ds["flip_curve_parameter"].values, ds["flip_curve_parameter2"].values
-    for k in range(p.shape[0]):
-        ax.plot(p[k], q[k], "-", lw=1.6, label=f"period doubling {k + 1}")
-    if "fold_curve" in ds.dims:
-        pf, qf = ds["fold_curve_parameter"].values, ds["fold_curve_parameter2"].values
-        for k in range(pf.shape[0]):
-            ax.plot(pf[k], qf[k], "--", lw=1.2, color="0.3", label="folds" if k == 0 else None)
-    unit = ds["flip_curve_parameter"].attrs.get("units", "")
-    unit2 = ds["flip_curve_parameter2"].attrs.get("units", "")
-    name, name2 = ds.attrs.get("parameter", "parameter"), ds.attrs.get("parameter2", "parameter2")
-    ax.set_xlabel(f"{name} ({unit})" if unit else name)
-    ax.set_ylabel(f"{name2} ({unit2})" if unit2 else name2)
-    ax.ticklabel_format(axis="x", useOffset=False)
-    ax.set_title("Period doublings of the branch in two parameters")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    title = "Period doublings of the branch in two parameters"
+    return _curves_figure(ds, "flip", "period doubling", title, ax, with_folds=True)

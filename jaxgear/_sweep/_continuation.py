@@ -451,6 +451,24 @@ class _Numerics(eqx.Module):
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
 
+    @classmethod
+    def of(cls, options, dtype, *, t0, start, scale, n_periods, solver, controller, max_steps):
+        """The numerics of a continuation with `options` (`ContinuationOptions`), in
+        `dtype`, mapping `s` to the parameter `start + scale s`."""
+        return cls(
+            t0=jnp.asarray(t0, dtype),
+            start=jnp.asarray(start, dtype),
+            scale=jnp.asarray(scale, dtype),
+            sigma=jnp.asarray(options.state_scale, dtype),
+            n_periods=n_periods,
+            solver=solver,
+            controller=controller,
+            max_steps=max_steps,
+            max_newton_steps=options.max_newton_steps,
+            rtol=options.rtol,
+            atol=options.atol,
+        )
+
 
 def _mapped(family, numerics: _Numerics, x: Array) -> Array:
     """The scaled stroboscopic map `P(sigma z; p(s)) / sigma` at `x = (z, s)`."""
@@ -657,18 +675,16 @@ def continue_orbits(
     scale = options.parameter_scale or abs(stop - start)
     scale = math.copysign(scale, stop - start)
     end = (stop - start) / scale
-    numerics = _Numerics(
-        t0=jnp.asarray(t0, dtype),
-        start=jnp.asarray(start, dtype),
-        scale=jnp.asarray(scale, dtype),
-        sigma=jnp.asarray(options.state_scale, dtype),
+    numerics = _Numerics.of(
+        options,
+        dtype,
+        t0=t0,
+        start=start,
+        scale=scale,
         n_periods=n_periods,
         solver=solver,
         controller=stepsize_controller,
         max_steps=max_steps,
-        max_newton_steps=options.max_newton_steps,
-        rtol=options.rtol,
-        atol=options.atol,
     )
     n = guess.shape[0]
     e_s = np.zeros(n + 1)
@@ -777,18 +793,16 @@ def switch_period_doubling(
     scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
 
     def numerics_for(n_periods):
-        return _Numerics(
-            t0=jnp.asarray(t0, dtype),
-            start=jnp.asarray(start, dtype),
-            scale=jnp.asarray(scale, dtype),
-            sigma=jnp.asarray(options.state_scale, dtype),
+        return _Numerics.of(
+            options,
+            dtype,
+            t0=t0,
+            start=start,
+            scale=scale,
             n_periods=n_periods,
             solver=solver,
             controller=stepsize_controller,
             max_steps=max_steps,
-            max_newton_steps=options.max_newton_steps,
-            rtol=options.rtol,
-            atol=options.atol,
         )
 
     n = u.shape[0]
@@ -1018,18 +1032,16 @@ def _continue_curve(
             family, jnp.asarray([p1], dtype), jnp.asarray(branch.bifurcation_state[index])[None]
         )[0]
     )
-    numerics = _Numerics(
-        t0=jnp.asarray(t0, dtype),
-        start=jnp.asarray(p1, dtype),
-        scale=jnp.asarray(scale1, dtype),
-        sigma=jnp.asarray(options.state_scale, dtype),
+    numerics = _Numerics.of(
+        options,
+        dtype,
+        t0=t0,
+        start=p1,
+        scale=scale1,
         n_periods=branch.n_periods,
         solver=solver,
         controller=stepsize_controller,
         max_steps=max_steps,
-        max_newton_steps=options.max_newton_steps,
-        rtol=options.rtol,
-        atol=options.atol,
     )
     n = u.shape[0]
     args = (family, second, numerics, jnp.asarray(start2, dtype), jnp.asarray(scale2, dtype))
@@ -1271,18 +1283,16 @@ def orbits_at(
     p = np.asarray(branch.parameter)
     states = np.asarray(branch.state)
     dtype = branch.state.dtype
-    numerics = _Numerics(
-        t0=jnp.asarray(t0, dtype),
-        start=jnp.asarray(0.0, dtype),
-        scale=jnp.asarray(1.0, dtype),
-        sigma=jnp.asarray(options.state_scale, dtype),
+    numerics = _Numerics.of(
+        options,
+        dtype,
+        t0=t0,
+        start=0.0,
+        scale=1.0,
         n_periods=branch.n_periods,
         solver=solver,
         controller=stepsize_controller,
         max_steps=max_steps,
-        max_newton_steps=options.max_newton_steps,
-        rtol=options.rtol,
-        atol=options.atol,
     )
     n = states.shape[1]
     e_s = np.zeros(n + 1)
