@@ -374,6 +374,14 @@ def test_bad_tables_and_train_files_are_refused_naming_the_input(tmp_path):
         train_from_config(
             load_train_config("ev_reducer_2stage", overrides=["meshes[1].backlash=-1e-5"])
         )
+    for key, message in [
+        ("dead_zone=soft", r"meshes\[1\]\.dead_zone must be 'exact' or 'smooth', got 'soft'"),
+        ("mesh_damping=x", r"meshes\[1\]\.mesh_damping must be 'paper' or 'contact', got 'x'"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            train_from_config(
+                load_train_config("ev_reducer_2stage", overrides=[f"meshes[1].{key}"])
+            )
     with pytest.raises(ValueError, match="gear train"):
         jg.load_config("ev_reducer_2stage")
     cfg = load_train_config(

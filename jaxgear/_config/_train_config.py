@@ -41,12 +41,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from .._dynamics._contact import (
-    ContactMeshDamping,
-    ExactDeadZone,
-    SmoothDeadZone,
-    ViscousMeshDamping,
-)
+from .._dynamics._contact import dead_zone_option, mesh_damping_option
 from .._dynamics._train import Body, GearTrain, Mesh, Shaft
 from .._geometry._involute import Gear, GearPair
 from .._parameters import kinds
@@ -265,12 +260,10 @@ def train_from_config(cfg: Mapping[str, Any]) -> GearTrain:
             pair = GearPair(gears[0], gears[1], **{key: m[key] for key in PAIR_KEYS})
         except ValueError as error:
             raise ValueError(f"{where}: {error}") from None
-        dead_zone = m.get("dead_zone", "smooth")
-        if dead_zone not in ("smooth", "exact"):
-            raise ValueError(f"{where}.dead_zone: expected smooth or exact, got {dead_zone!r}")
-        damping = m.get("mesh_damping", "paper")
-        if damping not in ("paper", "contact"):
-            raise ValueError(f"{where}.mesh_damping: expected paper or contact, got {damping!r}")
+        contact = dead_zone_option(
+            m.get("dead_zone", "smooth"), m.get("smoothing_width"), f"{where}.dead_zone"
+        )
+        damping = mesh_damping_option(m.get("mesh_damping", "paper"), f"{where}.mesh_damping")
         try:
             meshes.append(
                 Mesh(
@@ -284,10 +277,8 @@ def train_from_config(cfg: Mapping[str, Any]) -> GearTrain:
                     error_phases=m.get("error_phases", []),
                     error_mean=m.get("error_mean", 0.0),
                     phase=m.get("phase", 0.0),
-                    contact=SmoothDeadZone(m.get("smoothing_width", 1e-7))
-                    if dead_zone == "smooth"
-                    else ExactDeadZone(),
-                    damping=ContactMeshDamping() if damping == "contact" else ViscousMeshDamping(),
+                    contact=contact,
+                    damping=damping,
                     hand=int(m.get("hand", 1)),
                 )
             )
