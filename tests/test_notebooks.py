@@ -1,7 +1,10 @@
 """Execute every notebook in `notebooks/` (jupytext percent format) so none of them rots.
 
 Each runs in a fresh kernel in a temporary directory with `JAXGEAR_QUICK=1`, which the
-notebooks read to shorten their sweeps.
+notebooks read to shorten their sweeps. All run only with `-m slow`: their quick runs take
+60-100 s each on the 2-core CI machine (about 5.5 min for 01, 02, 07 and 08 alone), and what
+they call (the stiffness, responses, sweeps, trains, faults, design, run-ups, continuation)
+has its own tests in the default suite.
 """
 
 import importlib
@@ -18,28 +21,21 @@ REQUIRED = ("jupytext", "nbclient", "ipykernel")
 """In the `tests` extra (the README's test command installs it): missing, the tests fail."""
 
 
-def test_notebooks_are_found():
+def test_notebooks_are_found_and_compile():
+    """In the default suite: every notebook reads as a jupytext notebook with code cells, and
+    its code compiles (the executed runs are below, with `-m slow`)."""
     assert len(NOTEBOOKS) >= 3, NOTEBOOKS
+    missing = missing_modules(REQUIRED)
+    assert not missing, f"install the tests extra (pip install -e '.[tests,docs]'): {missing}"
+    jupytext = importlib.import_module("jupytext")
+    for path in NOTEBOOKS:
+        cells = [c.source for c in jupytext.read(path).cells if c.cell_type == "code"]
+        assert cells, path
+        compile("\n\n".join(cells), str(path), "exec")
 
 
-SLOW = {
-    "03_bifurcation",  # 50-95 s; its sweeps are the default suite's sweep tests
-    "04_design_optimisation",
-    "05_gear_train",  # 55 s; the train tests cover its steps
-    "06_faults_and_modifications",
-}
-"""Run only with `-m slow`, to keep the default suite within its budget (22.9 min with
-notebooks 03 and 05 on the last clean run): the quick runs of notebooks 03-06 take 50-95 s
-each, what they run (sweeps, trains, screening and gradient design, the dataset generator
-and the indicators) has its own tests in the default suite, and all are rendered from full
-runs in docs/notebooks."""
-
-
-@pytest.mark.parametrize(
-    "path",
-    [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW else p for p in NOTEBOOKS],
-    ids=[p.stem for p in NOTEBOOKS],
-)
+@pytest.mark.slow  # each notebook is rendered from a full run in docs/notebooks
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     missing = missing_modules(REQUIRED)
     assert not missing, f"install the tests extra (pip install -e '.[tests,docs]'): {missing}"

@@ -536,6 +536,7 @@ def test_motion_codes_from_period_and_exponent():
     assert codes == ["periodic", "chaotic", "unsettled", "quasi-periodic", "failed"]
 
 
+@pytest.mark.slow  # 54 s in CI; opt-in outputs, used by the default calibration test
 def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
     """`dte_order_k` of a sweep point is the amplitude of the DTE's component at k times the
     mesh frequency over the kept window: both engines agree with the discrete Fourier

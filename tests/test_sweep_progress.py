@@ -62,6 +62,7 @@ def test_progress_within_a_chunk_gives_the_same_dataset(model, whole):
     xr.testing.assert_identical(ds, whole)
 
 
+@pytest.mark.slow  # 63 s in CI; the segments' equality and the resume tests run by default
 def test_chunks_in_segments_and_a_resumed_store(model, whole, tmp_path):
     """Three chunks of two points in segments, the first one from a store written by a
     sweep without segments: the chunk-end calls stay integers, the dataset the same."""
@@ -134,6 +135,7 @@ def test_progress_within_a_chunk_sharded_over_two_devices(tmp_path):
     assert run.stdout.split()[:2] == ["identical", "2"]
 
 
+@pytest.mark.slow  # 54 s in CI; the same equality through sweep() runs by default
 def test_cli_progress_steps_gives_the_same_dataset(tmp_path):
     """`jaxgear sweep --progress-steps N`: the bar moves within the chunk; the dataset is
     the one without the option."""

@@ -29,8 +29,8 @@ SCRIPT = textwrap.dedent(
     import jaxgear as jg
     from jaxgear._config._dynamics_config import dynamics_from_config
     from jaxgear._sweep._sweeps import save_sweep, sweep
-    store, out, mode = sys.argv[1], sys.argv[2], sys.argv[3]
-    kill_after_first = len(sys.argv) > 4 and sys.argv[4] == "kill-after-first-chunk"
+    store, out, mode, action = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
+    kill_after_first = action == ["kill-after-first-chunk"]
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
     kw = dict(transient_periods=10, kept_periods=12, samples_per_period=4, lyapunov_periods=2,
               lyapunov_transient=1, chunk_size=2, chains=1, chunk_steps=1, overlap=1)
@@ -43,10 +43,12 @@ SCRIPT = textwrap.dedent(
         if kill_after_first:
             os.kill(os.getpid(), signal.SIGKILL)  # a real kill, mid-way through the sweep
 
-    ds = sweep(model, "speed", np.linspace(8000.0, 12000.0, 6), store=store,
-               progress=progress, **kw)
+    speeds = np.linspace(8000.0, 12000.0, 6)
+    ds = sweep(model, "speed", speeds, store=store, progress=progress, **kw)
     save_sweep(ds, out)
     print("computed", len(done))
+    if action[:1] == ["then-uninterrupted"]:  # into a new store, with the compiled program
+        save_sweep(sweep(model, "speed", speeds, store=action[1], **kw), action[2])
     """
 )
 
@@ -74,14 +76,15 @@ def test_killed_sweep_resumes_to_the_same_result(tmp_path, mode):
     before = {k: store.chunk_path(k).stat().st_mtime_ns for k in store.finished()}
     n_chunks = 3 if mode == "independent" else 6
     assert list(before) == [0]  # killed mid-way, after exactly one chunk
-    resumed = _run(script, store.path, tmp_path / "resumed.nc", mode)
+    fresh = ("then-uninterrupted", tmp_path / "fresh_store", tmp_path / "fresh.nc")
+    resumed = _run(script, store.path, tmp_path / "resumed.nc", mode, *fresh)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     # the chunks found were not recomputed; exactly the missing ones were
     assert {k: store.chunk_path(k).stat().st_mtime_ns for k in before} == before
     assert store.finished() == list(range(n_chunks))
     assert f"computed {n_chunks - len(before)}" in resumed.stdout
-    fresh = _run(script, tmp_path / "fresh_store", tmp_path / "fresh.nc", mode)
-    assert fresh.returncode == 0, fresh.stderr[-2000:]
+    # the same sweep uninterrupted, run after the resumed one in its process
+    assert SweepStore(tmp_path / "fresh_store").finished() == list(range(n_chunks))
     xr.testing.assert_identical(
         load_sweep(tmp_path / "resumed.nc"), load_sweep(tmp_path / "fresh.nc")
     )

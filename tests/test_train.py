@@ -313,6 +313,7 @@ def test_two_stage_linear_limit_equals_the_analytic_steady_state():
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-6 * dynamic)
 
 
+@pytest.mark.slow  # 39 s in CI; test_solve checks the same of the pair
 def test_vmap_equals_a_loop_and_a_new_speed_does_not_retrace():
     train = ev_train()
     speeds = jnp.asarray([6000.0, 9000.0, 12000.0])
@@ -467,6 +468,7 @@ def test_a_users_stiffness_is_kept_when_a_pair_field_changes():
     assert isinstance(jg.modes(ev_train()), jg.TrainModes)
 
 
+@pytest.mark.slow  # 80 s in CI; the vector field, tangent and response tests are the pair's
 def test_periodic_orbit_of_the_one_mesh_train_is_the_pairs():
     model = _pair_at(3000.0)
     a = jg.periodic_response(model, transient_periods=100)

@@ -171,6 +171,7 @@ def _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, *, atol, 
         np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=atol * np.abs(y).max())
 
 
+@pytest.mark.slow  # 40 s in CI; the table with a jump below runs the same engine path
 def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
     """A spur pair with its exact (jumping) stiffness: the queue engine ends its steps on the
     jumps as `simulate` does (diffrax jump times), and the two agree to the tolerance."""
