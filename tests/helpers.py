@@ -36,3 +36,10 @@ def missing_modules(names) -> list[str]:
         if not found:
             missing.append(name)
     return missing
+
+
+def require_extra(names, extra: str) -> None:
+    """Fail (not skip) when a module of `names` is missing: the README's test command installs
+    the `extra` that holds them."""
+    missing = missing_modules(names)
+    assert not missing, f"install the {extra} extra (pip install -e '.[tests,docs]'): {missing}"

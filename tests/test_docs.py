@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import missing_modules
+from helpers import missing_modules, require_extra
 
 
 ROOT = Path(__file__).parents[1]
@@ -19,8 +19,7 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.py"))
 
 
 def test_docs_build_strict(tmp_path):
-    missing = missing_modules(REQUIRED)
-    assert not missing, f"install the docs extra (pip install -e '.[tests,docs]'): {missing}"
+    require_extra(REQUIRED, "docs")
     env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
     done = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path)],

@@ -12,7 +12,7 @@ import os
 from pathlib import Path
 
 import pytest
-from helpers import missing_modules
+from helpers import require_extra
 
 
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.py"))
@@ -25,8 +25,7 @@ def test_notebooks_are_found_and_compile():
     """In the default suite: every notebook reads as a jupytext notebook with code cells, and
     its code compiles (the executed runs are below, with `-m slow`)."""
     assert len(NOTEBOOKS) >= 3, NOTEBOOKS
-    missing = missing_modules(REQUIRED)
-    assert not missing, f"install the tests extra (pip install -e '.[tests,docs]'): {missing}"
+    require_extra(REQUIRED, "tests")
     jupytext = importlib.import_module("jupytext")
     for path in NOTEBOOKS:
         cells = [c.source for c in jupytext.read(path).cells if c.cell_type == "code"]
@@ -37,8 +36,7 @@ def test_notebooks_are_found_and_compile():
 @pytest.mark.slow  # each notebook is rendered from a full run in docs/notebooks
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
-    missing = missing_modules(REQUIRED)
-    assert not missing, f"install the tests extra (pip install -e '.[tests,docs]'): {missing}"
+    require_extra(REQUIRED, "tests")
     jupytext, nbclient = (importlib.import_module(name) for name in REQUIRED[:2])
     monkeypatch.setenv("JAXGEAR_QUICK", "1")
     monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend
