@@ -4,6 +4,7 @@ import importlib.util
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
 import jaxgear as jg
 
@@ -43,3 +44,55 @@ def require_extra(names, extra: str) -> None:
     the `extra` that holds them."""
     missing = missing_modules(names)
     assert not missing, f"install the {extra} extra (pip install -e '.[tests,docs]'): {missing}"
+
+
+def assert_refused(result, message: str) -> None:
+    """A command's input error (typer's `CliRunner` result): exit status 2, one line
+    `error: ...` on stderr containing `message`, nothing on stdout, no traceback."""
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
+    assert message in lines[0], lines[0]
+    assert result.stdout == "", result.stdout
+    assert "Traceback" not in result.output
+
+
+def kurtosis(x):
+    d = x - x.mean()
+    return np.mean(d**4) / np.mean(d**2) ** 2
+
+
+def numpy_indicators(tsa: np.ndarray, mesh: int) -> dict[str, float]:
+    """The condition indicators of one revolution's TSA, written out with NumPy from their
+    definitions (Stewart 1977; Zakrajsek, Townsend and Decker 1993; Lebold et al. 2000):
+    RMS and crest factor about the mean, kurtosis m4 / m2^2, FM0 = peak-to-peak over the sum
+    of the mesh harmonics' amplitudes, FM4 = kurtosis of the difference signal (the TSA
+    without its mean, shaft orders 1-2, mesh harmonics and their first sidebands), NA4 of
+    one record = kurtosis of the residual (the same without the sidebands removed), and the
+    sideband level = the first sidebands' amplitudes over the TSA's standard deviation."""
+    n = tsa.size
+    spectrum = np.fft.rfft(tsa)
+    amplitude = np.abs(spectrum) * 2 / n
+    amplitude[0] /= 2
+    if n % 2 == 0:
+        amplitude[-1] /= 2
+    harmonics = (n // 2) // mesh
+
+    def without_regular(sidebands):
+        keep = np.ones(n // 2 + 1, bool)
+        keep[:3] = False
+        for h in range(1, harmonics + 1):
+            keep[h * mesh - sidebands : h * mesh + sidebands + 1] = False
+        return np.fft.irfft(np.where(keep, spectrum, 0), n)
+
+    fluctuation = tsa - tsa.mean()
+    rms = np.sqrt(np.mean(fluctuation**2))
+    return {
+        "rms": rms,
+        "kurtosis": kurtosis(tsa),
+        "crest_factor": np.max(np.abs(fluctuation)) / rms,
+        "fm0": np.ptp(tsa) / amplitude[mesh : harmonics * mesh + 1 : mesh].sum(),
+        "fm4": kurtosis(without_regular(1)),
+        "na4": kurtosis(without_regular(0)),
+        "sideband_level": (amplitude[mesh - 1] + amplitude[mesh + 1]) / np.std(tsa),
+    }

@@ -3,6 +3,7 @@ scoring, and the recovery of known inputs from landmarks and a DTE curve generat
 them, from a start far from them."""
 
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -135,7 +136,7 @@ def test_an_unknown_the_model_lacks_is_refused():
 
 
 def test_the_paper_targets_parse():
-    problem = load_problem("examples/zhang2025_targets.toml")
+    problem = load_problem(Path(__file__).parents[1] / "examples" / "zhang2025_targets.toml")
     assert len(problem.landmarks) == 16 and not problem.curves
     assert problem.columns()[:2] == ("torque", "bearing_damping_ratio")
 
@@ -198,7 +199,9 @@ def test_calibration_recovers_the_torque_from_a_far_start(tmp_path):
     assert ds.sizes["candidate"] == result.candidates.shape[0]
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_calibration.py::test_calibration_recovers_the_torque_from_a_far_start"
+)
 def test_calibration_with_gradients_recovers_two_inputs():
     """Torque and bearing damping ratio from a DTE curve through the resonance of the gear
     on its bearing (512 Hz, met by the mesh frequency at about 1,460 rpm), with the

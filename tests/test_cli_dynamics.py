@@ -2,6 +2,7 @@ import json
 
 import jax.numpy as jnp
 import pytest
+from helpers import assert_refused
 from typer.testing import CliRunner
 
 from jaxgear._analysis import _response as _analysis
@@ -55,7 +56,7 @@ def test_modes_prints_frequencies(tmp_path):
 
 def test_unknown_key_is_an_input_error():
     result = CliRunner().invoke(app, ["simulate", "--preset", "zhang2025_v0", "--set", "backlsh=1"])
-    assert result.exit_code == 2
+    assert_refused(result, "unknown key 'backlsh' in --set backlsh=1; known keys: atol, backlash")
 
 
 @pytest.mark.parametrize(

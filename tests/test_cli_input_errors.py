@@ -1,10 +1,16 @@
 """Bad input on the command line: every command refuses it with one line `error: ...` that
 names the input, exit code 2, before computing anything and without writing its output."""
 
+from pathlib import Path
+
 import pytest
+from helpers import assert_refused
 from typer.testing import CliRunner
 
 from jaxgear._cli._app import app
+
+
+ROOT = Path(__file__).parents[1]
 
 
 COMMANDS = {
@@ -36,14 +42,6 @@ BAD_SETTINGS = [
 ]
 
 
-def _refused(result, message):
-    assert result.exit_code == 2, result.output
-    assert result.stderr.startswith("error: "), result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert message in lines[0]
-    assert result.stdout == ""
-    assert "Traceback" not in result.output
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -52,7 +50,7 @@ def test_bad_setting_is_refused_by_every_command(command, setting, message, tmp_
     out = tmp_path / {"sweep": "out.nc", "optimize": "out.json"}.get(command, "out.png")
     args = [*COMMANDS[command], "--preset", "zhang2025_v0", "--set", setting, "--out", str(out)]
     result = CliRunner().invoke(app, args)
-    _refused(result, message)
+    assert_refused(result, message)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -68,14 +66,14 @@ def test_bad_setting_is_refused_by_every_command(command, setting, message, tmp_
 def test_bad_speed_option(command, speed, message, tmp_path):
     out = tmp_path / ("out.nc" if command == "sweep" else "out.png")
     args = [*COMMANDS[command], "--preset", "zhang2025_v0", "--speed", speed, "--out", str(out)]
-    _refused(CliRunner().invoke(app, args), message)
+    assert_refused(CliRunner().invoke(app, args), message)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_simulate_refuses_fewer_kept_periods_than_the_classifier_needs(tmp_path):
     args = ["simulate", "--preset", "zhang2025_v0", "--set", "kept_periods=32"]
     result = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "r.png")])
-    _refused(result, "kept_periods = 32: the motion classifier looks for periods of up to 32")
+    assert_refused(result, "kept_periods = 32: the motion classifier looks for periods of up to 32")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -92,7 +90,7 @@ def test_simulate_refuses_fewer_kept_periods_than_the_classifier_needs(tmp_path)
 def test_optimize_refuses_bad_band_and_bounds(args, message, tmp_path):
     out = tmp_path / "h.json"
     base = ["optimize", "--preset", "zhang2025_v0", "--steps", "1", "--out", str(out)]
-    _refused(CliRunner().invoke(app, [*base, *args]), message)
+    assert_refused(CliRunner().invoke(app, [*base, *args]), message)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -127,3 +125,46 @@ def test_usage_errors_are_one_line_with_exit_code_2(args, message, monkeypatch, 
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], err
+
+
+# --- commands write only what they are asked to ---
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["sweep", "speed", "3000", "4000", "--points", "2", "--preset", "zhang2025_v0"],
+        ["runup", "--preset", "zhang2025_v0", "--from", "3000", "--to", "4000", "--duration", "1"],
+        ["dataset", "--preset", "zhang2025_v0", "--severity", "0,0.5", "--speeds", "5000"],
+        ["calibrate", str(ROOT / "examples" / "zhang2025_targets.toml"), "--preset", "zhang2025"],
+    ],
+    ids=["sweep", "runup", "dataset", "calibrate"],
+)
+def test_commands_that_make_a_file_need_out(args, tmp_path, monkeypatch):
+    """A command whose product is a file writes it only where `--out` says: without it, one
+    line naming the option and exit 2, and nothing in the working directory."""
+    monkeypatch.chdir(tmp_path)
+    assert_refused(CliRunner().invoke(app, args), "--out is required")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_needs_out(tmp_path, monkeypatch):
+    import xarray as xr
+
+    monkeypatch.chdir(tmp_path)
+    xr.Dataset({"motion": ("speed", [1])}, attrs={"parameter": "speed"}).to_netcdf("s.nc")
+    assert_refused(CliRunner().invoke(app, ["plot", "s.nc"]), "--out is required")
+    assert [p.name for p in tmp_path.iterdir()] == ["s.nc"]
+
+
+@pytest.mark.parametrize(
+    "args", [["modes", "--preset", "zhang2025_v0"], ["tvms", "--preset", "zhang2025_v0"]]
+)
+def test_commands_without_out_print_and_write_nothing(args, tmp_path, monkeypatch):
+    """`modes` and `tvms` without `--out` print their results and write no file (`modes`
+    used to write campbell.png into the working directory unasked)."""
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert result.stdout.strip() and "wrote" not in result.stdout
+    assert list(tmp_path.iterdir()) == []

@@ -114,6 +114,11 @@ def duffing(request):
     return alpha, family, branch
 
 
+@pytest.mark.claim(
+    "pseudo-arclength continuation follows a frequency-response curve through its folds",
+    reference="the Duffing oscillator's harmonic-balance curve (a closed form)",
+    tolerance="1.5e-4 of the amplitude; Newton residual below 1e-8",
+)
 def test_duffing_branch_follows_harmonic_balance(duffing):
     alpha, _, branch = duffing
     assert branch.status == "reached stop"
@@ -243,7 +248,10 @@ def test_period_doubling_of_the_two_well_duffing_oscillator(two_well):
     assert np.all(np.asarray(branch.stability_code)[past] == 1)  # "period-doubling"
 
 
-@pytest.mark.slow  # ~5 s: compiles the map over two periods
+# ~5 s: compiles the map over two periods
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_period_doubling_of_the_two_well_duffing_oscillator"
+)
 def test_switch_to_the_period_doubled_branch(two_well):
     family, branch = two_well
     gamma = branch.bifurcation_parameter[0]
@@ -382,7 +390,10 @@ def test_period_doubling_curve_in_the_damping():
         jg.continue_period_doubling(family_at(0.3), _with_delta, as_fold, 0, 0.3, 0.25)
 
 
-@pytest.mark.slow  # compiles the map over four periods
+# compiles the map over four periods
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_period_doubling_of_the_two_well_duffing_oscillator"
+)
 def test_period_doubling_cascade(two_well):
     family, branch = two_well
     options = ContinuationOptions(samples=0)
@@ -448,7 +459,8 @@ def test_orbits_at_finds_every_coexisting_orbit(duffing):
     del alpha
 
 
-@pytest.mark.slow  # compiles the batched corrector
+# compiles the batched corrector
+@pytest.mark.slow(repeats="test_continuation.py::test_orbits_at_finds_every_coexisting_orbit")
 def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
     _, family, branch = duffing
     values = np.linspace(0.8, 1.2, 21)
@@ -492,7 +504,67 @@ def test_continue_command_refuses_bad_input(args, message, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.slow  # ~1-2 min on two busy cores, mostly compiling the pair's corrector
+# ~1-2 min on two busy cores, mostly compiling the pair's corrector
+GEAR_SPEEDS = np.arange(8750.0, 8800.1, 2.5)
+"""A 2.5 rpm grid round the narrow hysteresis loop of `zhang2025_v0` near 8,775 rpm."""
+
+
+def _jump(dte_peak_to_peak: np.ndarray) -> int:
+    """The index `k` of a sweep row's jump (speeds ascending): the largest change between
+    the points `k - 1` and `k`."""
+    return int(np.argmax(np.abs(np.diff(dte_peak_to_peak)))) + 1
+
+
+@pytest.mark.claim(
+    "continuation of the gear pair's periodic orbits finds the folds where the motion jumps",
+    reference="brute-force sweeps up and down in speed (the state carried from point to "
+    "point, settled by 300 periods of time integration each), on a 2.5 rpm grid",
+    tolerance="each fold inside the grid cell of its jump or the one before it",
+)
+def test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps(preset_v0):
+    """The pair's branch over 8,750-8,800 rpm has two folds (measured 8,769.28 and
+    8,782.56 rpm) bounding a loop where two stable period-1 orbits coexist. Swept up from
+    8,750 rpm, the motion stays on the small orbit until its fold and jumps; swept down from
+    where the up sweep ended (8,800 rpm, on the other orbit: a sweep down from the static
+    equilibrium lands on a third, large orbit), it stays on that orbit until its fold. A
+    point just past a fold settles slowly (a multiplier near 1), so a finite transient can
+    only delay a jump: each fold lies in the cell of its jump or the cell before it.
+    Measured: the up sweep jumps in 8,782.5-8,785, the down sweep in 8,770-8,767.5."""
+    branch = jg.continue_response(
+        preset_v0, "speed", 8750.0, 8800.0, options=ContinuationOptions(samples=0)
+    )
+    assert branch.status == "reached stop"
+    folds = sorted(speed for label, speed, _ in branch.bifurcations() if label == "fold")
+    assert len(folds) == 2, branch.bifurcations()
+    low, high = folds
+    options = dict(
+        mode="continuation",
+        direction="up",  # through the values in the order given
+        chains=1,
+        transient_periods=300,
+        kept_periods=20,
+        samples_per_period=8,
+        lyapunov_periods=0,
+        max_period=8,
+    )
+    up = jg.sweep(preset_v0, "speed", GEAR_SPEEDS, **options).isel(direction=0)
+    top = up["final_state"].values[-1]
+    down = jg.sweep(preset_v0, "speed", GEAR_SPEEDS[::-1], y0=top, **options).isel(direction=0)
+    for ds in (up, down):
+        assert np.all(ds["motion"].values == 1) and np.all(ds["period"].values == 1)
+    up_ptp, down_ptp = up["dte_peak_to_peak"].values, down["dte_peak_to_peak"].values[::-1]
+    k = _jump(up_ptp)  # leaves the small orbit between k - 1 and k, past the upper fold
+    assert GEAR_SPEEDS[k - 1] - 2.5 <= high <= GEAR_SPEEDS[k], (high, GEAR_SPEEDS[k - 1 : k + 1])
+    k = _jump(down_ptp)  # leaves the other orbit between k and k - 1, past the lower fold
+    assert GEAR_SPEEDS[k - 1] <= low <= GEAR_SPEEDS[k] + 2.5, (low, GEAR_SPEEDS[k - 1 : k + 1])
+    # between the folds the two sweeps are on different orbits (measured 1.3-1.6 um apart)
+    inside = (GEAR_SPEEDS > low) & (GEAR_SPEEDS < high)
+    assert inside.sum() >= 4 and np.all(np.abs(up_ptp[inside] - down_ptp[inside]) > 5e-7)
+
+
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps"
+)
 def test_continue_command_writes_branch_and_figure(tmp_path):
     from typer.testing import CliRunner
 
@@ -517,7 +589,10 @@ def test_continue_command_writes_branch_and_figure(tmp_path):
     )
 
 
-@pytest.mark.slow  # ~1 min: compiles the pair's fold system
+# ~1 min: compiles the pair's fold system
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps"
+)
 def test_continue_command_follows_the_folds_in_backlash(tmp_path):
     from typer.testing import CliRunner
 
@@ -543,7 +618,10 @@ def test_continue_command_follows_the_folds_in_backlash(tmp_path):
         np.testing.assert_allclose(speed[k][ok], fold, rtol=0, atol=1e-3)
 
 
-@pytest.mark.slow  # ~2 min: the branch through both folds and the pair's flip system
+# ~2 min: the branch through both folds and the pair's flip system
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps"
+)
 def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     from typer.testing import CliRunner
 
@@ -571,7 +649,10 @@ def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     assert flips_figure.stat().st_size > 10_000
 
 
-@pytest.mark.slow  # ~2 min: the pair's branch, its fold system and one sweep row
+# ~2 min: the pair's branch, its fold system and one sweep row
+@pytest.mark.slow(
+    repeats="test_continuation.py::test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps"
+)
 def test_fold_curve_lies_on_the_boundary_of_the_brute_force_map():
     # The reduced check of benchmarks/bench_two_parameter.py: the large-amplitude orbit's
     # lower fold of zhang2025_v0, followed in backlash from 10 um to 7 um (where it has

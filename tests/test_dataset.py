@@ -5,6 +5,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import numpy_indicators
 from typer.testing import CliRunner
 
 import jaxgear as jg
@@ -58,7 +59,36 @@ def test_severity_measures():
         fault_conditions(pair, "rust", 0.1)
 
 
-@pytest.mark.slow  # about 30 s; the dataset command's test runs the generator by default
+@pytest.mark.claim(
+    "the fault dataset's condition indicators are those of the signals it stores",
+    reference="the TSA and every indicator recomputed with NumPy from the stored DTE and "
+    "acceleration",
+    tolerance="TSA rtol 1e-12; indicators rtol 1e-9",
+)
+def test_dataset_indicators_recomputed_with_numpy_from_its_signals(preset_v0):
+    """A healthy and a cracked pinion at one speed (the small configuration: 3 transient
+    and 2 kept revolutions, 8 samples a mesh period): the stored TSA is the average of the
+    stored signal's revolutions, and every stored indicator of both signals equals the
+    NumPy computation from that signal; the crack raises the DTE's FM0 and sideband level."""
+    ds = fault_dataset(preset_v0, fault="crack", severities=[0.0, 0.5], speeds=[6000.0], **SMALL)
+    z1, spr = int(ds.attrs["pinion_teeth"]), int(ds.attrs["samples_per_revolution"])
+    assert spr == 8 * z1 and bool(np.all(ds.successful))
+    for signal in ("dte", "acceleration"):
+        x = ds[signal].values
+        assert x.shape == (2, 2 * spr)
+        tsa = x.reshape(2, 2, spr).mean(1)
+        np.testing.assert_allclose(ds[f"{signal}_tsa"].values, tsa, rtol=1e-12, atol=0)
+        for point in range(2):
+            for name, expected in numpy_indicators(tsa[point], z1).items():
+                found = float(ds[f"{signal}_{name}"].values[point])
+                assert found == pytest.approx(expected, rel=1e-9), (signal, name, point)
+    for name in ("dte_fm0", "dte_sideband_level"):
+        assert ds[name].values[1] > ds[name].values[0], name
+
+
+@pytest.mark.slow(
+    repeats="test_dataset.py::test_dataset_indicators_recomputed_with_numpy_from_its_signals"
+)
 def test_a_dataset_resumes_and_its_indicators_rise_with_crack_depth(tmp_path):
     """Three crack depths at one speed, one chunk each: the sideband level and FM0 of the
     DTE's TSA rise monotonically with depth; a second run reads the stored chunks."""
@@ -123,7 +153,9 @@ def test_tvms_command_with_a_fault(tmp_path):
     assert "pinion[0].crack_depth" in bad.output and len(bad.output.strip().splitlines()) == 1
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_dataset.py::test_dataset_indicators_recomputed_with_numpy_from_its_signals"
+)
 def test_the_dataset_command_writes_a_netcdf(tmp_path):
     import xarray as xr
 

@@ -10,15 +10,19 @@ import optax
 import pytest
 
 import jaxgear as jg
-from jaxgear._config._dynamics_config import dynamics_from_config
+from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._design._objectives import (
     IrregularMotionError,
+    at_speed,
     band_response,
     check_regular,
     compiled_memory,
 )
 from jaxgear._design._optimise import (
+    DEFAULT_HORIZON,
+    DEFAULT_MARGIN,
     DesignSpace,
+    _Evaluator,
     design_objective,
     max_axial_force,
     optimize,
@@ -33,13 +37,17 @@ UPPER = (np.radians(30.0), 30e-6, 0.15)
 # without.
 SPEEDS = (9000.0, 11000.0)
 START = (np.radians(22.0), 10e-6, 0.05)
+# 8000 and 12000 rpm: period-1 on either side of the resonances, where the motion from rest
+# changes smoothly across the design box (measured on a 5 x 4 grid of helix angle and
+# damping ratio; at 9000 rpm the motion from rest jumps between coexisting orbits as the
+# damping ratio passes 0.05-0.1). The band objective falls by 23 % from 15 to 30 deg.
+SMOOTH_SPEEDS = (8000.0, 12000.0)
 OPTIONS = dict(transient_periods=200, samples_per_period=16)
 
 
 @pytest.fixture(scope="module")
-def space():
-    model = dynamics_from_config(jg.load_config("zhang2025_v0"))
-    return DesignSpace(model, NAMES, jnp.asarray(LOWER), jnp.asarray(UPPER))
+def space(preset_v0):
+    return DesignSpace(preset_v0, NAMES, jnp.asarray(LOWER), jnp.asarray(UPPER))
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +75,78 @@ def test_helix_angle_moves_the_stiffness(space):
     assert float(b.mesh_direction()[1]) > float(a.mesh_direction()[1])  # more axial force
 
 
-@pytest.mark.slow  # 47 s; the margin penalty runs in the default suite
+def _simulated_band_objective(space, unit, transient_periods=600):
+    """The band objective (mean over SMOOTH_SPEEDS of the DTE's RMS) of the design `unit`, from
+    `simulate` started at the static equilibrium: the DTE of a window of 4 kept periods,
+    16 samples each, its RMS by NumPy. Another road than the objective's: a transient solve
+    instead of shooting for the orbit, no sensitivities."""
+    model = space.model(space.to_values(jnp.asarray(unit)))
+    rms = []
+    for speed in SMOOTH_SPEEDS:
+        r = jg.simulate(
+            at_speed(model, speed),
+            transient_periods=transient_periods,
+            kept_periods=4,
+            samples_per_period=16,
+        )
+        dte = np.asarray(mesh_deflection_and_force(r)[0])[:-1]
+        rms.append(np.std(dte))
+    return float(np.mean(rms))
+
+
+def _optimizers_evaluator(space):
+    """The evaluator `optimize(space, SMOOTH_SPEEDS, margin_weight=0, **OPTIONS)` steps with
+    (built with the same arguments, so its compiled program is the one the optimisation
+    test below compiles again, and the run's compilation cache hands it over): the band
+    objective without the margin penalty, and its gradient by `jax.jacfwd` through the
+    shooting solve (the implicit function theorem)."""
+    return _Evaluator(
+        space,
+        jnp.asarray(SMOOTH_SPEEDS),
+        measure="dte_rms",
+        weights=None,
+        method="periodic",
+        constraints=(),
+        penalty_weight=1.0,
+        margin=DEFAULT_MARGIN,
+        margin_weight=0.0,
+        irregular_weight=1.0,
+        horizon=DEFAULT_HORIZON,
+        band_options=OPTIONS,
+    )
+
+
+@pytest.mark.claim(
+    "the gradient of a band objective through the dynamics (helix angle, backlash, mesh "
+    "damping ratio), as `optimize` steps with it",
+    reference="central differences of the same objective computed by `simulate` from the "
+    "static equilibrium (600 transient periods) and NumPy",
+    tolerance="rtol 1e-3 (+ 1e-3 of the largest component); the values rtol 1e-6",
+)
+def test_band_objective_gradient_against_differences_of_simulate(space):
+    z = space.to_unit(jnp.asarray(START))
+    evaluation = _optimizers_evaluator(space)(z, None)
+    assert bool(jnp.all(evaluation.use))
+    value, grad = float(evaluation.objective), np.asarray(evaluation.gradient)
+    assert float(evaluation.value) == pytest.approx(value, rel=1e-14)  # no penalty
+    # the orbit's figure is the settled simulation's
+    assert value == pytest.approx(_simulated_band_objective(space, z), rel=1e-6)
+    h = 2e-4  # of each variable's range
+    fd = np.asarray(
+        [
+            (
+                _simulated_band_objective(space, z.at[i].add(h))
+                - _simulated_band_objective(space, z.at[i].add(-h))
+            )
+            / (2 * h)
+            for i in range(len(NAMES))
+        ]
+    )
+    assert np.all(np.abs(grad) > 0)
+    np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-3 * np.max(np.abs(fd)))
+
+
+@pytest.mark.slow(repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate")
 def test_periodic_gradient_matches_central_differences(space, periodic_objective):
     _, g, fj = periodic_objective
     z = space.to_unit(jnp.asarray(START))
@@ -80,7 +159,9 @@ def test_periodic_gradient_matches_central_differences(space, periodic_objective
     np.testing.assert_allclose(grad, fd, rtol=2e-5, atol=1e-6 * abs(float(value)))
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate"
+)
 def test_short_horizon_gradient_matches_central_differences(space):
     f = design_objective(
         space,
@@ -110,7 +191,29 @@ def test_short_horizon_gradient_matches_central_differences(space):
     assert memory["temp"] >= (4 * 16 + 1) * 10 * 8
 
 
-@pytest.mark.slow  # ~80 s on two busy cores, mostly compiling the step
+@pytest.mark.claim(
+    "`optimize` lowers the band objective of a design",
+    reference="`simulate` from the static equilibrium at the first and the final design, "
+    "RMS by NumPy",
+    tolerance="at least 10 % lower by both; the reported objectives rtol 1e-6 of simulate's",
+)
+def test_optimize_lowers_the_band_objective_as_simulate_confirms(space):
+    """Four Adam steps from 15 deg (the lower bound) on two speeds: the objective optimize
+    reports falls by at least 10 %, and so does the same figure from simulate started at
+    rest, at the designs optimize returns (measured: 23 % between 15 and 30 deg)."""
+    start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
+    result = optimize(space, jnp.asarray(SMOOTH_SPEEDS), start, steps=4,
+                      optimiser=optax.adam(0.25), margin_weight=0.0, **OPTIONS)
+    assert result.status == "completed"
+    first, last = (space.to_unit(jnp.asarray(v)) for v in (result.initial, result.optimum))
+    before, after = (_simulated_band_objective(space, z) for z in (first, last))
+    assert after <= 0.9 * before, (before, after)
+    assert float(result.objective_optimum) <= 0.9 * float(result.objective_initial)
+    assert float(result.objective_initial) == pytest.approx(before, rel=1e-6)
+    assert float(result.objective_optimum) == pytest.approx(after, rel=1e-6)
+
+
+@pytest.mark.slow(repeats="test_design.py::test_optimize_lowers_the_band_objective_as_simulate_confirms")
 def test_optimisation_decreases_the_objective_within_bounds(space):
     result = optimize(
         space,
@@ -144,7 +247,8 @@ def test_optimisation_decreases_the_objective_within_bounds(space):
     assert len(record["steps"]) == 5
 
 
-@pytest.mark.slow  # ~90 s on two busy cores
+# ~90 s on two busy cores
+@pytest.mark.slow(repeats="test_design_screening.py::test_margin_penalty_and_irregular_speeds")
 def test_irregular_motion_is_flagged(space):
     # At the preset design, near the 3.4 kHz resonance (about 9,700 rpm), the motion at
     # 10000 and 10500 rpm is not period-1 (no orbit near the attractor, or a period-1 orbit
@@ -159,7 +263,10 @@ def test_irregular_motion_is_flagged(space):
     # the refinement's objective takes the finite-horizon average there instead
 
 
-@pytest.mark.slow  # ~2 min: compiles the optimisation step
+# ~2 min: compiles the optimisation step
+@pytest.mark.slow(
+    repeats="test_design.py::test_optimize_lowers_the_band_objective_as_simulate_confirms"
+)
 def test_cli_optimize_json(tmp_path):
     """`jaxgear optimize --json` prints the documented keys, the history file holds every
     step, and one step from a regular start lowers the objective."""

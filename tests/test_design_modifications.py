@@ -101,7 +101,10 @@ def test_the_command_designs_a_pairs_relief_on_its_one_mesh_train():
     assert len(result.output.strip().splitlines()) == 1
 
 
-@pytest.mark.slow  # ~4 min: the deficit table and the orbit compiled under forward mode
+# ~4 min: the deficit table and the orbit compiled under forward mode
+@pytest.mark.slow(
+    repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate"
+)
 def test_the_relief_gradient_matches_central_differences():
     """Amount and length of the pinion's tip relief at 3,000 rpm and 100 N m, a stable
     period-1 design (the relief is sized near this load). Central differences of the

@@ -98,7 +98,10 @@ def test_margin_penalty_and_irregular_speeds():
     assert float(value) == pytest.approx(float(objective) * (1 + expected))
 
 
-@pytest.mark.slow  # ~4 min on two busy cores: compiles second-order forward mode
+# ~4 min on two busy cores: compiles second-order forward mode
+@pytest.mark.slow(
+    repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate"
+)
 def test_margin_gradient_matches_central_differences(space):
     """The largest Floquet multiplier modulus, differentiated through the shooting (the
     orbit by the implicit function theorem, the multiplier by its eigenvectors), against
@@ -167,7 +170,10 @@ def test_screening_is_not_worse_than_a_coarser_grid_and_resumes(model, tmp_path)
     json.dumps(record)
 
 
-@pytest.mark.slow  # ~3 min on two busy cores: compiles the screening and the step
+# ~3 min on two busy cores: compiles the screening and the step
+@pytest.mark.slow(
+    repeats="test_design.py::test_optimize_lowers_the_band_objective_as_simulate_confirms"
+)
 def test_optimize_from_an_irregular_start(space):
     """The preset start is not period-1 near the resonance: it is evaluated (finite-horizon
     average and Lyapunov exponent there), screened and refined, not refused."""

@@ -153,7 +153,10 @@ SMALL_TRAIN = (  # stage 1 21/42, stage 2 21/42: a section of two input-mesh per
 )
 
 
-@pytest.mark.slow  # ~2 min: the two-mesh shooting compiled under forward mode
+# ~2 min: the two-mesh shooting compiled under forward mode
+@pytest.mark.slow(
+    repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate"
+)
 def test_a_trains_design_gradient_matches_central_differences():
     """Both helix angles of a two-stage train (each rebuilds its mesh's TVMS series and
     moves its force projection) on a stable design at two speeds. The Fourier stiffness
@@ -172,7 +175,10 @@ def test_a_trains_design_gradient_matches_central_differences():
     np.testing.assert_allclose(grad, fd, rtol=2e-5, atol=1e-6 * abs(float(value)))
 
 
-@pytest.mark.slow  # ~4 min: screening and one step of the two-stage preset
+# ~4 min: screening and one step of the two-stage preset
+@pytest.mark.slow(
+    repeats="test_design_trains.py::test_the_command_designs_a_train_with_its_files_numerics"
+)
 def test_cli_optimizes_the_two_stage_backlashes(tmp_path):
     from typer.testing import CliRunner
 

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.signal
 import scipy.stats
+from helpers import numpy_indicators
 
 from jaxgear._analysis._diagnostics import (
     Indicators,
@@ -68,8 +69,9 @@ def test_tsa_against_numpy_and_converges_like_one_over_sqrt_revolutions():
         errors.append(np.sqrt(np.mean((tsa - periodic) ** 2)))
     errors = np.array(errors)
     # the error of the mean of r independent revolutions has standard deviation sigma/sqrt(r);
-    # its RMS over 512 samples is within 3 % of that (one standard deviation)
-    np.testing.assert_allclose(errors * np.sqrt(revolutions) / sigma, 1.0, atol=0.15)
+    # its RMS over the n samples estimates that with a relative standard deviation of
+    # 1 / sqrt(2 n) (3.1 % for n = 512): each of the four lies within 5 of those
+    np.testing.assert_allclose(errors * np.sqrt(revolutions) / sigma, 1.0, atol=5 / np.sqrt(2 * n))
     slope = np.polyfit(np.log(revolutions), np.log(errors), 1)[0]
     assert abs(slope + 0.5) < 0.05, slope
     # batched over leading axes; a noise-free periodic signal averages to itself
@@ -310,19 +312,15 @@ def test_indicators_match_the_parts_and_batch_under_jit_and_vmap():
         "na4",
         "sideband_level",
     ]
-    f = tsas - tsas.mean(-1, keepdims=True)
-    orders, amplitude = order_spectrum(tsas, n)
-    expected = {
-        "rms": np.std(tsas, -1),
-        "kurtosis": scipy.stats.kurtosis(tsas, axis=-1, fisher=False),
-        "crest_factor": np.max(np.abs(f), -1) / np.std(tsas, -1),
-        "fm0": fm0(tsas, mesh),
-        "fm4": fm4(tsas, mesh),
-        "na4": na4(residual_signal(tsas, mesh)[:, None, :])[:, 0],
-        "sideband_level": (amplitude[:, 15] + amplitude[:, 17]) / np.std(tsas, -1),
-    }
+    # each indicator written out with NumPy from its definition (tests/helpers.py), and
+    # the kurtosis by SciPy
+    written = [numpy_indicators(t, mesh) for t in tsas]
+    expected = {name: np.array([w[name] for w in written]) for name in written[0]}
+    np.testing.assert_allclose(
+        expected["kurtosis"], scipy.stats.kurtosis(tsas, axis=-1, fisher=False), rtol=1e-12
+    )
     for name, value in batched.as_dict().items():
-        np.testing.assert_allclose(value, expected[name], rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(value, expected[name], rtol=1e-10, err_msg=name)
 
     def one(x):
         return indicators(x, mesh)

@@ -52,31 +52,43 @@ WORKER = textwrap.dedent(
 )
 
 
+def _port_taken(stderr: str) -> bool:
+    """Whether a worker failed because the coordinator's port was in use."""
+    return "Address already in use" in stderr or "Failed to add port" in stderr
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-@pytest.mark.slow  # 33 s: two processes and their start-up
+# 33 s: two processes and their start-up
+@pytest.mark.slow(
+    repeats="test_sweep.py::test_sharded_sweep_in_a_subprocess_equals_simulate_at_every_point"
+)
 def test_two_processes_share_a_sweep(tmp_path):
     script = tmp_path / "worker.py"
     script.write_text(WORKER)
-    store, port = tmp_path / "store", str(_free_port())
     # the workers compile the same programs as this process: no XLA flags of their own
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    procs = [
-        subprocess.Popen(
-            [sys.executable, str(script), port, str(i), str(store), str(tmp_path / f"out{i}.nc")],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            cwd=ROOT,
-            env=env,
-        )
-        for i in range(2)
-    ]
-    logs = [p.communicate(timeout=600) for p in procs]
+    out = [tmp_path / f"out{i}.nc" for i in range(2)]
+    for attempt in range(3):  # a fresh port when another process took the free one first
+        store, port = tmp_path / f"store{attempt}", str(_free_port())
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(script), port, str(i), str(store), str(out[i])],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                cwd=ROOT,
+                env=env,
+            )
+            for i in range(2)
+        ]
+        logs = [p.communicate(timeout=600) for p in procs]  # a hang guard only
+        if not any(_port_taken(err) for _, err in logs):
+            break
     for p, (_, err) in zip(procs, logs, strict=True):
         assert p.returncode == 0, err[-3000:]
     # 4 chunks: each process computed 2 of them and read the other 2 from the store

@@ -76,7 +76,15 @@ def test_diagram_is_a_sweep_dataset(diagrams, tmp_path):
     again = jg.load_sweep(path)
     np.testing.assert_array_equal(again["method"].values, hybrid["method"].values)
     assert again.attrs["mode"] == "hybrid" and again.attrs["parameter"] == "speed"
-    plot_bifurcation(again)
+    # the figure of the reloaded diagram draws every Poincare sample of every speed at its
+    # stored value (in um) and speed
+    fig = plot_bifurcation(again)
+    points = np.concatenate([c.get_offsets() for c in fig.axes[0].collections])
+    stored = again["poincare_y1"].values * 1e6
+    speeds = np.repeat(again["speed"].values[:, None], stored.shape[1], 1)
+    expected = np.stack([speeds.ravel(), stored.ravel()], 1)
+    order = lambda a: a[np.lexsort((a[:, 1], a[:, 0]))]  # noqa: E731
+    np.testing.assert_allclose(order(np.asarray(points)), order(expected), rtol=1e-12)
 
 
 def _with_branch(hybrid):
@@ -200,7 +208,7 @@ def branched():
     )
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_hybrid.py::test_shot_points_are_the_sweeps_orbits")
 def test_branches_start_at_the_period1_stretches(branched):
     _, ds = branched
     p1 = np.flatnonzero((ds["motion"].values == 1) & (ds["period"].values == 1))
@@ -215,7 +223,7 @@ def test_branches_start_at_the_period1_stretches(branched):
     assert p.min() == SPEEDS[0] and p.max() == SPEEDS[-1]  # bounded to the sweep's range
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_hybrid.py::test_shot_points_are_the_sweeps_orbits")
 def test_branch_orbits_are_the_shot_orbits_and_its_bifurcations(branched):
     from jaxgear._sweep._hybrid import _default_branch_options
 
@@ -250,7 +258,7 @@ def test_branch_orbits_are_the_shot_orbits_and_its_bifurcations(branched):
         assert np.asarray(at.stable)[mine][np.argmin(gap)]
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_hybrid.py::test_figure_draws_branches_solid_and_dashed")
 def test_branch_stability_dataset_and_figure(branched, tmp_path):
     import matplotlib
     import xarray as xr
@@ -270,7 +278,8 @@ def test_branch_stability_dataset_and_figure(branched, tmp_path):
     assert {"-", "--"} <= _line_styles(fig)
 
 
-@pytest.mark.slow  # ~60 s: compiles the preset's sweep chunks, shooting and continuation
+# ~60 s: compiles the preset's sweep chunks, shooting and continuation
+@pytest.mark.slow(repeats="test_hybrid.py::test_diagram_is_a_sweep_dataset")
 def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     from typer.testing import CliRunner
 

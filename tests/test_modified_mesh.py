@@ -64,7 +64,9 @@ def test_the_force_at_the_loaded_static_transmission_error_is_the_load():
     )
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_transmission_error.py::test_ste_rms_gradients_match_central_differences"
+)
 def test_deficit_slope_and_its_derivative_in_the_relief_amount():
     model = _model()
     pair = model.pair

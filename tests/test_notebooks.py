@@ -33,7 +33,8 @@ def test_notebooks_are_found_and_compile():
         compile("\n\n".join(cells), str(path), "exec")
 
 
-@pytest.mark.slow  # each notebook is rendered from a full run in docs/notebooks
+# each notebook is rendered from a full run in docs/notebooks
+@pytest.mark.slow(repeats="test_notebooks.py::test_notebooks_are_found_and_compile")
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, tmp_path, monkeypatch):
     require_extra(REQUIRED, "tests")

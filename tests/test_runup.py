@@ -230,6 +230,11 @@ def test_bearing_forces_and_acceleration_match_the_steady_state(linear):
     assert ds["acceleration"].attrs["housing_mass"] == 20.0
 
 
+@pytest.mark.claim(
+    "a run-up's order map and tracked orders are the amplitudes of its stored signals",
+    reference="NumPy's FFT of the stored angle-domain signals (Hann windows, mean removed)",
+    tolerance="1e-10 of each channel's largest amplitude",
+)
 def test_order_maps_of_the_new_outputs_against_numpy(linear):
     """The order maps and tracked orders of the bearing forces and the acceleration proxy
     against numpy's FFT of the saved angle-domain signals (periodic Hann windows, mean
@@ -246,7 +251,9 @@ def test_order_maps_of_the_new_outputs_against_numpy(linear):
     np.testing.assert_allclose(
         ds["acceleration_angle"].values[0], total, rtol=0, atol=1e-13 * np.abs(total).max()
     )
-    for name in ("bearing_force", "acceleration"):
+    names = [n for n in ("dte", "bearing_force", "acceleration") if f"{n}_order_map" in ds]
+    assert names[-2:] == ["bearing_force", "acceleration"]
+    for name in names:
         x = ds[f"{name}_angle"].values
         order_map, tracked = ds[f"{name}_order_map"].values, ds[f"{name}_tracked"].values
         assert order_map.shape[1] == ds.sizes["window"] == (x.shape[1] - n) // hop + 1
@@ -260,7 +267,10 @@ def test_order_maps_of_the_new_outputs_against_numpy(linear):
                 np.testing.assert_allclose(order_map[c, j], channel, rtol=0, atol=atol)
                 # mesh orders 21 and 42 fall on bins 21 R and 42 R
                 expected = channel[21 * revs * np.arange(1, 3)]
-                np.testing.assert_allclose(tracked[c, j, 0], expected, rtol=0, atol=atol)
+                # the DTE's tracked orders are (mesh, window, harmonic); the bearing
+                # channels' (channel, window, mesh, harmonic)
+                found = tracked[c, j] if name == "dte" else tracked[c, j, 0]
+                np.testing.assert_allclose(found, expected, rtol=0, atol=atol)
 
 
 def test_torque_ramp_moves_the_mean_deflection_quasi_statically(linear):
@@ -322,7 +332,7 @@ def test_faster_ramps_peak_later_and_lower(linear):
     assert abs(speeds[0] / resonance - 1) < 0.01  # the slow ramp peaks at the crossing
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_runup.py::test_callable_profiles_give_the_ramps_field")
 def test_callable_profiles_give_the_ramps_response(linear):
     """The fastest ramp and its torque given as `CallableProfile`s of the same functions:
     the same DTE, bearing forces and proxy as the ramp's and the table's, to the solver's
@@ -353,7 +363,7 @@ def test_callable_profiles_give_the_ramps_response(linear):
         )
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_runup.py::test_slow_linear_run_up_matches_the_steady_state")
 def test_vmapped_run_ups_equal_single_ones(linear):
     train, resonance, responses = linear
     one = jg.simulate_runup(
@@ -373,7 +383,9 @@ def test_vmapped_run_ups_equal_single_ones(linear):
 # --- a train ---
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_runup.py::test_bearing_forces_and_acceleration_match_the_steady_state"
+)
 def test_train_bearing_forces_against_simulate():
     """The two-stage reducer held at 3,000 rpm: the run-up's angle-domain bearing forces
     and acceleration proxy over two forcing periods (65 stage-1 mesh periods each: whole
@@ -456,7 +468,7 @@ def test_bad_outputs_refused_by_name(pair):
         jg.AccelerationOutput(housing_mass=0.0)
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_runup.py::test_order_maps_of_the_new_outputs_against_numpy")
 def test_cli_runup_and_plot(tmp_path):
     out, fig = tmp_path / "r.nc", tmp_path / "r.png"
     args = ["runup", "--preset", "zhang2025_v0", "--from", "3000", "--to", "4000"]
@@ -482,7 +494,7 @@ def test_cli_runup_and_plot(tmp_path):
     assert "mesh_force_order_map" not in ds
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_runup.py::test_order_maps_of_the_new_outputs_against_numpy")
 def test_cli_runup_of_a_train(tmp_path):
     out, fig = tmp_path / "ev.nc", tmp_path / "ev.png"
     args = ["runup", "--preset", "ev_reducer_2stage", "--from", "3000", "--to", "3500"]

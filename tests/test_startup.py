@@ -15,6 +15,7 @@ def _modules_after(code: str) -> set[str]:
         capture_output=True,
         text=True,
         check=True,
+        timeout=120,  # a hang guard only
     ).stdout.split("\n")
     return set(out[-2].split())
 
@@ -33,6 +34,7 @@ def test_version_loads_no_jax():
         capture_output=True,
         text=True,
         check=True,
+        timeout=120,  # a hang guard only
     )
     assert run.stdout.split("\n")[:2] == [f"jaxgear {jaxgear.__version__}", "False False"]
 

@@ -176,8 +176,14 @@ def test_slice_stiffness_is_series_sum_of_parts():
         jnp.sum(1 / p, -1) for p in (s.bending, s.shear, s.axial, s.foundation)
     )
     np.testing.assert_allclose(s.total, 1 / compliance, rtol=1e-14)
-    # the foundation is the largest compliance of these short teeth near the tooth root
     assert s.total.shape == roll.shape and s.bending.shape == (7, 2)
+    # the fillet foundation is the largest compliance of these short teeth at every contact
+    # point (both gears' shares summed; measured 4.2-5.7e-11 m/N against at most 2.2e-11
+    # for the shear, 1.8e-11 for the bending, 5.6e-12 for the Hertzian contact)
+    foundation = np.asarray(jnp.sum(1 / s.foundation, -1))
+    for part in (s.bending, s.shear, s.axial):
+        assert np.all(foundation > np.asarray(jnp.sum(1 / part, -1)))
+    assert np.all(foundation > np.asarray(1 / s.hertz))
 
 
 # --- the fit range of the fillet-foundation term ---

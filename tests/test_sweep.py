@@ -15,11 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import xarray as xr
+from helpers import assert_refused
 from typer.testing import CliRunner
 
 import jaxgear as jg
 from jaxgear._analysis._response import mesh_deflection_and_force
-from jaxgear._config._dynamics_config import dynamics_from_config
 from jaxgear._solve._simulate import simulate
 from jaxgear._sweep import _sweeps as _sweep
 from jaxgear._sweep._store import SweepStore
@@ -39,8 +39,8 @@ ROOT = Path(__file__).parents[1]
 
 
 @pytest.fixture(scope="module")
-def model():
-    return dynamics_from_config(jg.load_config("zhang2025_v0"))
+def model(preset_v0):
+    return preset_v0
 
 
 @pytest.fixture(scope="module")
@@ -435,15 +435,18 @@ def test_cli_sweep_and_plot(tmp_path):
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "c.png").stat().st_size > 10_000
     assert result.output.strip() == f"wrote {tmp_path / 'c.png'}"
-    for bad in (
-        ["sweep", "speed", "1", "2", "--preset", "zhang2025_v0", "--set", "torqe=1"],
-        ["sweep", "nothing", "1", "2", "--preset", "zhang2025_v0"],
-        ["sweep", "speed", "a", "2", "--preset", "zhang2025_v0"],
-        ["plot", str(tmp_path / "missing.nc")],
+    d = str(tmp_path / "d.nc")
+    for bad, message in (
+        (["sweep", "speed", "1", "2", "--preset", "zhang2025_v0", "--set", "torqe=1", "--out", d],
+         "unknown key 'torqe'"),
+        (["sweep", "nothing", "1", "2", "--preset", "zhang2025_v0", "--out", d], "nothing"),
+        (["sweep", "speed", "a", "2", "--preset", "zhang2025_v0", "--out", d], "START"),
+        (["sweep", "speed", "1", "2", "--preset", "zhang2025_v0"], "--out is required"),
+        (["plot", str(tmp_path / "missing.nc"), "--out", str(png)], "no such file"),
+        (["plot", str(out)], "--out is required"),
     ):
-        result = CliRunner().invoke(app, bad)
-        assert result.exit_code == 2, (bad, result.output)
-        assert result.output.strip().startswith("error:")
+        assert_refused(CliRunner().invoke(app, bad), message)
+        assert not (tmp_path / "d.nc").exists()
 
 
 SHARDED = textwrap.dedent(
@@ -484,7 +487,71 @@ SHARDED = textwrap.dedent(
 )
 
 
-@pytest.mark.slow  # 53 s in CI; the screening and calibration run sharded by default
+SHARDED_POINTS = textwrap.dedent(
+    """
+    import sys
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxgear as jg
+    from jaxgear._sweep._sweeps import save_sweep, sweep
+    assert len(jax.devices()) == 2, jax.devices()
+    model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
+    options = {options!r}
+    ds = sweep(model, "speed", np.linspace(3000.0, 16000.0, 7), devices=2,
+               outputs=("y1",), **options)
+    save_sweep(ds, sys.argv[1])
+    """
+)
+
+
+@pytest.mark.claim(
+    "a sweep sharded over two devices computes every point asked for, each the point's "
+    "own simulation",
+    reference="`simulate` at each speed in this process (an independent solve)",
+    tolerance="Poincare samples and final state rtol 1e-7",
+)
+def test_sharded_sweep_in_a_subprocess_equals_simulate_at_every_point(model, tmp_path):
+    """7 speeds in chunks of 2 over 2 host devices (4 chunks, the last one short, so a
+    dropped or misplaced chunk shows), in a process of its own with 2 XLA host devices:
+    the dataset has all 7 points, and each equals `simulate` here at that speed."""
+    script, out = tmp_path / "sharded.py", tmp_path / "sharded.nc"
+    options = {**QUICK, "chunk_size": 2}
+    script.write_text(SHARDED_POINTS.format(options=options))
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    proc = subprocess.run(
+        [sys.executable, str(script), str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,  # a hang guard only
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ds = load_sweep(out)
+    speeds = np.linspace(3000.0, 16000.0, 7)
+    np.testing.assert_array_equal(ds["speed"].values, speeds)
+    assert np.all(ds["status"].values == 0) and np.all(ds["motion"].values > 0)
+    # The queue engine's clipped steps against simulate's interpolation, both at rtol 1e-8:
+    # measured up to 6e-13 m at 16,000 rpm, 3e-8 of the motion's 1e-5 m.
+    for i, speed in enumerate(speeds):
+        r = simulate(eqx_set(model, "speed", speed), transient_periods=10, kept_periods=12,
+                     samples_per_period=4)
+        expected = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(
+            ds["poincare_y1"].values[i], expected, rtol=1e-7,
+            atol=1e-7 * np.max(np.abs(expected)), err_msg=f"{speed} rpm",
+        )
+        expected = np.asarray(r.final_state)
+        np.testing.assert_allclose(
+            ds["final_state"].values[i], expected, rtol=1e-7,
+            atol=1e-7 * np.max(np.abs(expected)), err_msg=f"{speed} rpm",
+        )
+
+
+@pytest.mark.slow(
+    repeats="test_sweep.py::test_sharded_sweep_in_a_subprocess_equals_simulate_at_every_point"
+)
 def test_sharded_over_two_host_devices_equals_one_device(tmp_path):
     script = tmp_path / "sharded.py"
     script.write_text(SHARDED)
@@ -536,7 +603,8 @@ def test_motion_codes_from_period_and_exponent():
     assert codes == ["periodic", "chaotic", "unsettled", "quasi-periodic", "failed"]
 
 
-@pytest.mark.slow  # 54 s in CI; opt-in outputs, used by the default calibration test
+# 54 s in CI; opt-in outputs, used by the default calibration test
+@pytest.mark.slow(repeats="test_sweep.py::test_dataset_contents")
 def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
     """`dte_order_k` of a sweep point is the amplitude of the DTE's component at k times the
     mesh frequency over the kept window: both engines agree with the discrete Fourier

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_refused
 from typer.testing import CliRunner
 
 import jaxgear as jg
@@ -23,12 +24,6 @@ SPEC = {"parameters": ["speed"], "values": [[3000.0, 4000.0]], "mode": "independ
 SWEEP = ["sweep", "speed", "3000", "4000", "--points", "2", "--preset", "zhang2025_v0"]
 
 
-def _refused(result, message):
-    assert result.exit_code == 2, result.output
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    assert message in lines[0], lines[0]
-    assert "Traceback" not in result.output
 
 
 @pytest.mark.parametrize(
@@ -50,11 +45,11 @@ def test_unwritable_output_is_refused_before_computing(args, option, tmp_path):
     (tmp_path / "adir").mkdir()
     where = {"missing": tmp_path / "no" / "such", "dir": tmp_path / "adir", "tmp": tmp_path}
     args = [a.format(**where) for a in args]
-    _refused(CliRunner().invoke(app, args), option)
+    assert_refused(CliRunner().invoke(app, args), option)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir"]  # nothing written
 
 
-def test_store_written_by_another_version_is_refused(tmp_path):
+def test_store_written_by_another_version_isassert_refused(tmp_path):
     store = SweepStore(tmp_path / "s")
     store.open(SPEC)
     store.release()
@@ -78,7 +73,7 @@ def test_store_written_by_another_version_is_refused(tmp_path):
     other.release()
 
 
-def test_a_store_in_use_is_refused(tmp_path):
+def test_a_store_in_use_isassert_refused(tmp_path):
     """Two openings of one store's lock conflict even within one process (`flock` locks
     belong to the open file), so this needs no second process and no waiting."""
     first, second = SweepStore(tmp_path / "s"), SweepStore(tmp_path / "s")
@@ -139,5 +134,5 @@ def test_nan_swept_value_is_refused_up_front(tmp_path):
         (["sweep", "speed", "3000", "4000", "--grid", "backlash", "0", "inf"], "--grid STOP"),
     ):
         result = CliRunner().invoke(app, [*args, "--preset", "zhang2025_v0", "--out", str(out)])
-        _refused(result, message)
+        assert_refused(result, message)
     assert list(tmp_path.iterdir()) == []

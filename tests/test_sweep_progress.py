@@ -62,7 +62,10 @@ def test_progress_within_a_chunk_gives_the_same_dataset(model, whole):
     xr.testing.assert_identical(ds, whole)
 
 
-@pytest.mark.slow  # 63 s in CI; the segments' equality and the resume tests run by default
+# 63 s in CI; the segments' equality and the resume tests run by default
+@pytest.mark.slow(
+    repeats="test_sweep_progress.py::test_progress_within_a_chunk_gives_the_same_dataset"
+)
 def test_chunks_in_segments_and_a_resumed_store(model, whole, tmp_path):
     """Three chunks of two points in segments, the first one from a store written by a
     sweep without segments: the chunk-end calls stay integers, the dataset the same."""
@@ -122,20 +125,30 @@ SHARDED = textwrap.dedent(
 )
 
 
-@pytest.mark.slow
+@pytest.mark.slow(
+    repeats="test_sweep_progress.py::test_progress_within_a_chunk_gives_the_same_dataset"
+)
 def test_progress_within_a_chunk_sharded_over_two_devices(tmp_path):
     """The CLI's case: the stages under `shard_map` over two host devices."""
     script = tmp_path / "sharded.py"
     script.write_text(SHARDED.format(options=OPTIONS))
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     run = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, env=env, cwd=ROOT
+        [sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=600,  # a hang guard only
     )
     assert run.returncode == 0, run.stderr[-3000:]
     assert run.stdout.split()[:2] == ["identical", "2"]
 
 
-@pytest.mark.slow  # 54 s in CI; the same equality through sweep() runs by default
+# 54 s in CI; the same equality through sweep() runs by default
+@pytest.mark.slow(
+    repeats="test_sweep_progress.py::test_progress_within_a_chunk_gives_the_same_dataset"
+)
 def test_cli_progress_steps_gives_the_same_dataset(tmp_path):
     """`jaxgear sweep --progress-steps N`: the bar moves within the chunk; the dataset is
     the one without the option."""

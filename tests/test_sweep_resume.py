@@ -64,7 +64,16 @@ def _run(script, store, out, mode, *extra):
 
 
 @pytest.mark.parametrize(
-    "mode", ["independent", pytest.param("continuation", marks=pytest.mark.slow)]
+    "mode",
+    [
+        "independent",
+        pytest.param(
+            "continuation",
+            marks=pytest.mark.slow(
+                repeats="test_sweep_resume.py::test_killed_sweep_resumes_to_the_same_result"
+            ),
+        ),
+    ],
 )
 def test_killed_sweep_resumes_to_the_same_result(tmp_path, mode):
     script = tmp_path / "run.py"

@@ -60,6 +60,11 @@ def test_one_mesh_train_has_the_pairs_vector_field_equilibrium_and_modes():
     assert float(train.mesh_period) == float(model.mesh_period)
 
 
+@pytest.mark.claim(
+    "the single pair is a one-mesh train with the same response",
+    reference="the pair's own model (HelicalPairDynamics), integrated separately",
+    tolerance="1e-10 of the largest displacement",
+)
 def test_one_mesh_train_response_equals_the_pairs():
     """With fixed steps the two agree to roundoff at 10,000 rpm. With adaptive steps the
     last-bit differences of compiled sums (fused multiply-adds placed differently) can flip
@@ -107,6 +112,12 @@ def test_spur_slice_stiffness_keeps_its_jumps_without_overshoot():
     assert abs(float(model(sides)[1] - model(sides)[0])) > 0.2 * float(model.mean)
 
 
+@pytest.mark.claim(
+    "the response of a gear pair through the jumps of its exact slice stiffness",
+    reference="SciPy's DOP853 (rtol 1e-12), stopped and restarted at every stiffness jump, "
+    "on the same equations written with NumPy",
+    tolerance="1e-8 of the largest displacement",
+)
 def test_spur_response_matches_scipy_stopping_at_every_jump():
     cfg, pair = spur_pair()
     cfg = {**cfg, "speed": 3000.0}
@@ -205,6 +216,12 @@ def _full_matrices(train: GearTrain):
     return mass, stiffness
 
 
+@pytest.mark.claim(
+    "a gear train's natural frequencies",
+    reference="SciPy's generalised eigensolution of the mass and stiffness matrices "
+    "assembled in body coordinates by the test",
+    tolerance="rtol 1e-9",
+)
 def test_two_stage_modes_equal_the_eigensolution_in_body_coordinates():
     train = ev_train()
     mass, stiffness = _full_matrices(train)
@@ -241,6 +258,12 @@ def _conservative(train: GearTrain, backlash=2e-6) -> GearTrain:
     return eqx.tree_at(lambda t: (t.bodies, t.meshes, t.shafts), train, (bodies, meshes, shafts))
 
 
+@pytest.mark.claim(
+    "an undamped gear train conserves its energy",
+    reference="the kinetic plus elastic energy computed with NumPy from the states (an "
+    "analytic invariant)",
+    tolerance="1e-7 of the largest kinetic energy",
+)
 def test_two_stage_energy_is_conserved_without_damping():
     train = _conservative(ev_train())
     mass, _, _ = (np.asarray(a) for a in train.linear_matrices())
@@ -275,6 +298,11 @@ def test_two_stage_energy_is_conserved_without_damping():
     assert np.any(np.abs(delta) < b[None, :])  # and the teeth separate at some time
 
 
+@pytest.mark.claim(
+    "a gear train's linear limit",
+    reference="the analytic harmonic steady state of the linear equations, solved with NumPy",
+    tolerance="1e-6 of the dynamic amplitude",
+)
 def test_two_stage_linear_limit_equals_the_analytic_steady_state():
     train = _conservative(ev_train(), backlash=0.0)
     damped = tuple(
@@ -313,7 +341,8 @@ def test_two_stage_linear_limit_equals_the_analytic_steady_state():
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-6 * dynamic)
 
 
-@pytest.mark.slow  # 39 s in CI; test_solve checks the same of the pair
+# 39 s in CI; test_solve checks the same of the pair
+@pytest.mark.slow(repeats="test_train.py::test_one_mesh_train_response_equals_the_pairs")
 def test_vmap_equals_a_loop_and_a_new_speed_does_not_retrace():
     train = ev_train()
     speeds = jnp.asarray([6000.0, 9000.0, 12000.0])
@@ -424,7 +453,7 @@ def test_cli_train_bad_path_is_one_line_and_exit_2():
     ]
 
 
-@pytest.mark.slow
+@pytest.mark.slow(repeats="test_train_sweep.py::test_cli_sweeps_the_two_stage_preset")
 def test_cli_simulate_two_stage_at_12000_rpm(tmp_path):
     result = _cli(
         "simulate",
@@ -465,10 +494,14 @@ def test_a_users_stiffness_is_kept_when_a_pair_field_changes():
     np.testing.assert_array_equal(
         changed.meshes[0].stiffness.series.cos, train.meshes[0].stiffness.series.cos
     )
-    assert isinstance(jg.modes(ev_train()), jg.TrainModes)
+    # `jaxgear.modes` dispatches a train to the train's modes: the same frequencies
+    np.testing.assert_array_equal(
+        jg.modes(ev_train()).frequencies, train_modes(ev_train()).frequencies
+    )
 
 
-@pytest.mark.slow  # 80 s in CI; the vector field, tangent and response tests are the pair's
+# 80 s in CI; the vector field, tangent and response tests are the pair's
+@pytest.mark.slow(repeats="test_train.py::test_one_mesh_train_response_equals_the_pairs")
 def test_periodic_orbit_of_the_one_mesh_train_is_the_pairs():
     model = _pair_at(3000.0)
     a = jg.periodic_response(model, transient_periods=100)

@@ -22,7 +22,15 @@ def ev_train():
     "engine",
     # the diffrax engine's form takes about 45 s and runs with -m slow; the default suite
     # keeps the queue engine's form and the pair's own diffrax-engine sweep tests
-    ["queue", pytest.param("diffrax", marks=pytest.mark.slow)],
+    [
+        "queue",
+        pytest.param(
+            "diffrax",
+            marks=pytest.mark.slow(
+                repeats="test_train_sweep.py::test_one_mesh_train_sweeps_like_the_pair"
+            ),
+        ),
+    ],
 )
 def test_one_mesh_train_sweeps_like_the_pair(engine):
     from _dynamics_reference import preset_model
@@ -52,37 +60,27 @@ def test_one_mesh_train_sweeps_like_the_pair(engine):
     assert b.dte_rms.dims == ("speed", "mesh") and a.dte_rms.dims == ("speed",)
 
 
-@pytest.mark.slow  # 39 s; the two-stage CLI sweep runs in the default suite
-def test_two_stage_sweep_equals_simulate_and_the_engines_agree():
+TWO_STAGE = dict(
+    outputs=("y_p1", "dte"),
+    transient_periods=2,
+    kept_periods=3,
+    samples_per_period=130,
+    lyapunov_periods=2,
+    lyapunov_transient=0,
+    max_period=2,
+    chunk_size=2,
+)
+"""The small configuration of the two-stage sweeps: 2 + 3 forcing periods (65 stage-1 mesh
+periods each) at 2 samples a stage-1 mesh period; enough to compare engines point by point,
+not to settle the motion."""
+
+
+@pytest.mark.slow(repeats="test_train_sweep.py::test_cli_sweeps_the_two_stage_preset")
+def test_two_stage_sweep_engines_agree():
     train = ev_train()
     speeds = np.asarray([9000.0, 12000.0])
-    kw = dict(
-        outputs=("y_p1", "dte"),
-        transient_periods=2,
-        kept_periods=3,
-        samples_per_period=130,
-        lyapunov_periods=2,
-        lyapunov_transient=0,
-        max_period=2,
-        lanes=2,
-        chunk_size=2,
-    )
-    ds = sweep(train, "speed", speeds, **kw)
-    assert ds.poincare_dte.dims == ("speed", "poincare_sample", "mesh")
-    assert ds.attrs["section_input_mesh_periods"] == 65.0
-    for i, v in enumerate(speeds):
-        r = jg.simulate(
-            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
-            transient_periods=2,
-            kept_periods=3,
-            samples_per_period=130,
-        )
-        y = np.asarray(r.poincare_ys[:, 0])
-        np.testing.assert_allclose(ds.poincare_y_p1.values[i], y, rtol=1e-7)
-        delta, _ = jg.mesh_deflection_and_force(r)
-        np.testing.assert_allclose(ds.dte_rms.values[i], np.std(np.asarray(delta), 0), rtol=1e-6)
-    kw.pop("lanes")
-    other = sweep(train, "speed", speeds, engine=jg.Diffrax(), **kw)
+    ds = sweep(train, "speed", speeds, lanes=2, **TWO_STAGE)
+    other = sweep(train, "speed", speeds, engine=jg.Diffrax(), **TWO_STAGE)
     np.testing.assert_allclose(other.poincare_y_p1.values, ds.poincare_y_p1.values, rtol=1e-7)
     np.testing.assert_allclose(other.dte_rms.values, ds.dte_rms.values, rtol=1e-6)
 
@@ -106,7 +104,16 @@ def test_train_sweep_parameters_are_paths():
     assert float(q.set(train, jnp.asarray(2e9)).bodies[3].bearing_stiffness[0]) == 2e9
 
 
+@pytest.mark.claim(
+    "a gear train's sweep equals `simulate` of the train at the same points",
+    reference="`simulate` (diffrax, dense interpolation) at each speed, DTE RMS by NumPy",
+    tolerance="Poincare samples rtol 1e-7; DTE RMS per mesh rtol 1e-6",
+)
 def test_cli_sweeps_the_two_stage_preset(tmp_path):
+    """`jaxgear sweep` of the two-stage preset with a changed stage-2 backlash (the small
+    configuration of TWO_STAGE: 2 + 3 forcing periods of 65 stage-1 mesh periods, 2 samples
+    a stage-1 period): the dataset and figure, and each point equal to `simulate` of the
+    same train at that speed."""
     from typer.testing import CliRunner
 
     from jaxgear._cli._app import app
@@ -144,7 +151,21 @@ def test_cli_sweeps_the_two_stage_preset(tmp_path):
     ds = load_sweep(out)
     assert ds.attrs["model.meshes[1].backlash"] == 2e-5
     assert ds.poincare_y_p1.shape == (2, 3) and ds.dte_rms.shape == (2, 2)
+    assert ds.attrs["section_input_mesh_periods"] == 65.0
     assert (tmp_path / "s.png").stat().st_size > 10_000
+    train = ev_train()
+    train = parse_parameter(train, "meshes[1].backlash").set(train, jnp.asarray(2e-5))
+    for i, v in enumerate((9000.0, 12000.0)):
+        r = jg.simulate(
+            eqx.tree_at(lambda t: t.speed, train, jnp.asarray(v)),
+            transient_periods=2,
+            kept_periods=3,
+            samples_per_period=130,
+        )
+        y = np.asarray(r.poincare_ys[:, 0])
+        np.testing.assert_allclose(ds.poincare_y_p1.values[i], y, rtol=1e-7)
+        delta, _ = jg.mesh_deflection_and_force(r)
+        np.testing.assert_allclose(ds.dte_rms.values[i], np.std(np.asarray(delta), 0), rtol=1e-6)
 
 
 def _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, *, atol, max_steps=None):
@@ -171,7 +192,9 @@ def _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, *, atol, 
         np.testing.assert_allclose(ds.poincare_y1.values[i], y, rtol=0, atol=atol * np.abs(y).max())
 
 
-@pytest.mark.slow  # 40 s in CI; the table with a jump below runs the same engine path
+@pytest.mark.slow(
+    repeats="test_train_sweep.py::test_a_table_with_a_jump_sweeps_on_the_queue_engine_like_simulate"
+)
 def test_queue_engine_lands_on_the_jumps_of_a_spur_pair():
     """A spur pair with its exact (jumping) stiffness: the queue engine ends its steps on the
     jumps as `simulate` does (diffrax jump times), and the two agree to the tolerance."""

@@ -257,6 +257,11 @@ def reference_ste(pair, torque, phases, mod, errors=(0.0,)):
     return np.asarray(out)
 
 
+@pytest.mark.claim(
+    "the loaded static transmission error of modified teeth",
+    reference="an independent load-sharing solve with SciPy's root finder",
+    tolerance="rtol 1e-8",
+)
 def test_against_an_independent_scipy_load_sharing_solve(helical, spur):
     mod = mixed_modification(helical)
     got = jg.static_transmission_error(
@@ -362,7 +367,10 @@ def test_ste_rms_gradients_match_central_differences(helical):
     assert float(grad_torque) == pytest.approx(difference, rel=1e-5)
 
 
-@pytest.mark.slow  # a compilation of its own (3 s)
+# a compilation of its own (3 s)
+@pytest.mark.slow(
+    repeats="test_transmission_error.py::test_against_an_independent_scipy_load_sharing_solve"
+)
 def test_vmap_over_torques_equals_a_loop_and_compiles_once(helical):
     relief = long_relief(helical, 50.0)
     torques = jnp.asarray([10.0, 50.0, 90.0])

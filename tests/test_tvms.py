@@ -36,15 +36,34 @@ def test_path_interpolant_matches_direct_slice_stiffness():
     assert float(k.integral(geo.path_start)) == pytest.approx(0.0, abs=1e-9 * total)
 
 
-@pytest.mark.parametrize("n_path", [6, 12, 24, 48])
-def test_mean_is_face_width_times_contact_ratio_times_mean_slice(n_path):
-    """For any node count: the phase average of the TVMS equals b eps_a <k>."""
+@pytest.fixture(scope="module")
+def mean_by_scipy():
+    """b / p_bt times the integral of the slice stiffness along the active path, by SciPy's
+    adaptive quadrature (epsrel 1e-12): the mean of the TVMS over a mesh period."""
     pair = zhang_pair()
     geo = pair.geometry()
+    total = jax.jit(lambda s: jg.slice_stiffness(pair, s).total)
+    integral = quad(
+        lambda s: float(total(jnp.asarray(s))),
+        float(geo.path_start),
+        float(geo.path_end),
+        epsabs=0,
+        epsrel=1e-12,
+        limit=200,
+    )[0]
+    return float(pair.face_width) * integral / float(geo.transverse_base_pitch)
+
+
+# the quadrature's error against SciPy's, measured: -5.4e-6, -8.8e-10, 2e-16, 0
+@pytest.mark.parametrize("n_path, rel", [(6, 1e-5), (12, 2e-9), (24, 1e-13), (48, 1e-13)])
+def test_mean_converges_to_the_path_integral_of_the_slice_stiffness(n_path, rel, mean_by_scipy):
+    """The mean TVMS from jaxgear's path quadrature of `n_path` nodes converges to SciPy's
+    integral of the slice stiffness along the path; the phase average of the TVMS is that
+    mean."""
+    pair = zhang_pair()
     q = jg.StiffnessQuadrature(n_path=n_path)
-    identity = pair.face_width * geo.contact_ratio * jg.mean_slice_stiffness(pair, quadrature=q)
     mean = jg.mean_mesh_stiffness(pair, quadrature=q)
-    assert float(mean) == pytest.approx(float(identity), rel=1e-13)
+    assert float(mean) == pytest.approx(mean_by_scipy, rel=rel)
     phase_average = jnp.mean(jg.mesh_stiffness(pair, PHASES, quadrature=q))
     assert float(phase_average) == pytest.approx(float(mean), rel=1e-6)
 
@@ -192,21 +211,51 @@ def test_vmap_over_helix_angles_equals_loop_and_compiles_once():
     assert again.shape == (64, 33)
 
 
+ISO_Q_CONSTANTS = (
+    0.04723, 0.15551, 0.25791, -0.00635, -0.11654, -0.00193, -0.24188, 0.00529, 0.00182
+)
+"""C1 ... C9 of ISO 6336-1 method B's `q'` (the standard's table, copied from it)."""
+
+
+def _iso_c_prime(z1, z2, x1, x2, beta, alpha_n_deg, h_fp=1.25):
+    """ISO 6336-1 method B's single stiffness `c'` (N/m per m of face width) of a solid
+    external pair, written out from the standard: `q' = C1 + C2/zn1 + C3/zn2 + C4 x1 + C5
+    x1/zn1 + C6 x2 + C7 x2/zn2 + C8 x1^2 + C9 x2^2` with `zn = z / cos^3 beta`, `c'_th =
+    1/q'`, `c' = c'_th C_M C_R C_B cos beta`, `C_M = 0.8`, `C_R = 1`, `C_B = (1 + 0.5 (1.2 -
+    h_fP/m_n)) (1 - 0.02 (20 - alpha_n/deg))`."""
+    zn1, zn2 = z1 / math.cos(beta) ** 3, z2 / math.cos(beta) ** 3
+    terms = (1, 1 / zn1, 1 / zn2, x1, x1 / zn1, x2, x2 / zn2, x1**2, x2**2)
+    q = sum(c * t for c, t in zip(ISO_Q_CONSTANTS, terms, strict=True))
+    c_b = (1 + 0.5 * (1.2 - h_fp)) * (1 - 0.02 * (20 - alpha_n_deg))
+    return 1 / q * 0.8 * c_b * math.cos(beta) * 1e9  # N/(mm um) = 1e9 N/m^2
+
+
 def test_iso6336_method_b_and_comparison():
-    """ISO 6336-1 method B worked by hand for the Table 1 pair; the TVMS mean against
-    c_gamma for this helical pair and for a spur pair (expect a few to ~15 %)."""
+    """ISO 6336-1 method B for the Table 1 pair and for a profile-shifted one (x1 = 0.3,
+    x2 = -0.1, which the shift terms of `q'` and the working contact ratio enter), against
+    the standard's formulas written out above. No independent worked example of method B
+    with all its inputs and its result could be found for this project, so this check
+    shares the standard's published constants with the implementation: it guards the
+    assembly of the formulas, not the constants. Then the TVMS mean against `c_gamma` for
+    this helical pair and a spur pair (the methods differ by a few to ~15 %)."""
     pair = zhang_pair()
-    iso = jg.iso_mesh_stiffness(pair)
     beta = math.radians(23.5)
-    zn1, zn2 = 21 / math.cos(beta) ** 3, 65 / math.cos(beta) ** 3
-    q = 0.04723 + 0.15551 / zn1 + 0.25791 / zn2
-    c_b = (1 + 0.5 * (1.2 - 1.25)) * (1 - 0.02 * (20 - 19))
-    c_prime = 1 / q * 0.8 * c_b * math.cos(beta) * 1e9  # N/m per m
-    eps = float(pair.geometry().contact_ratio)
-    assert float(iso.c_prime) == pytest.approx(c_prime, rel=1e-12)
-    assert float(iso.c_gamma_total) == pytest.approx(
-        c_prime * (0.75 * eps + 0.25) * 32e-3, rel=1e-12
+    shifted = eqx.tree_at(
+        lambda p: (p.pinion.profile_shift, p.gear.profile_shift),
+        pair,
+        (jnp.asarray(0.3), jnp.asarray(-0.1)),
     )
+    for p, x1, x2 in ((pair, 0.0, 0.0), (shifted, 0.3, -0.1)):
+        iso = jg.iso_mesh_stiffness(p)
+        c_prime = _iso_c_prime(21, 65, x1, x2, beta, 19.0)
+        eps = float(p.geometry().contact_ratio)
+        assert float(iso.c_prime) == pytest.approx(c_prime, rel=1e-12)
+        factor = 0.9 if eps < 1.2 else 1.0
+        assert float(iso.c_gamma_total) == pytest.approx(
+            c_prime * (0.75 * eps + 0.25) * factor * 32e-3, rel=1e-12
+        )
+    shifted_c, plain_c = (float(jg.iso_mesh_stiffness(p).c_prime) for p in (shifted, pair))
+    assert shifted_c != plain_c
     for p in (pair, with_field(pair, HELIX, 0.0)):
         ratio = float(jg.mean_mesh_stiffness(p) / jg.iso_mesh_stiffness(p).c_gamma_total)
         assert 0.95 < ratio < 1.2
@@ -235,7 +284,12 @@ def test_spur_pair_against_an_independent_open_implementation():
     ROSS's regression tests (petrobras/ross, tests/test_gear_element.py; Ma et al. 2014
     formulas with a trochoidal fillet and Sainsot's foundation): z 62/62, m 2 mm, 20 deg,
     b 20 mm, bore radius 17.5 mm, r_b < r_f. Their contact ratio is 1.78977987 and their
-    double-contact stiffness near the start of the period 3.9662e8 to 3.9708e8 N/m."""
+    pinned double-contact stiffness values 3.9662e8 to 3.9708e8 N/m (a span of 0.12 %).
+
+    The phase origins of the two codes differ, so the comparison is of the double-contact
+    peak: jaxgear's is 3.9594e8 N/m (measured), 0.17 % below the lower end of ROSS's span.
+    The two differ in the fillet (ROSS's trochoid against jaxgear's ISO fillet radius) and
+    in the foundation's fit; the assertion allows 0.3 % below the span and none above."""
     pair = jg.GearPair(
         jg.Gear(62, 17.5e-3), jg.Gear(62, 17.5e-3), 2e-3, math.radians(20), 0.0, 20e-3
     )
@@ -243,7 +297,8 @@ def test_spur_pair_against_an_independent_open_implementation():
     assert float(geo.contact_ratio) == pytest.approx(1.78977987, rel=1e-8)
     assert geo.pinion.base_radius < geo.pinion.root_radius
     k = jg.mesh_stiffness(pair, PHASES)
-    assert float(k.max()) == pytest.approx(3.97e8, rel=0.02)
+    peak = float(k.max())
+    assert 3.9662e8 * (1 - 3e-3) <= peak <= 3.9708e8, peak
 
 
 def test_spur_equivalent_pair_stiffness_is_the_full_width_peak():

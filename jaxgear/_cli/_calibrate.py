@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from ._options import ConfigOption, PresetOption, SetOption, check_writable
+from ._options import ConfigOption, PresetOption, SetOption, check_writable, required_out
 
 
 def calibrate(
@@ -20,9 +20,9 @@ def calibrate(
     preset: PresetOption = None,
     config: ConfigOption = None,
     overrides: SetOption = None,
-    out: Annotated[Path, typer.Option("--out", "-o", help="The netCDF file to write.")] = Path(
-        "calib.nc"
-    ),
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="The netCDF file to write (required).")
+    ] = None,
     samples: Annotated[
         int | None, typer.Option(help="Sobol candidates (overrides the file's search.samples).")
     ] = None,
@@ -61,6 +61,7 @@ def calibrate(
     from .._design._calibration import assess, calibrate as run_calibration, load_problem
     from .._sweep._store import default_store_path
 
+    out = required_out(out, "calibrate")
     check_writable(out, "--out")
     if out.suffix != ".nc":
         raise ValueError(f"--out {out}: the calibration is written as netCDF, name it *.nc")

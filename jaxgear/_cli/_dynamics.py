@@ -127,8 +127,9 @@ def modes(
     config: ConfigOption = None,
     overrides: SetOption = None,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Write the Campbell chart.")
-    ] = Path("campbell.png"),
+        Path | None,
+        typer.Option("--out", "-o", help="Write the Campbell chart (none unless asked)."),
+    ] = None,
     max_speed: Annotated[float, typer.Option(help="Top of the speed axis, rpm.")] = 16000.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print the modes as JSON.")] = False,
 ) -> None:

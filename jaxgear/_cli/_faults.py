@@ -10,7 +10,7 @@ from typing import Annotated
 
 import typer
 
-from ._options import ConfigOption, PresetOption, SetOption, check_writable
+from ._options import ConfigOption, PresetOption, SetOption, check_writable, required_out
 
 
 FaultOption = Annotated[
@@ -144,9 +144,9 @@ def dataset(
     transient: Annotated[int, typer.Option(help="Pinion revolutions discarded first.")] = 8,
     samples_per_mesh: Annotated[int, typer.Option(help="Samples per mesh period.")] = 16,
     chunk_size: Annotated[int, typer.Option(help="Points simulated together.")] = 8,
-    out: Annotated[Path, typer.Option("--out", "-o", help="The netCDF file to write.")] = Path(
-        "faults.nc"
-    ),
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="The netCDF file to write (required).")
+    ] = None,
 ) -> None:
     """Simulate a faulty pair over severities x speeds: signals, TSAs, indicators, labels.
 
@@ -164,6 +164,7 @@ def dataset(
     from .._sweep._dataset import fault_dataset
     from .._sweep._store import SweepStore, default_store_path
 
+    out = required_out(out, "dataset")
     check_writable(out, "--out")
     if out.suffix != ".nc":
         raise ValueError(f"--out {out}: the dataset is written as netCDF, name it *.nc")

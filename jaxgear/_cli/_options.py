@@ -58,6 +58,17 @@ FIGURE_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif"
 """File suffixes the commands write figures in (matplotlib's Agg and vector back ends)."""
 
 
+def required_out(out: Path | None, command: str) -> Path:
+    """`out`, which the file-producing `command` needs: jaxgear writes files only where it is
+    asked to (`--out`, `--plot`), never under a default name in the working directory.
+
+    **Raises:** `ValueError` naming the option when `out` is missing.
+    """
+    if out is None:
+        raise ValueError(f"--out is required: jaxgear {command} writes its result only where asked")
+    return out
+
+
 def check_writable(path: Path | None, option: str, *, figure: bool = False) -> None:
     """Refuse, before any computing, an output `path` (given by `option`) that cannot be
     written: an existing directory, a missing or read-only parent directory, a read-only

@@ -8,7 +8,14 @@ from typing import Annotated
 
 import typer
 
-from ._options import ConfigOption, PresetOption, SetOption, check_writable, write_replacing
+from ._options import (
+    ConfigOption,
+    PresetOption,
+    SetOption,
+    check_writable,
+    required_out,
+    write_replacing,
+)
 
 
 def _model(preset, config, overrides):
@@ -67,9 +74,9 @@ def runup(
     lead_in: Annotated[
         float, typer.Option(min=0, help="Input-mesh periods at the start speed before t = 0.")
     ] = 200.0,
-    out: Annotated[Path, typer.Option("--out", "-o", help="The netCDF dataset.")] = Path(
-        "runup.nc"
-    ),
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="The netCDF file to write (required).")
+    ] = None,
     plot: Annotated[Path | None, typer.Option(help="Also write the run-up figure.")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar.")] = False,
 ) -> None:
@@ -81,6 +88,7 @@ def runup(
     and channel, the order map with the natural frequencies as lines order x speed = f_n,
     the spectrogram and the tracked mesh orders against speed (docs/runup.md).
     """
+    out = required_out(out, "runup")
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
     if out.suffix != ".nc":

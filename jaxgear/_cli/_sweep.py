@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import enum
 import math
-import re
 import time
 from pathlib import Path
 from typing import Annotated
@@ -26,6 +25,7 @@ from ._options import (
     PresetOption,
     SetOption,
     check_writable,
+    required_out,
     use_all_cores,
     write_replacing,
 )
@@ -124,7 +124,9 @@ def sweep(
     chains: Annotated[
         int | None, typer.Option(min=1, help="Continuation chains per direction.")
     ] = None,
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="The netCDF dataset.")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="The netCDF dataset (required).")
+    ] = None,
     plot: Annotated[
         Path | None, typer.Option(help="Also write the bifurcation diagram / map.")
     ] = None,
@@ -173,8 +175,7 @@ def sweep(
         raise ValueError("--method continuation: a 1-D sweep (no --grid, no --direction)")
     if branches is not None and not hybrid:
         raise ValueError("--branches/--no-branches: only with --method continuation")
-    if out is None:
-        out = Path(re.sub(r"[^\w.-]", "_", parameter) + ".nc")
+    out = required_out(out, "sweep")
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
     import jax
@@ -312,7 +313,7 @@ def plot(
         Path, typer.Argument(help="A netCDF file of `jaxgear sweep` or `jaxgear runup`.")
     ],
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Figure (default: DATASET.png).")
+        Path | None, typer.Option("--out", "-o", help="The figure to write (required).")
     ] = None,
     output: Annotated[
         str | None, typer.Option(help="Poincare output drawn (default the first).")
@@ -327,7 +328,8 @@ def plot(
     """
     if not dataset.is_file():
         raise ValueError(f"{dataset}: no such file")
-    check_writable(out or dataset.with_suffix(".png"), "--out", figure=True)
+    out = required_out(out, "plot")
+    check_writable(out, "--out", figure=True)
     from .._sweep._sweeps import load_sweep
 
     try:
@@ -337,12 +339,11 @@ def plot(
     if ds.attrs.get("kind") == "runup":  # written by `jaxgear runup` (`_cli_runup.py`)
         from ._runup import write_runup_figure
 
-        for path in write_runup_figure(ds, out or dataset.with_suffix(".png")):
+        for path in write_runup_figure(ds, out):
             typer.echo(f"wrote {path}")
         return
     if "parameter" not in ds.attrs or "motion" not in ds:
         raise ValueError(f"{dataset}: not a sweep dataset written by jaxgear sweep")
-    out = out or dataset.with_suffix(".png")
     _write_plot(ds, out, output=output, color=color.value)
     typer.echo(f"wrote {out}")
 

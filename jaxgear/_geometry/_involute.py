@@ -35,6 +35,18 @@ def involute(angle: ArrayLike) -> Array:
     return jnp.tan(angle) - angle
 
 
+def inverse_involute(value: ArrayLike, guess: ArrayLike) -> Array:
+    """The pressure angle `a` (rad) with `inv(a) = value`, by Newton's method from `guess`
+    (an angle near it, such as the reference pressure angle): `inv'(a) = tan(a)^2`, so 12
+    steps reach roundoff from any guess within 0.3 rad of it. Differentiable; when `value`
+    is `inv(guess)` exactly it returns `guess` exactly."""
+    value = jnp.asarray(value)
+    a = jnp.asarray(guess, value.dtype)
+    for _ in range(12):
+        a = a - (involute(a) - value) / jnp.tan(a) ** 2
+    return a
+
+
 class Gear(eqx.Module):
     """One gear of a pair: tooth count, basic-rack coefficients, material and body.
 
@@ -92,8 +104,14 @@ class GearGeometry(eqx.Module):
 class PairGeometry(eqx.Module):
     """Derived geometry of a helical pair (all m or rad; ratios dimensionless).
 
-    `path_start` and `path_end` are the ends of active contact, measured along the
-    transverse line of action from the point where it touches the pinion base circle.
+    `transverse_pressure_angle` is the reference value `alpha_t` (of the basic rack);
+    `working_pressure_angle` `alpha_wt` and `centre_distance` `a_w` are those of the pair
+    meshing without backlash, which profile shifts with `x1 + x2 != 0` move from the
+    reference (`inv(alpha_wt) = inv(alpha_t) + 2 tan(alpha_n) (x1 + x2) / (z1 + z2)`,
+    `a_w = (r1 + r2) cos(alpha_t) / cos(alpha_wt)`; ISO 21771). `line_of_action` is the
+    length `a_w sin(alpha_wt)` of the transverse line of action between the base-circle
+    tangent points. `path_start` and `path_end` are the ends of active contact, measured
+    along it from the point where it touches the pinion base circle.
     """
 
     pinion: GearGeometry
@@ -103,6 +121,8 @@ class PairGeometry(eqx.Module):
     base_helix_angle: Scalar
     transverse_base_pitch: Scalar
     centre_distance: Scalar
+    working_pressure_angle: Scalar
+    line_of_action: Scalar
     contact_ratio: Scalar
     overlap_ratio: Scalar
     path_start: Scalar
@@ -193,8 +213,17 @@ def pair_geometry(pair: GearPair) -> PairGeometry:
     g2 = _gear_geometry(pair.gear, m_n, alpha_n, m_t, alpha_t)
     beta_b = jnp.arcsin(jnp.sin(beta) * jnp.cos(alpha_n))
     p_bt = jnp.pi * m_t * jnp.cos(alpha_t)
-    a = g1.pitch_radius + g2.pitch_radius
-    line_of_action = a * jnp.sin(alpha_t)
+    # Profile shifts that do not cancel move the gears apart at zero backlash: the
+    # transverse working pressure angle solves inv(alpha_wt) = inv(alpha_t) + 2 tan(alpha_n)
+    # (x1 + x2) / (z1 + z2), and the working centre distance is a cos(alpha_t) / cos(alpha_wt)
+    # (both equal the reference values, exactly, when x1 + x2 = 0).
+    x_sum = pair.pinion.profile_shift + pair.gear.profile_shift
+    z_sum = pair.pinion.teeth + pair.gear.teeth
+    alpha_wt = inverse_involute(
+        involute(alpha_t) + 2 * jnp.tan(alpha_n) * x_sum / z_sum, alpha_t
+    )
+    a = (g1.pitch_radius + g2.pitch_radius) * (jnp.cos(alpha_t) / jnp.cos(alpha_wt))
+    line_of_action = a * jnp.sin(alpha_wt)
     path_end = jnp.sqrt(g1.tip_radius**2 - g1.base_radius**2)
     path_start = line_of_action - jnp.sqrt(g2.tip_radius**2 - g2.base_radius**2)
     return PairGeometry(
@@ -205,6 +234,8 @@ def pair_geometry(pair: GearPair) -> PairGeometry:
         base_helix_angle=beta_b,
         transverse_base_pitch=p_bt,
         centre_distance=a,
+        working_pressure_angle=alpha_wt,
+        line_of_action=line_of_action,
         contact_ratio=(path_end - path_start) / p_bt,
         overlap_ratio=pair.face_width * jnp.sin(beta) / (jnp.pi * m_n),
         path_start=path_start,
@@ -251,7 +282,7 @@ def check_geometry(pair: GearPair) -> None:
             "the gear tip reaches past the pinion's base circle (interference): reduce "
             "gear.addendum_coefficient"
         )
-    lowest_gear_contact = geo.centre_distance * math.sin(alpha_t) - geo.path_end
+    lowest_gear_contact = geo.line_of_action - geo.path_end
     if lowest_gear_contact < 0:
         raise ValueError(
             "the pinion tip reaches past the gear's base circle (interference): reduce "

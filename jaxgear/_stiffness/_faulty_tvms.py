@@ -209,7 +209,7 @@ def _contact_span(
         r = jnp.maximum(geo.pinion.tip_radius - cp.lost_height, 0.0)
         hi = jnp.minimum(hi, jnp.sqrt(jnp.maximum(r**2 - geo.pinion.base_radius**2, 0.0)))
     if cg is not None:
-        line = geo.centre_distance * jnp.sin(geo.transverse_pressure_angle)
+        line = geo.line_of_action
         r = jnp.maximum(geo.gear.tip_radius - cg.lost_height, 0.0)
         lo = jnp.maximum(lo, line - jnp.sqrt(jnp.maximum(r**2 - geo.gear.base_radius**2, 0.0)))
     return lo, hi

@@ -366,7 +366,7 @@ def slice_stiffness(
     """
     geo = pair_geometry(pair) if geometry is None else geometry
     roll = jnp.asarray(roll, geo.centre_distance.dtype)
-    line_of_action = geo.centre_distance * jnp.sin(geo.transverse_pressure_angle)
+    line_of_action = geo.line_of_action
     parts = []
     for gear, gg, roll_on_gear, crack in (
         (pair.pinion, geo.pinion, roll, crack_offsets[0]),

@@ -57,7 +57,10 @@ def fault_conditions(pair, fault: str, severity, tooth: int = 0) -> ToothConditi
         condition = ToothCondition(crack_depth=depth)
     elif fault == "spall":
         length = s * (geo.path_end - geo.path_start)
-        pitch = geo.pinion.pitch_radius * jnp.sin(geo.transverse_pressure_angle) - geo.path_start
+        # the pitch point, where the working pitch circles touch: r_w1 sin(alpha_wt)
+        alpha_t, alpha_wt = geo.transverse_pressure_angle, geo.working_pressure_angle
+        working_radius = geo.pinion.pitch_radius * (jnp.cos(alpha_t) / jnp.cos(alpha_wt))
+        pitch = working_radius * jnp.sin(alpha_wt) - geo.path_start
         start = jnp.clip(pitch - length / 2, 0.0, geo.path_end - geo.path_start - length)
         condition = ToothCondition(spall_start=start, spall_length=length)
     elif fault == "chip":
