@@ -129,6 +129,8 @@ def test_zhang2025_inertias(pair):
     rules, against the preset's 0.65-of-a-disc values 1.0035e-4 and 1.5152e-3 kg m^2."""
     gear = jg.gear_blank(pair, "gear")
     pinion = jg.gear_blank(pair, "pinion", body=jg.ShaftBody())
+    # regression pins: jaxgear's own output when docs/model.md was written (the mass and
+    # inertia rules themselves are checked against closed forms above)
     assert float(gear.inertia) == pytest.approx(2.5339e-3, rel=1e-4)
     assert float(gear.web_thickness) == pytest.approx(7.16e-3, rel=1e-3)
     assert float(pinion.inertia) == pytest.approx(7.0815e-5, rel=1e-4)
@@ -217,6 +219,7 @@ def test_inertia_range_bounds_a_grid_of_the_rules(pair, mass):
 def test_inertia_range_of_the_shaft_pinion(pair):
     """Over shaft radii of 0.5 to 1 bore radius; the preset's 1.0035e-4 lies above it."""
     r = jg.inertia_range(pair, "pinion", body=jg.ShaftBody())
+    # regression pins (jaxgear's own output); the shaft radius is the stated bound
     assert float(r.minimum) == pytest.approx(4.8831e-5, rel=1e-4)
     assert float(r.maximum) == pytest.approx(7.0815e-5, rel=1e-4)
     assert float(r.maximum_blank.shaft_radius) == pytest.approx(9e-3, rel=1e-12)

@@ -635,6 +635,7 @@ def test_continue_command_follows_the_period_doubling_in_backlash(tmp_path):
     ds = jg.load_sweep(out)
     kinds = [BIFURCATION_LABELS[k] for k in ds["bifurcation_kind"].values]
     flip = float(ds["bifurcation_parameter"].values[kinds.index("period-doubling")])
+    # 9,038.11 rpm: a regression pin (the flip jaxgear located when this test was written)
     assert kinds.count("period-doubling") == 1 and abs(flip - 9038.11) < 0.01
     assert ds.sizes["flip_curve"] == 1 and "fold_curve" not in ds.dims
     speed = ds["flip_curve_parameter"].values[0]

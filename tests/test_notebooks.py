@@ -1,10 +1,10 @@
-"""Execute every notebook in `notebooks/` (jupytext percent format) so none of them rots.
+"""Every notebook in `notebooks/` (jupytext percent format), so none of them rots.
 
-Each runs in a fresh kernel in a temporary directory with `JAXGEAR_QUICK=1`, which the
-notebooks read to shorten their sweeps. All run only with `-m slow`: their quick runs take
-60-100 s each on the 2-core CI machine (about 5.5 min for 01, 02, 07 and 08 alone), and what
-they call (the stiffness, responses, sweeps, trains, faults, design, run-ups, continuation)
-has its own tests in the default suite.
+The default suite checks that every notebook reads as a notebook and that its code
+compiles. Executing them (each in a fresh kernel in a temporary directory, with
+`JAXGEAR_QUICK=1`, which the notebooks read to shorten their sweeps) runs only with
+`-m slow`: their quick runs take 60-300 s each on a 2-core machine. No default test runs a
+notebook's cells; what they call has its own default tests.
 """
 
 import importlib

@@ -230,6 +230,7 @@ def test_two_stage_modes_equal_the_eigensolution_in_body_coordinates():
     assert abs(omega2[0]) < 1e-6 * omega2[1]
     want = np.sqrt(omega2[1:]) / (2 * np.pi)
     np.testing.assert_allclose(train_modes(train).frequencies, want, rtol=1e-9)
+    # the overall ratio (65/21) (z4/z3) of the preset's tooth counts, 9.0166
     assert train.n_dof == 11 and float(1 / train.speed_ratios()[-1]) == pytest.approx(9.0166, 1e-4)
 
 

@@ -37,9 +37,10 @@ def involute(angle: ArrayLike) -> Array:
 
 def inverse_involute(value: ArrayLike, guess: ArrayLike) -> Array:
     """The pressure angle `a` (rad) with `inv(a) = value`, by Newton's method from `guess`
-    (an angle near it, such as the reference pressure angle): `inv'(a) = tan(a)^2`, so 12
-    steps reach roundoff from any guess within 0.3 rad of it. Differentiable; when `value`
-    is `inv(guess)` exactly it returns `guess` exactly."""
+    (an angle near it, such as the reference pressure angle), with `inv'(a) = tan(a)^2`: 12
+    steps (tests/test_properties.py checks the working pressure angles of profile shifts
+    -0.4 to 0.7 against SciPy's `brentq` to 1e-11). Differentiable; when `value` is
+    `inv(guess)` exactly it returns `guess` exactly."""
     value = jnp.asarray(value)
     a = jnp.asarray(guess, value.dtype)
     for _ in range(12):
