@@ -25,16 +25,6 @@ def pytest_configure(config):
     compiled once per run, and every run starts from an empty cache: nothing that this
     machine compiled before (the README job, an earlier run) is loaded. The folder is
     removed when the first process ends."""
-    config.addinivalue_line(
-        "markers",
-        "slow(repeats): a larger-scale check of the claim that the default test named by "
-        "`repeats` ('test_file.py::test_name') already checks; runs with -m slow",
-    )
-    config.addinivalue_line(
-        "markers",
-        "claim(text, reference, tolerance): a headline claim of jaxgear, checked by this "
-        "default test against an independent reference (docs/reliability.md's table)",
-    )
     if CACHE_VARIABLE not in os.environ:
         folder = tempfile.mkdtemp(prefix="jaxgear-tests-xla-")
         os.environ[CACHE_VARIABLE] = folder

@@ -164,9 +164,10 @@ def test_dead_zone_derivatives_against_central_differences(delta, b, eps):
 
 def test_mesh_force_derivative_in_the_backlash_through_the_model(preset_v0):
     """The pair's mesh force at a state in contact (the static equilibrium, at the start of
-    a mesh period: deflection 11.7 um against a half backlash of 10 um), differentiated in the model's backlash by `jax.grad`, against
-    central differences of the force itself: the derivative every backlash design gradient
-    rests on. In contact it is the negative of the mesh stiffness (times the gate)."""
+    a mesh period: deflection 11.7 um against a half backlash of 10 um), differentiated in
+    the model's backlash by `jax.grad`, against central differences of the force itself: the
+    derivative every backlash design gradient rests on. In contact it is the negative of the
+    mesh stiffness (times the gate)."""
     import equinox as eqx
 
     y = np.asarray(preset_v0.static_equilibrium())
