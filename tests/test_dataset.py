@@ -145,7 +145,12 @@ def test_tvms_command_with_a_fault(tmp_path):
     assert record["period_cycles"] == 21
     assert 0 < record["largest_relative_loss"] < 0.1
     assert record["faulty_mean"] < record["healthy_mean"]
-    assert out.stat().st_size > 0
+    # the figure: a PNG image with something drawn on it (not one flat colour)
+    import matplotlib.image
+
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    image = matplotlib.image.imread(out)
+    assert image.ndim == 3 and min(image.shape[:2]) > 100 and float(image[..., :3].std()) > 0.01
     bad = CliRunner().invoke(
         app, ["tvms", "--preset", "zhang2025_v0", "--fault", "pinion[0].crack_depth=5e-3"]
     )
