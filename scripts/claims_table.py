@@ -167,9 +167,14 @@ def table(tests: dict[str, TestInfo]) -> str:
     return "\n".join(rows)
 
 
+def _table_span(text: str) -> tuple[int, int]:
+    """Where the table lies in the page's text: between its two marker comments."""
+    return text.index(BEGIN) + len(BEGIN), text.index(END)
+
+
 def page_table(page: Path = PAGE) -> str:
     text = page.read_text()
-    start, stop = text.index(BEGIN) + len(BEGIN), text.index(END)
+    start, stop = _table_span(text)
     return text[start:stop].strip()
 
 
@@ -182,7 +187,7 @@ def main(argv: list[str]) -> int:
     generated = table(tests)
     if "--write" in argv:
         text = PAGE.read_text()
-        start, stop = text.index(BEGIN) + len(BEGIN), text.index(END)
+        start, stop = _table_span(text)
         PAGE.write_text(text[:start] + "\n" + generated + "\n" + text[stop:])
     elif "--check" in argv:
         if page_table() != generated:

@@ -70,11 +70,3 @@ def preset_v0():
     import jaxgear as jg
 
     return jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
-
-
-@pytest.fixture(scope="session")
-def ev_train():
-    """The `ev_reducer_2stage` two-stage train."""
-    import jaxgear as jg
-
-    return jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))

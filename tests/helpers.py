@@ -96,3 +96,23 @@ def numpy_indicators(tsa: np.ndarray, mesh: int) -> dict[str, float]:
         "na4": kurtosis(without_regular(0)),
         "sideband_level": (amplitude[mesh - 1] + amplitude[mesh + 1]) / np.std(tsa),
     }
+
+
+def mean_stiffness_by_quadrature(pair, epsrel: float) -> float:
+    """The mean TVMS of `pair` over a mesh period from its definition: `b / p_bt` times the
+    integral of the slice stiffness along the active path (every slice runs through the
+    whole path once a base pitch), by SciPy's adaptive quadrature to `epsrel`, N/m."""
+    import jax
+    import scipy.integrate
+
+    geo = pair.geometry()
+    total = jax.jit(lambda s: jg.slice_stiffness(pair, s).total)
+    integral = scipy.integrate.quad(
+        lambda s: float(total(jnp.asarray(s))),
+        float(geo.path_start),
+        float(geo.path_end),
+        epsabs=0,
+        epsrel=epsrel,
+        limit=200,
+    )[0]
+    return float(pair.face_width) * integral / float(geo.transverse_base_pitch)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.optimize
+from helpers import mean_stiffness_by_quadrature
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import jaxgear as jg
@@ -109,18 +110,8 @@ def test_mean_mesh_stiffness_is_the_path_integral_of_the_slice_stiffness(drawn):
     stiffness along the active path (every slice runs through the whole path once a base
     pitch), here by SciPy's adaptive quadrature of `slice_stiffness`; jaxgear's mean comes
     from its own quadrature of the compliances (24 path nodes by default), to 1e-6."""
-    pair, (_, _, _, _, _, _, _, b) = drawn
-    geo = pair.geometry()
-    total = jax.jit(lambda s: jg.slice_stiffness(pair, s).total)
-    integral = scipy.integrate.quad(
-        lambda s: float(total(jnp.asarray(s))),
-        float(geo.path_start),
-        float(geo.path_end),
-        epsabs=0,
-        epsrel=1e-10,
-        limit=200,
-    )[0]
-    expected = b * integral / float(geo.transverse_base_pitch)
+    pair, _ = drawn
+    expected = mean_stiffness_by_quadrature(pair, epsrel=1e-10)
     assert float(jg.mean_mesh_stiffness(pair)) == pytest.approx(expected, rel=1e-6)
 
 

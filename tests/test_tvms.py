@@ -9,7 +9,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import FACE_WIDTH, HELIX, MODULE, PRESSURE_ANGLE, with_field, zhang_pair
+from helpers import (
+    FACE_WIDTH,
+    HELIX,
+    MODULE,
+    PRESSURE_ANGLE,
+    mean_stiffness_by_quadrature,
+    with_field,
+    zhang_pair,
+)
 from scipy.integrate import quad
 
 import jaxgear as jg
@@ -40,18 +48,7 @@ def test_path_interpolant_matches_direct_slice_stiffness():
 def mean_by_scipy():
     """b / p_bt times the integral of the slice stiffness along the active path, by SciPy's
     adaptive quadrature (epsrel 1e-12): the mean of the TVMS over a mesh period."""
-    pair = zhang_pair()
-    geo = pair.geometry()
-    total = jax.jit(lambda s: jg.slice_stiffness(pair, s).total)
-    integral = quad(
-        lambda s: float(total(jnp.asarray(s))),
-        float(geo.path_start),
-        float(geo.path_end),
-        epsabs=0,
-        epsrel=1e-12,
-        limit=200,
-    )[0]
-    return float(pair.face_width) * integral / float(geo.transverse_base_pitch)
+    return mean_stiffness_by_quadrature(zhang_pair(), epsrel=1e-12)
 
 
 # the quadrature's error against SciPy's, measured: -5.4e-6, -8.8e-10, 2e-16, 0
