@@ -19,10 +19,7 @@ from jaxgear._design._objectives import (
     compiled_memory,
 )
 from jaxgear._design._optimise import (
-    DEFAULT_HORIZON,
-    DEFAULT_MARGIN,
     DesignSpace,
-    _Evaluator,
     design_objective,
     max_axial_force,
     optimize,
@@ -94,26 +91,15 @@ def _simulated_band_objective(space, unit, transient_periods=600):
     return float(np.mean(rms))
 
 
-def _optimizers_evaluator(space):
-    """The evaluator `optimize(space, SMOOTH_SPEEDS, margin_weight=0, **OPTIONS)` steps with
-    (built with the same arguments, so its compiled program is the one the optimisation
-    test below compiles again, and the run's compilation cache hands it over): the band
-    objective without the margin penalty, and its gradient by `jax.jacfwd` through the
-    shooting solve (the implicit function theorem)."""
-    return _Evaluator(
-        space,
-        jnp.asarray(SMOOTH_SPEEDS),
-        measure="dte_rms",
-        weights=None,
-        method="periodic",
-        constraints=(),
-        penalty_weight=1.0,
-        margin=DEFAULT_MARGIN,
-        margin_weight=0.0,
-        irregular_weight=1.0,
-        horizon=DEFAULT_HORIZON,
-        band_options=OPTIONS,
-    )
+@pytest.fixture(scope="module")
+def optimized(space):
+    """`optimize`: four Adam steps from 15 deg (the lower bound) on SMOOTH_SPEEDS, without
+    the margin penalty. One run for the two claims below: compiling its evaluator (the band
+    terms and their Jacobian by `jax.jacfwd` through the shooting solve) is most of their
+    cost."""
+    start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
+    return optimize(space, jnp.asarray(SMOOTH_SPEEDS), start, steps=4,
+                    optimiser=optax.adam(0.25), margin_weight=0.0, **OPTIONS)
 
 
 @pytest.mark.claim(
@@ -123,12 +109,14 @@ def _optimizers_evaluator(space):
     "static equilibrium (600 transient periods) and NumPy",
     tolerance="rtol 1e-3 (+ 1e-3 of the largest component); the values rtol 1e-6",
 )
-def test_band_objective_gradient_against_differences_of_simulate(space):
-    z = space.to_unit(jnp.asarray(START))
-    evaluation = _optimizers_evaluator(space)(z, None)
-    assert bool(jnp.all(evaluation.use))
-    value, grad = float(evaluation.objective), np.asarray(evaluation.gradient)
-    assert float(evaluation.value) == pytest.approx(value, rel=1e-14)  # no penalty
+def test_band_objective_gradient_against_differences_of_simulate(space, optimized):
+    """The gradient of `optimize`'s first step (its history holds it, per SI design value)
+    against central differences of the band objective that `simulate` gives from rest."""
+    history = optimized.history
+    z = space.to_unit(history.values[0])
+    assert int(history.irregular[0]) == 0 and float(history.penalty[0]) == 0.0
+    value = float(history.objective[0])
+    grad = np.asarray(history.gradient[0] * (space.upper - space.lower))  # in the unit box
     # the orbit's figure is the settled simulation's
     assert value == pytest.approx(_simulated_band_objective(space, z), rel=1e-6)
     h = 2e-4  # of each variable's range
@@ -197,13 +185,11 @@ def test_short_horizon_gradient_matches_central_differences(space):
     "RMS by NumPy",
     tolerance="at least 10 % lower by both; the reported objectives rtol 1e-6 of simulate's",
 )
-def test_optimize_lowers_the_band_objective_as_simulate_confirms(space):
+def test_optimize_lowers_the_band_objective_as_simulate_confirms(space, optimized):
     """Four Adam steps from 15 deg (the lower bound) on two speeds: the objective optimize
     reports falls by at least 10 %, and so does the same figure from simulate started at
     rest, at the designs optimize returns (measured: 23 % between 15 and 30 deg)."""
-    start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
-    result = optimize(space, jnp.asarray(SMOOTH_SPEEDS), start, steps=4,
-                      optimiser=optax.adam(0.25), margin_weight=0.0, **OPTIONS)
+    result = optimized
     assert result.status == "completed"
     first, last = (space.to_unit(jnp.asarray(v)) for v in (result.initial, result.optimum))
     before, after = (_simulated_band_objective(space, z) for z in (first, last))
