@@ -98,8 +98,15 @@ def optimized(space):
     terms and their Jacobian by `jax.jacfwd` through the shooting solve) is most of their
     cost."""
     start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
-    return optimize(space, jnp.asarray(SMOOTH_SPEEDS), start, steps=4,
-                    optimiser=optax.adam(0.25), margin_weight=0.0, **OPTIONS)
+    return optimize(
+        space,
+        jnp.asarray(SMOOTH_SPEEDS),
+        start,
+        steps=4,
+        optimiser=optax.adam(0.25),
+        margin_weight=0.0,
+        **OPTIONS,
+    )
 
 
 @pytest.mark.claim(
@@ -134,7 +141,9 @@ def test_band_objective_gradient_against_differences_of_simulate(space, optimize
     np.testing.assert_allclose(grad, fd, rtol=1e-3, atol=1e-3 * np.max(np.abs(fd)))
 
 
-@pytest.mark.slow(repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate")
+@pytest.mark.slow(
+    repeats="test_design.py::test_band_objective_gradient_against_differences_of_simulate"
+)
 def test_periodic_gradient_matches_central_differences(space, periodic_objective):
     _, g, fj = periodic_objective
     z = space.to_unit(jnp.asarray(START))
@@ -186,9 +195,9 @@ def test_short_horizon_gradient_matches_central_differences(space):
     tolerance="at least 10 % lower by both; the reported objectives rtol 1e-6 of simulate's",
 )
 def test_optimize_lowers_the_band_objective_as_simulate_confirms(space, optimized):
-    """Four Adam steps from 15 deg (the lower bound) on two speeds: the objective optimize
-    reports falls by at least 10 %, and so does the same figure from simulate started at
-    rest, at the designs optimize returns (measured: 23 % between 15 and 30 deg)."""
+    """The `optimized` run: the objective optimize reports falls by at least 10 %, and so
+    does the same figure from simulate started at rest, at the designs optimize returns
+    (measured: 23 % between 15 and 30 deg)."""
     result = optimized
     assert result.status == "completed"
     first, last = (space.to_unit(jnp.asarray(v)) for v in (result.initial, result.optimum))
@@ -199,7 +208,9 @@ def test_optimize_lowers_the_band_objective_as_simulate_confirms(space, optimize
     assert float(result.objective_optimum) == pytest.approx(after, rel=1e-6)
 
 
-@pytest.mark.slow(repeats="test_design.py::test_optimize_lowers_the_band_objective_as_simulate_confirms")
+@pytest.mark.slow(
+    repeats="test_design.py::test_optimize_lowers_the_band_objective_as_simulate_confirms"
+)
 def test_optimisation_decreases_the_objective_within_bounds(space):
     result = optimize(
         space,
