@@ -25,6 +25,7 @@ nav:
   - Sweeps: sweeps.md
   - Run-ups and order maps: runup.md
   - Continuation: continuation.md
+  - Multistability: multistability.md
   - Design optimisation: design.md
   - Calibration: calibration.md
   - Command line: cli.md
@@ -51,6 +52,7 @@ nav:
       - Sweeps, periodic orbits and design: api/design.md
       - Run-ups: api/runup.md
       - Continuation: api/continuation.md
+      - Multistability: api/multistability.md
       - Calibration and gear bodies: api/calibration.md
       - Configuration and CLI: api/config.md
 

@@ -152,6 +152,15 @@ if TYPE_CHECKING:
         involute as involute,
         pair_geometry as pair_geometry,
     )
+    from ._multistability import (
+        Attractor as Attractor,
+        Attractors as Attractors,
+        Ensemble as Ensemble,
+        Grouping as Grouping,
+        Settling as Settling,
+        StateBox as StateBox,
+        find_attractors as find_attractors,
+    )
     from ._solve import (
         STABILITY_LABELS as STABILITY_LABELS,
         AbstractProfile as AbstractProfile,

@@ -3,6 +3,7 @@ import shutil
 import tempfile
 
 import jax
+import numpy as np
 import pytest
 
 
@@ -70,3 +71,29 @@ def preset_v0():
     import jaxgear as jg
 
     return jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
+
+
+@pytest.fixture(scope="session")
+def hysteresis_sweeps(preset_v0):
+    """`(speeds, up, down)`: brute-force sweeps of `zhang2025_v0` on a 2.5 rpm grid over
+    8,750-8,800 rpm round its narrow hysteresis loop, the state carried from point to
+    point and settled by 300 mesh periods at each: `up` from the static equilibrium at
+    8,750 rpm, `down` from where `up` ended (8,800 rpm, on the other orbit). Each is the
+    sweep's dataset (`direction` dropped), `down` in descending speed."""
+    import jaxgear as jg
+
+    speeds = np.arange(8750.0, 8800.1, 2.5)
+    options = dict(
+        mode="continuation",
+        direction="up",  # through the values in the order given
+        chains=1,
+        transient_periods=300,
+        kept_periods=20,
+        samples_per_period=8,
+        lyapunov_periods=0,
+        max_period=8,
+    )
+    up = jg.sweep(preset_v0, "speed", speeds, **options).isel(direction=0)
+    top = up["final_state"].values[-1]
+    down = jg.sweep(preset_v0, "speed", speeds[::-1], y0=top, **options).isel(direction=0)
+    return speeds, up, down

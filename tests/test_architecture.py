@@ -23,10 +23,11 @@ LAYERS = {
     "_solve": 4,
     "_analysis": 5,
     "_sweep": 6,
-    "_design": 7,
-    "_plot": 8,
-    "plot": 8,
-    "_cli": 9,
+    "_multistability": 7,
+    "_design": 8,
+    "_plot": 9,
+    "plot": 9,
+    "_cli": 10,
 }
 LEAVES = {"_plot", "plot", "_cli"}
 

@@ -8,6 +8,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from _duffing_reference import (
+    FORCE,
+    ZETA,
+    duffing_family,
+    harmonic_balance_drive,
+    harmonic_balance_folds,
+)
 
 import jaxgear as jg
 from jaxgear._sweep._continuation import (
@@ -16,20 +23,6 @@ from jaxgear._sweep._continuation import (
     ForcedFamily,
     continue_orbits,
 )
-
-
-class Duffing(eqx.Module):
-    """x'' + 2 zeta x' + x + alpha x^3 = force cos(drive t)."""
-
-    drive: jax.Array
-    alpha: jax.Array
-    zeta: jax.Array
-    force: jax.Array
-
-    def __call__(self, t, u, args):
-        x, v = u[0], u[1]
-        a = -2 * self.zeta * v - x - self.alpha * x**3 + self.force * jnp.cos(self.drive * t)
-        return jnp.stack([v, a])
 
 
 class TwoWellDuffing(eqx.Module):
@@ -42,61 +35,6 @@ class TwoWellDuffing(eqx.Module):
         return jnp.stack([v, -0.3 * v + x - x**3 + self.gamma * jnp.cos(1.2 * t)])
 
 
-def _drive(f):
-    return f.drive
-
-
-def _period(f):
-    return 2 * jnp.pi / f.drive
-
-
-ZETA, FORCE = 0.01, 0.015
-
-
-def _duffing_family(alpha, zeta=ZETA, force=FORCE):
-    vf = Duffing(*(jnp.asarray(v) for v in (0.8, alpha, zeta, force)))
-    return ForcedFamily(vf, where=_drive, period=_period)
-
-
-def harmonic_balance_drive(amplitude, alpha, zeta=ZETA, force=FORCE):
-    """The one-term harmonic balance of `Duffing`, x = A cos(w t - phi):
-    `[(1 - w^2 + 3/4 alpha A^2)^2 + (2 zeta w)^2] A^2 = force^2`, solved for `w^2` (a
-    quadratic): the lower and upper drive frequency at amplitude `A` (NaN where none)."""
-    a = np.asarray(amplitude, float)
-    k = 1 + 0.75 * alpha * a**2
-    b = k - 2 * zeta**2
-    disc = b**2 - k**2 + force**2 / a**2
-    root = np.sqrt(np.where(disc >= 0, disc, np.nan))
-    low = np.where(b - root >= 0, b - root, np.nan)
-    return np.sqrt(low), np.sqrt(b + root)
-
-
-def harmonic_balance_folds(alpha, zeta=ZETA, force=FORCE):
-    """The drive frequencies of the folds of the harmonic-balance curve: the extrema of
-    `w(A)` on its two roots, refined by a bounded scalar search."""
-    from scipy.optimize import minimize_scalar
-
-    amplitudes = np.linspace(1e-3, force / (2 * zeta), 40001)[1:-1]
-    folds = []
-    for which in (0, 1):
-        w = harmonic_balance_drive(amplitudes, alpha, zeta, force)[which]
-        ok = np.isfinite(w)
-        a, w = amplitudes[ok], w[ok]
-        d = np.diff(w)
-        for i in np.nonzero(np.sign(d[1:]) != np.sign(d[:-1]))[0]:
-            sign = 1.0 if d[i] > 0 else -1.0  # a maximum of w where it rises before
-            result = minimize_scalar(
-                lambda x, sign=sign, which=which: (
-                    -sign * harmonic_balance_drive(x, alpha, zeta, force)[which]
-                ),
-                bounds=(a[i], a[i + 2]),
-                method="bounded",
-                options={"xatol": 1e-12},
-            )
-            folds.append(float(harmonic_balance_drive(result.x, alpha, zeta, force)[which]))
-    return sorted(folds)
-
-
 def first_harmonic(branch):
     """Amplitude of the first harmonic of x over each orbit."""
     x = np.asarray(branch.samples[:, :, 0])
@@ -107,7 +45,7 @@ def first_harmonic(branch):
 @pytest.fixture(scope="module", params=[0.1, -0.1], ids=["hardening", "softening"])
 def duffing(request):
     alpha = request.param
-    family = _duffing_family(alpha)
+    family = duffing_family(alpha)
     branch = continue_orbits(
         family, 0.8, 1.2, jnp.zeros(2), options=ContinuationOptions(step=0.02, max_step=0.05)
     )
@@ -192,7 +130,7 @@ def test_duffing_middle_branch_is_unstable(duffing):
 
 def test_linear_oscillator_branch_is_the_exact_response():
     # x'' + 0.1 x' + x = 0.2 cos(w t): `Duffing` with alpha = 0 (the same compiled code).
-    family = _duffing_family(0.0, zeta=0.05, force=0.2)
+    family = duffing_family(0.0, zeta=0.05, force=0.2)
     branch = continue_orbits(family, 0.5, 1.5, jnp.zeros(2), options=ContinuationOptions())
     assert branch.status == "reached stop" and branch.bifurcations() == []
     w = np.asarray(branch.parameter)
@@ -296,7 +234,7 @@ def _with_force(family, value):
 
 
 def test_fold_curve_in_the_forcing_goes_round_the_cusp():
-    alpha, family = 0.1, _duffing_family(0.1)  # hardening (softening is its mirror)
+    alpha, family = 0.1, duffing_family(0.1)  # hardening (softening is its mirror)
     branch = continue_orbits(
         family, 0.8, 1.2, jnp.zeros(2), options=ContinuationOptions(step=0.02, max_step=0.05)
     )
@@ -322,7 +260,7 @@ def test_fold_curve_in_the_forcing_goes_round_the_cusp():
     k = 1
     force = float(curve.parameter2[k])
     at = continue_orbits(
-        _duffing_family(alpha, force=force),
+        duffing_family(alpha, force=force),
         0.8,
         1.2,
         jnp.zeros(2),
@@ -427,7 +365,7 @@ def test_options_and_inputs_are_checked():
         ContinuationOptions(step=1.0, max_step=0.1)
     with pytest.raises(ValueError, match="rtol"):
         ContinuationOptions(rtol=0.0)
-    family = _duffing_family(0.1)
+    family = duffing_family(0.1)
     with pytest.raises(ValueError, match="differ"):
         continue_orbits(family, 1.0, 1.0, jnp.zeros(2))
     with pytest.raises(ValueError, match="state vector"):
@@ -505,10 +443,6 @@ def test_continue_command_refuses_bad_input(args, message, tmp_path):
 
 
 # ~1-2 min on two busy cores, mostly compiling the pair's corrector
-GEAR_SPEEDS = np.arange(8750.0, 8800.1, 2.5)
-"""A 2.5 rpm grid round the narrow hysteresis loop of `zhang2025_v0` near 8,775 rpm."""
-
-
 def _jump(dte_peak_to_peak: np.ndarray) -> int:
     """The index `k` of a sweep row's jump (speeds ascending): the largest change between
     the points `k - 1` and `k`."""
@@ -521,7 +455,7 @@ def _jump(dte_peak_to_peak: np.ndarray) -> int:
     "point, settled by 300 periods of time integration each), on a 2.5 rpm grid",
     tolerance="each fold inside the grid cell of its jump or the one before it",
 )
-def test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps(preset_v0):
+def test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps(preset_v0, hysteresis_sweeps):
     """The pair's branch over 8,750-8,800 rpm has two folds (measured 8,769.28 and
     8,782.56 rpm) bounding a loop where two stable period-1 orbits coexist. Swept up from
     8,750 rpm, the motion stays on the small orbit until its fold and jumps; swept down from
@@ -537,28 +471,16 @@ def test_gear_pair_folds_lie_in_the_hysteresis_of_brute_force_sweeps(preset_v0):
     folds = sorted(speed for label, speed, _ in branch.bifurcations() if label == "fold")
     assert len(folds) == 2, branch.bifurcations()
     low, high = folds
-    options = dict(
-        mode="continuation",
-        direction="up",  # through the values in the order given
-        chains=1,
-        transient_periods=300,
-        kept_periods=20,
-        samples_per_period=8,
-        lyapunov_periods=0,
-        max_period=8,
-    )
-    up = jg.sweep(preset_v0, "speed", GEAR_SPEEDS, **options).isel(direction=0)
-    top = up["final_state"].values[-1]
-    down = jg.sweep(preset_v0, "speed", GEAR_SPEEDS[::-1], y0=top, **options).isel(direction=0)
+    speeds, up, down = hysteresis_sweeps
     for ds in (up, down):
         assert np.all(ds["motion"].values == 1) and np.all(ds["period"].values == 1)
     up_ptp, down_ptp = up["dte_peak_to_peak"].values, down["dte_peak_to_peak"].values[::-1]
     k = _jump(up_ptp)  # leaves the small orbit between k - 1 and k, past the upper fold
-    assert GEAR_SPEEDS[k - 1] - 2.5 <= high <= GEAR_SPEEDS[k], (high, GEAR_SPEEDS[k - 1 : k + 1])
+    assert speeds[k - 1] - 2.5 <= high <= speeds[k], (high, speeds[k - 1 : k + 1])
     k = _jump(down_ptp)  # leaves the other orbit between k and k - 1, past the lower fold
-    assert GEAR_SPEEDS[k - 1] <= low <= GEAR_SPEEDS[k] + 2.5, (low, GEAR_SPEEDS[k - 1 : k + 1])
+    assert speeds[k - 1] <= low <= speeds[k] + 2.5, (low, speeds[k - 1 : k + 1])
     # between the folds the two sweeps are on different orbits (measured 1.3-1.6 um apart)
-    inside = (GEAR_SPEEDS > low) & (GEAR_SPEEDS < high)
+    inside = (speeds > low) & (speeds < high)
     assert inside.sum() >= 4 and np.all(np.abs(up_ptp[inside] - down_ptp[inside]) > 5e-7)
 
 

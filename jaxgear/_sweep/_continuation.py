@@ -115,6 +115,48 @@ class AbstractForcedFamily(eqx.Module):
         """The model whose parameters go into a dataset's attributes (`None` here)."""
         return None
 
+    # --- what an attractor search (`jaxgear.find_attractors`) asks of a family ---
+
+    state_major: typing.ClassVar[bool] = False
+    """Whether the vector field takes a batch laid out state-major (`u (n, lane)`, its
+    parameters with a trailing lane axis, `t (lane,)`), as the gear models' systems do;
+    otherwise the search maps it over the lanes with `jax.vmap`."""
+
+    def signal_names(self) -> tuple[str, ...]:
+        """Names of the rows of `signals` (none here)."""
+        return ()
+
+    def signals(self, vector_field: Any, t: Array, u: Array) -> Array:
+        """Derived signals in reported units at time `t` and state `u` of `vector_field`
+        (the family's at some parameter), one row per `signal_names` entry, the trailing
+        lane axes of a state-major batch kept."""
+        del vector_field
+        return jnp.zeros((0,) + jnp.shape(t), u.dtype)
+
+    def clearances(self, parameter: Scalar) -> Array | None:
+        """The backlash of each mesh (reported units of the `dte` signals), against which
+        a search names the contact regime; `None` (no contact) here."""
+        del parameter
+        return None
+
+    def default_box(self, parameter: Scalar) -> tuple[Array, Array]:
+        """The box of initial states a search draws from when none is given, as its
+        `(center, half_width)` in reported units. A family without a natural scale has
+        none.
+
+        **Raises:** `ValueError` (here)."""
+        raise ValueError(f"box: give the box of initial states for a {type(self).__name__}")
+
+    def next_jump(self, vector_field: Any) -> Callable[[Any, Array], Array] | None:
+        """`next_jump(p, tau)` for the work-queue engine when the vector field has declared
+        jumps, else `None` (here)."""
+        del vector_field
+        return None
+
+    def mesh_periods_per_section(self) -> int:
+        """Mesh periods in one forcing period (the section), which sizes step budgets."""
+        return 1
+
 
 class ForcedFamily(AbstractForcedFamily):
     """A vector field with one of its array fields as the parameter.
@@ -202,6 +244,82 @@ class ModelFamily(AbstractForcedFamily):
 
     def model(self) -> Any:
         return self.base
+
+    state_major: typing.ClassVar[bool] = True
+
+    def signal_names(self) -> tuple[str, ...]:
+        n = self.base.n_meshes
+        if n == 1:
+            return ("dte", "mesh_force")
+        return tuple(f"{name}[{k}]" for name in ("dte", "mesh_force") for k in range(n))
+
+    def signals(self, vector_field: Any, t: Array, u: Array) -> Array:
+        delta, force = vector_field.mesh(t, u)
+        rows = (-1, *jnp.shape(t))
+        return jnp.concatenate(
+            [
+                jnp.reshape(delta, rows) * jnp.expand_dims(vector_field.length_scale, 0),
+                jnp.reshape(force, rows) * jnp.expand_dims(vector_field.force_scale, 0),
+            ]
+        )
+
+    def clearances(self, parameter: Scalar) -> Array:
+        model = self.at(parameter)
+        if isinstance(model, GearTrain):
+            return jnp.stack([jnp.asarray(m.backlash) for m in model.meshes])
+        return jnp.atleast_1d(jnp.asarray(model.backlash))
+
+    def default_box(self, parameter: Scalar):
+        """Centred on the static equilibrium (`simulate`'s default start), each
+        displacement `± a` and each velocity `± a 2 pi / T_m`, with `a` the static mesh
+        deflection, the backlash and the quasi-static response amplitude summed
+        (`_quasi_static_box`)."""
+        model = self.at(parameter)
+        system, period = self(parameter)
+        u_static = system.to_nondimensional(model.static_equilibrium())
+        clearance = self.clearances(parameter) / system.length_scale
+        mesh_period = period / self.mesh_periods_per_section()
+        center, half = _quasi_static_box(
+            system, mesh_period, u_static, clearance, displacements=model.n_states // 2
+        )
+        return system.to_si(center), system.to_si(half)
+
+    def next_jump(self, vector_field: Any) -> Callable[[Any, Array], Array] | None:
+        if getattr(vector_field, "has_jumps", False):
+            return lambda p, tau: p.next_jump(tau)
+        return None
+
+    def mesh_periods_per_section(self) -> int:
+        return int(getattr(self.base, "section_mesh_periods", 1))
+
+
+def _quasi_static_box(system, period, u_static, clearance, displacements: int):
+    """The default box of a gear model, in its nondimensional states, as `(center,
+    half_width)` arrays: centred on the static
+    equilibrium `u_static`, each displacement `± a` and each velocity `± a 2 pi / T_m`,
+    where `a = delta_s + b + A` is the static mesh deflection, the backlash and the
+    quasi-static response amplitude summed (largest over the meshes), and `T_m` the
+    (input) mesh period `period` in the system's time (`clearance`: the backlash of each
+    mesh, nondimensional; `displacements`: how many leading states are displacements).
+
+    `A` is half the range, over one period, of the deflection that would carry the mean
+    mesh force against the time-varying stiffness and error at the static state: the
+    error's swing plus `(delta_s - b)` times the swing of `F_mean / F(t)`, `F` floored at
+    a tenth of its mean (where the error alone opens the mesh). A box of this
+    size reaches from beyond the drive flank's static deflection to the back flank."""
+    taus = jnp.linspace(0.0, period, 64, endpoint=False)
+    delta, force = jax.vmap(lambda t: system.mesh(t, u_static))(taus)  # (time, ...)
+    delta = jnp.reshape(delta, (taus.shape[0], -1))
+    force = jnp.reshape(force, (taus.shape[0], -1))
+    delta_s = jnp.mean(delta, 0)
+    mean = jnp.mean(force, 0)
+    ratio = mean[None] / jnp.maximum(force, 0.1 * mean[None])  # F floored at a tenth of its mean
+    swing = 0.5 * (jnp.ptp(delta, 0) + jnp.abs(delta_s - clearance) * jnp.ptp(ratio, 0))
+    a = float(jnp.max(jnp.abs(delta_s) + clearance + swing))
+    n = u_static.shape[0]
+    rate = 2 * np.pi / float(period)
+    half = np.where(np.arange(n) < displacements, a, a * rate)
+    return u_static, jnp.asarray(half)
 
 
 # ----------------------------------------------------------------------------------------

@@ -1,0 +1,20 @@
+"""Multistability: every attractor at an operating point, with its basin."""
+
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_exports
+
+
+if TYPE_CHECKING:
+    from ._attractors import (
+        Attractor as Attractor,
+        Attractors as Attractors,
+        Ensemble as Ensemble,
+        Grouping as Grouping,
+        find_attractors as find_attractors,
+    )
+    from ._box import StateBox as StateBox
+    from ._settle import Settling as Settling
+
+
+__getattr__, __dir__, __all__ = lazy_exports(__name__, __file__)

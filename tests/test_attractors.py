@@ -1,0 +1,155 @@
+"""Attractors at an operating point (`jaxgear.find_attractors`): both period-1 orbits of
+the forced Duffing oscillator in its bistable band against the folds of the one-term
+harmonic balance (a closed form), one orbit outside it; on the gear pair, the orbits of
+the up and down sweeps inside their hysteresis loop; the box, grouping and interval
+helpers; bad input."""
+
+import numpy as np
+import pytest
+from _duffing_reference import duffing_family, harmonic_balance_folds
+
+import jaxgear as jg
+from jaxgear._multistability._grouping import wilson_interval
+
+
+ALPHA, ZETA, FORCE = 0.1, 0.02, 0.1
+"""A hardening Duffing oscillator with a bistable band 7.7 % wide (one-term harmonic
+balance: folds at drive 1.0785 and 1.1615)."""
+
+DUFFING_SETTLING = jg.Settling(
+    transient_periods=300, kept_periods=24, samples_per_period=4, lyapunov_periods=0
+)
+"""300 forcing periods settle every member to the period test's 1e-3 (the slowest
+decay, near the folds, is about 7 periods per e-fold); no Lyapunov run (every member found
+is periodic)."""
+
+
+@pytest.fixture(scope="module")
+def duffing():
+    lower, upper = harmonic_balance_folds(ALPHA, ZETA, FORCE)
+    inside = np.concatenate([[lower * 1.005, upper * 0.995], np.linspace(lower, upper, 5)[1:-1]])
+    outside = [lower * 0.98, upper * 1.02]
+    family = duffing_family(ALPHA, zeta=ZETA, force=FORCE)
+    ensemble = jg.Ensemble(members=64, box=jg.StateBox([0.0, 0.0], [3.0, 3.0]))
+    search = lambda w: jg.find_attractors(family, w, ensemble=ensemble, settling=DUFFING_SETTLING)
+    return (lower, upper), {w: search(w) for w in inside}, {w: search(w) for w in outside}
+
+
+@pytest.mark.claim(
+    "the attractor search finds every coexisting orbit, up to the folds",
+    reference="the forced Duffing oscillator's one-term harmonic balance (closed-form folds)",
+    tolerance="both orbits at 5 drives inside the band, the outermost 0.5 % from each "
+    "fold; one orbit 2 % outside it (64 initial states)",
+)
+def test_both_duffing_orbits_are_found_across_the_bistable_band(duffing):
+    """Inside the band (7.7 % wide; the outermost drives 0.5 % inside each fold, so within
+    the 2 % asked) the 64 states settle on two stable period-1 orbits, a small one and a
+    large one, each confirmed by shooting with multipliers inside the unit circle; outside
+    it on one. Measured basins: the large orbit's falls from 80 % near the lower fold to
+    20 % near the upper one."""
+    (lower, upper), inside, outside = duffing
+    for w, found in inside.items():
+        assert found.count == 2 and found.failed == 0, (w, found.summary())
+        sizes = []
+        for a in found.attractors:
+            assert a.label == "period-1" and a.stable, (w, found.summary())
+            assert np.all(np.abs(a.multipliers) < 1)
+            sizes.append(np.hypot(*a.orbit_state))
+        small, large = sorted(sizes)
+        assert large > 2 * small, (w, sizes)  # two distinct orbits, not one split in two
+        fractions = [a.basin_fraction for a in found.attractors]
+        assert sum(fractions) == pytest.approx(1.0)
+        assert min(a.members for a in found.attractors) >= 3
+    for w, found in outside.items():
+        assert found.count == 1 and found.attractors[0].label == "period-1", (w, found.summary())
+        assert found.attractors[0].from_rest and found.attractors[0].basin_fraction == 1.0
+    assert min(inside) < lower * 1.02 and max(inside) > upper * 0.98
+
+
+def test_grouping_is_relative_to_the_orbit_and_labels_every_member(duffing):
+    """The members of one attractor lie on it: each member's label names the group whose
+    first member it matches; the from-rest flag marks member 0's group; the basin interval
+    holds its fraction."""
+    _, inside, _ = duffing
+    found = next(iter(inside.values()))
+    assert found.labels.shape == (64,) and set(found.labels) == {0, 1}
+    assert found.initial.shape == (64, 2) and np.all(found.initial[0] == 0.0)
+    assert sum(a.from_rest for a in found.attractors) == 1
+    for a in found.attractors:
+        lo, hi = a.basin_interval
+        assert lo <= a.basin_fraction <= hi
+        assert a.section.shape == (1, 2)
+
+
+def test_wilson_interval_against_its_formula():
+    """The Wilson score interval at 95 %: 8 of 64 gives [0.06472, 0.22775] (Wilson 1927's
+    formula, evaluated by hand with z = 1.95996); the ends at 0 and n of n stay in [0,
+    1]."""
+    lo, hi = wilson_interval(8, 64)
+    assert lo == pytest.approx(0.06472, abs=1e-5) and hi == pytest.approx(0.22775, abs=1e-5)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+
+
+def _on(attractor, state, tolerance=2e-8):
+    """Whether the refined orbit passes through the SI section `state` (displacements to
+    `tolerance` m)."""
+    if attractor.orbit_state is None:
+        return False
+    return bool(np.max(np.abs(attractor.orbit_state[:5] - state[:5])) < tolerance)
+
+
+@pytest.mark.claim(
+    "at a speed inside the gear pair's hysteresis loop, the search finds both branches",
+    reference="brute-force sweeps up and down in speed, the state carried from point to "
+    "point (300 mesh periods a point)",
+    tolerance="each sweep's state at the section on an orbit found, to 0.02 um",
+)
+def test_gear_pair_attractors_include_both_branches_of_its_hysteresis(preset_v0, hysteresis_sweeps):
+    """`zhang2025_v0` inside its loop (folds 8,769.3 and 8,782.6 rpm) at 8,772.5 and
+    8,777.5 rpm, and outside at 8,790 rpm: 16 states from the default box and the 4 states
+    the two sweeps carry from the neighbouring speeds (2.5 rpm either side), 300 transient
+    periods. Inside, the up sweep's and the down sweep's states each lie on a distinct
+    stable period-1 orbit found; outside, both sweeps are on one orbit, found once. The
+    start from rest settles on a third, large orbit (the one the down sweep from rest
+    finds)."""
+    speeds, up, down = hysteresis_sweeps
+    state = lambda ds, v: ds["final_state"].values[int(np.argmin(np.abs(ds["speed"].values - v)))]
+    settling = jg.Settling(
+        transient_periods=300, kept_periods=24, samples_per_period=8, lyapunov_periods=0
+    )
+    for speed, both in ((8772.5, True), (8777.5, True), (8790.0, False)):
+        extra = [state(ds, speed + d) for ds in (up, down) for d in (-2.5, 2.5)]
+        found = jg.find_attractors(
+            preset_v0, speed, ensemble=jg.Ensemble(members=16, extra=extra), settling=settling
+        )
+        on_up = [a for a in found.attractors if _on(a, state(up, speed))]
+        on_down = [a for a in found.attractors if _on(a, state(down, speed))]
+        assert len(on_up) == 1 and len(on_down) == 1, (speed, found.summary())
+        for a in on_up + on_down:
+            assert a.label == "period-1" and a.stable and a.contact == "separating"
+        assert (on_up[0] is not on_down[0]) == both, (speed, found.summary())
+        rest = found.from_rest
+        assert rest is not None and rest not in on_up + on_down
+        assert rest.signals["dte"]["rms"] > 3 * on_up[0].signals["dte"]["rms"]
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: jg.StateBox([0.0, np.nan], [1.0, 1.0]), "center"),
+        (lambda: jg.StateBox([0.0, 0.0], [1.0, -1.0]), "half_width"),
+        (lambda: jg.StateBox([0.0, 0.0], [0.0, 0.0]), "half_width"),
+        (lambda: jg.Ensemble(members=0), "members"),
+        (lambda: jg.StateBox([0.0, 0.0], [1.0, 1.0]).grid((0, 1), (1, 5)), "grid"),
+        (lambda: jg.StateBox([0.0, 0.0], [1.0, 1.0]).grid((0, 2), (5, 5)), "coordinates"),
+        (lambda: jg.Grouping(tolerance=0.0), "tolerance"),
+        (
+            lambda: jg.find_attractors(duffing_family(ALPHA), 1.0, ensemble=jg.Ensemble()),
+            "box",
+        ),
+        (lambda: jg.find_attractors(duffing_family(ALPHA)), "value"),
+    ],
+)
+def test_bad_input_is_refused_by_name(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
