@@ -159,6 +159,7 @@ if TYPE_CHECKING:
         Grouping as Grouping,
         Settling as Settling,
         StateBox as StateBox,
+        basin_map as basin_map,
         find_attractors as find_attractors,
     )
     from ._solve import (

@@ -1,6 +1,7 @@
 """Figures of jaxgear (matplotlib). Imported on its own, `import jaxgear.plot`, so that
 the numerical core never imports matplotlib."""
 
+from ._plot._basins import plot_basins as plot_basins
 from ._plot._continuation import (
     plot_branch as plot_branch,
     plot_flip_curves as plot_flip_curves,

@@ -153,3 +153,115 @@ def test_gear_pair_attractors_include_both_branches_of_its_hysteresis(preset_v0,
 def test_bad_input_is_refused_by_name(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+@pytest.fixture(scope="module")
+def duffing_basins():
+    """The Duffing oscillator's basins at the middle of its band on a 17 x 17 grid and on
+    the grid of half its spacing (33 x 33), over the box `|x|, |v| <= 3`."""
+    lower, upper = harmonic_balance_folds(ALPHA, ZETA, FORCE)
+    family = duffing_family(ALPHA, zeta=ZETA, force=FORCE)
+    box = jg.StateBox([0.0, 0.0], [3.0, 3.0])
+    maps = {
+        n: jg.basin_map(
+            family,
+            0.5 * (lower + upper),
+            coordinates=(0, 1),
+            grid=(n, n),
+            box=box,
+            settling=DUFFING_SETTLING,
+            chunk_size=128,
+        )
+        for n in (17, 33)
+    }
+    return maps
+
+
+def test_basin_fractions_converge_as_the_grid_is_refined(duffing_basins):
+    """Two attractors of at least 10 % of the basin each at the band's middle; their
+    fractions change by less than 2 points between the 17 x 17 grid and the grid of half
+    its spacing (measured: 0.3-0.4 points); every grid state settles; the nested grid
+    states of the fine grid that the coarse one also has get the same attractors' labels
+    at all but a few boundary points."""
+    coarse, fine = duffing_basins[17], duffing_basins[33]
+    for ds in (coarse, fine):
+        assert ds.sizes["attractor"] == 2 and ds.attrs["failed"] == 0
+        assert np.all(ds["basin_fraction"].values >= 0.1)
+        assert set(np.unique(ds["basin"].values)) == {0, 1}
+    size = lambda ds: np.hypot(ds["section_u0"].values, ds["section_u1"].values)
+    order_c, order_f = np.argsort(size(coarse)), np.argsort(size(fine))
+    fc = coarse["basin_fraction"].values[order_c]
+    ff = fine["basin_fraction"].values[order_f]
+    assert np.max(np.abs(fc - ff)) < 0.02, (fc, ff)
+    relabel = np.empty(2, int)
+    relabel[order_f] = order_c  # fine label -> coarse label of the same orbit
+    shared = relabel[fine["basin"].values[::2, ::2]]
+    assert np.mean(shared == coarse["basin"].values) > 0.95
+
+
+def test_basin_map_resumes_from_its_store(tmp_path):
+    """A map written chunk by chunk to a store: the progress callback sees every chunk,
+    and a second run with the same inputs computes nothing and gives the same map."""
+    from jaxgear._sweep._store import SweepStore
+
+    lower, upper = harmonic_balance_folds(ALPHA, ZETA, FORCE)
+    family = duffing_family(ALPHA, zeta=ZETA, force=FORCE)
+    kw = dict(
+        coordinates=(0, 1),
+        grid=(5, 5),
+        box=jg.StateBox([0.0, 0.0], [3.0, 3.0]),
+        settling=DUFFING_SETTLING,
+        chunk_size=13,
+        store=SweepStore(tmp_path / "s"),
+    )
+    calls, again = [], []
+    first = jg.basin_map(family, 0.5 * (lower + upper), progress=lambda d, n: calls.append(d), **kw)
+    assert calls == [13, 26]  # 25 grid states and the start from rest, 13 a chunk
+    second = jg.basin_map(
+        family, 0.5 * (lower + upper), progress=lambda d, n: again.append(d), **kw
+    )
+    assert again == []
+    np.testing.assert_array_equal(first["basin"].values, second["basin"].values)
+
+
+def test_basins_command_writes_the_map_and_its_figure(tmp_path):
+    """`jaxgear basins` on a tiny grid and short horizon: the dataset with its attractors,
+    the figure, and the chunk store removed; bad input gets one line and exit 2 and writes
+    nothing."""
+    from typer.testing import CliRunner
+
+    from jaxgear._cli._app import app
+
+    out, png = tmp_path / "b.nc", tmp_path / "b.png"
+    args = ["basins", "--preset", "zhang2025_v0", "--speed", "6000", "--out", str(out)]
+    small = [
+        "--grid",
+        "3x2",
+        "--transient-periods",
+        "20",
+        "--kept-periods",
+        "6",
+        "--max-period",
+        "4",
+        "--quiet",
+    ]
+    result = CliRunner().invoke(app, [*args, *small, "--plot", str(png)])
+    assert result.exit_code == 0, result.output
+    ds = jg.load_sweep(out)
+    assert ds["basin"].shape == (3, 2) and ds.attrs["grid_coordinates"] == "x,dx"
+    assert ds.sizes["attractor"] >= 1 and png.stat().st_size > 0
+    assert not (tmp_path / "b.nc.chunks").exists()
+    for bad, name in (
+        (["--grid", "1x5"], "--grid"),
+        (["--grid", "ax5"], "--grid"),
+        (["--coordinates", "x,nope"], "--coordinates"),
+        (["--coordinates", "x,x"], "--coordinates"),
+    ):
+        target = tmp_path / "bad.nc"
+        result = CliRunner().invoke(
+            app,
+            ["basins", "--preset", "zhang2025_v0", "--speed", "6000", "--out", str(target), *bad],
+        )
+        assert result.exit_code == 2 and name in result.output, (bad, result.output)
+        assert len(result.output.strip().splitlines()) == 1
+        assert not target.exists() and not (tmp_path / "bad.nc.chunks").exists()

@@ -42,8 +42,6 @@ BAD_SETTINGS = [
 ]
 
 
-
-
 @pytest.mark.parametrize("command", COMMANDS)
 @pytest.mark.parametrize("setting, message", BAD_SETTINGS, ids=[s for s, _ in BAD_SETTINGS])
 def test_bad_setting_is_refused_by_every_command(command, setting, message, tmp_path):
@@ -137,8 +135,9 @@ def test_usage_errors_are_one_line_with_exit_code_2(args, message, monkeypatch, 
         ["runup", "--preset", "zhang2025_v0", "--from", "3000", "--to", "4000", "--duration", "1"],
         ["dataset", "--preset", "zhang2025_v0", "--severity", "0,0.5", "--speeds", "5000"],
         ["calibrate", str(ROOT / "examples" / "zhang2025_targets.toml"), "--preset", "zhang2025"],
+        ["basins", "--preset", "zhang2025_v0", "--speed", "6000", "--grid", "3x3"],
     ],
-    ids=["sweep", "runup", "dataset", "calibrate"],
+    ids=["sweep", "runup", "dataset", "calibrate", "basins"],
 )
 def test_commands_that_make_a_file_need_out(args, tmp_path, monkeypatch):
     """A command whose product is a file writes it only where `--out` says: without it, one

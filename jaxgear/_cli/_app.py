@@ -379,3 +379,7 @@ from ._calibrate import calibrate  # noqa: E402  (calibration, `_cli_calibrate.p
 
 
 command(input_errors(calibrate))
+from ._basins import basins  # noqa: E402  (basin maps, `_cli/_basins.py`)
+
+
+command(input_errors(basins))

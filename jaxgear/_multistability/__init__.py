@@ -13,6 +13,7 @@ if TYPE_CHECKING:
         Grouping as Grouping,
         find_attractors as find_attractors,
     )
+    from ._basins import basin_map as basin_map
     from ._box import StateBox as StateBox
     from ._settle import Settling as Settling
 

@@ -23,7 +23,7 @@ from ._grouping import (
     motion_kinds,
     wilson_interval,
 )
-from ._settle import Settling, settle
+from ._settle import Settled, Settling, settle
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,20 +72,21 @@ class Attractor:
     - `label`: `period-n`, `quasi-periodic`, `chaotic`, `unsettled` or `aperiodic`;
       `period`: n, or `None`.
     - `members`, `basin_fraction` and its Wilson `basin_interval`: of the settled members.
-    - `lyapunov_per_period`: the largest exponent per forcing period of its first member
-      (NaN when not computed).
+    - `lyapunov_per_period`: the largest exponent per forcing period (NaN when not
+      computed).
     - `signals`: RMS, peak magnitude, mean, minimum and maximum of each of the family's
       signals (`dte`, `mesh_force`, ...) over the kept window, `{name: {stat: value}}`.
     - `contact`: `contact` (the teeth never separate), `separating`, `back-flank` (impacts
       on the back flank), or `None` for a family without meshes.
-    - `section`: the first member's Poincare points over its last period (or the kept
-      window when not periodic), `(points, state)`, reported units.
+    - `section`: its Poincare points over the last period (the whole kept window when not
+      periodic), `(points, state)`, reported units.
     - `orbit_state`, `multipliers`, `stable`: the orbit refined by shooting (reported
       units at the section), its Floquet multipliers and stability; `None` when not
       periodic, not refined, or when the shooting failed.
     - `from_rest`: whether the first member of the ensemble (the static equilibrium, for a
       gear model) settles on it.
-    - `first_member`: index of its first member in the ensemble.
+    - `first_member`: the ensemble member whose figures these are (the first member of
+      the attractor's group of shortest period).
     """
 
     label: str
@@ -207,6 +208,25 @@ def find_attractors(
     **Raises:** `ValueError` for a bad parameter, box or count, or a family without a
     value or without a default box.
     """
+    family, x, value = _operating_point(model, value, parameter, settling, grouping)
+    box = ensemble.box if ensemble.box is not None else StateBox(*family.default_box(x))
+    initial = np.asarray(box.draw(ensemble.members, ensemble.seed))
+    if ensemble.extra is not None:
+        extra = np.atleast_2d(np.asarray(ensemble.extra, float))
+        if extra.shape[1:] != initial.shape[1:] or not np.all(np.isfinite(extra)):
+            raise ValueError(
+                f"extra: initial states of shape (k, {initial.shape[1]}) with finite values, "
+                f"got {extra.shape}"
+            )
+        initial = np.concatenate([initial, extra])
+    u0 = _from_si(family, x, jnp.asarray(initial, jnp.float64))
+    return _search(
+        family, x, value, initial, settle(family, settling, x, u0), settling, grouping, refine
+    )
+
+
+def _operating_point(model, value, parameter: str, settling: Settling, grouping: Grouping):
+    """`(family, value as an array, value)` of a search, its inputs checked."""
     if not 1 <= grouping.max_period < settling.kept_periods:
         raise ValueError(
             f"grouping.max_period ({grouping.max_period}) must lie in [1, "
@@ -224,20 +244,13 @@ def find_attractors(
         from .._sweep._sweeps import _check_values
 
         _check_values(family.base, family.parameter, np.asarray([value]))
-    dtype = jnp.float64
-    x = jnp.asarray(value, dtype)
-    box = ensemble.box if ensemble.box is not None else StateBox(*family.default_box(x))
-    initial = np.asarray(box.draw(ensemble.members, ensemble.seed))
-    if ensemble.extra is not None:
-        extra = np.atleast_2d(np.asarray(ensemble.extra, float))
-        if extra.shape[1:] != initial.shape[1:] or not np.all(np.isfinite(extra)):
-            raise ValueError(
-                f"extra: initial states of shape (k, {initial.shape[1]}) with finite values, "
-                f"got {extra.shape}"
-            )
-        initial = np.concatenate([initial, extra])
-    u0 = _from_si(family, x, jnp.asarray(initial, dtype))
-    out = settle(family, settling, x, u0)
+    return family, jnp.asarray(value, jnp.float64), value
+
+
+def _search(
+    family, x, value, initial, out: Settled, settling: Settling, grouping: Grouping, refine: bool
+) -> Attractors:
+    """The attractors of the settled members `out` of the ensemble `initial`."""
     section, stats = np.asarray(out.section), np.asarray(out.stats)
     n = section.shape[2]
     ranges = stats[:, :n, 2] - stats[:, :n, 3]
