@@ -71,7 +71,9 @@ class Attractor:
 
     - `label`: `period-n`, `quasi-periodic`, `chaotic`, `unsettled` or `aperiodic`;
       `period`: n, or `None`.
-    - `members`, `basin_fraction` and its Wilson `basin_interval`: of the settled members.
+    - `members`, `basin_fraction` and its Wilson `basin_interval`: of the settled members
+      drawn from the box (with its centre); an attractor that only `Ensemble.extra` states
+      reach has a fraction of 0, its basin below what the draws resolve.
     - `lyapunov_per_period`: the largest exponent per forcing period (NaN when not
       computed).
     - `signals`: RMS, peak magnitude, mean, minimum and maximum of each of the family's
@@ -220,9 +222,8 @@ def find_attractors(
             )
         initial = np.concatenate([initial, extra])
     u0 = _from_si(family, x, jnp.asarray(initial, jnp.float64))
-    return _search(
-        family, x, value, initial, settle(family, settling, x, u0), settling, grouping, refine
-    )
+    out = settle(family, settling, x, u0)
+    return _search(family, x, value, initial, out, settling, grouping, refine, ensemble.members)
 
 
 def _operating_point(model, value, parameter: str, settling: Settling, grouping: Grouping):
@@ -248,9 +249,19 @@ def _operating_point(model, value, parameter: str, settling: Settling, grouping:
 
 
 def _search(
-    family, x, value, initial, out: Settled, settling: Settling, grouping: Grouping, refine: bool
+    family,
+    x,
+    value,
+    initial,
+    out: Settled,
+    settling: Settling,
+    grouping: Grouping,
+    refine: bool,
+    counted: int,
 ) -> Attractors:
-    """The attractors of the settled members `out` of the ensemble `initial`."""
+    """The attractors of the settled members `out` of the ensemble `initial`; the basin
+    fractions count the first `counted` members only (the box's centre and its random
+    draws, not states given as `extra`)."""
     section, stats = np.asarray(out.section), np.asarray(out.stats)
     n = section.shape[2]
     ranges = stats[:, :n, 2] - stats[:, :n, 3]
@@ -284,9 +295,9 @@ def _search(
     names = tuple(family.signal_names())
     clearance = family.clearances(x)
     found = []
-    settled = int(np.sum(labels >= 0))
+    settled = int(np.sum(labels[:counted] >= 0))
     for g, refined in enumerate(groups):
-        count = int(np.sum(labels == g))
+        count = int(np.sum(labels[:counted] == g))
         first = refined["first"]
         signals = _signals(stats[first, n:], names)
         kind, p = int(kinds[first]), int(period[first])
@@ -296,7 +307,7 @@ def _search(
                 label=f"period-{p}" if kind == KIND_PERIODIC else KIND_LABELS[kind],
                 period=p if kind == KIND_PERIODIC else None,
                 members=count,
-                basin_fraction=count / settled,
+                basin_fraction=count / max(settled, 1),
                 basin_interval=wilson_interval(count, settled, grouping.confidence),
                 lyapunov_per_period=float(exponent[first]),
                 signals=signals,

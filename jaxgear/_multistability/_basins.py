@@ -124,7 +124,7 @@ def basin_map(
     settled = Settled(
         **{key: np.concatenate([p[key] for p in parts])[:n] for key in Settled._fields}
     )
-    found = _search(family, x, value, initial, settled, settling, grouping, refine=True)
+    found = _search(family, x, value, initial, settled, settling, grouping, True, n)
     return _dataset(found, names, (i, j), axis1, axis2, grid, settling)
 
 
