@@ -159,7 +159,9 @@ if TYPE_CHECKING:
         Grouping as Grouping,
         Settling as Settling,
         StateBox as StateBox,
+        attractor_diagram as attractor_diagram,
         basin_map as basin_map,
+        coexistence_windows as coexistence_windows,
         find_attractors as find_attractors,
     )
     from ._solve import (

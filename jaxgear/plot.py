@@ -1,7 +1,6 @@
 """Figures of jaxgear (matplotlib). Imported on its own, `import jaxgear.plot`, so that
 the numerical core never imports matplotlib."""
 
-from ._plot._basins import plot_basins as plot_basins
 from ._plot._continuation import (
     plot_branch as plot_branch,
     plot_flip_curves as plot_flip_curves,
@@ -10,6 +9,10 @@ from ._plot._continuation import (
 from ._plot._design import (
     design_figure as design_figure,
     response_comparison as response_comparison,
+)
+from ._plot._multistability import (
+    plot_attractor_diagram as plot_attractor_diagram,
+    plot_basins as plot_basins,
 )
 from ._plot._response import campbell_figure as campbell_figure, response_figure as response_figure
 from ._plot._runup import plot_runup as plot_runup

@@ -265,3 +265,29 @@ def test_basins_command_writes_the_map_and_its_figure(tmp_path):
         assert result.exit_code == 2 and name in result.output, (bad, result.output)
         assert len(result.output.strip().splitlines()) == 1
         assert not target.exists() and not (tmp_path / "bad.nc.chunks").exists()
+
+
+@pytest.mark.claim(
+    "an attractor diagram shows where motions coexist",
+    reference="the folds of the Duffing oscillator's one-term harmonic balance (closed form)",
+    tolerance="the coexistence window's ends in the grid cells of the folds (0.01 in drive)",
+)
+def test_attractor_diagram_coexistence_window_brackets_the_folds():
+    """15 drives 0.01 apart over 1.05-1.19, 16 draws a drive plus the neighbours' states,
+    up and down: two attractors exactly at the drives between the two folds, one
+    elsewhere; the window runs from the first drive above the lower fold to the last below
+    the upper one; one attractor at each drive is the one reached from rest."""
+    lower, upper = harmonic_balance_folds(ALPHA, ZETA, FORCE)
+    drives = np.round(np.arange(1.05, 1.1901, 0.01), 2)
+    ds = jg.attractor_diagram(
+        duffing_family(ALPHA, zeta=ZETA, force=FORCE),
+        drives,
+        ensemble=jg.Ensemble(members=16, box=jg.StateBox([0.0, 0.0], [3.0, 3.0])),
+        settling=DUFFING_SETTLING,
+    )
+    inside = (drives > lower) & (drives < upper)
+    np.testing.assert_array_equal(ds["count"].values, np.where(inside, 2, 1))
+    ((first, last),) = jg.coexistence_windows(ds)
+    assert first - 0.01 < lower < first and last < upper < last + 0.01
+    assert np.all(ds["label"].values[ds["count"].values == 2] == "period-1")
+    assert np.all(ds["from_rest"].values.sum(1) == 1)

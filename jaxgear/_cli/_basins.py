@@ -136,7 +136,7 @@ def basins(
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from .._plot._basins import plot_basins
+        from .._plot._multistability import plot_basins
 
         fig = plot_basins(ds)
         fig.savefig(plot, dpi=140)

@@ -220,9 +220,7 @@ def pair_geometry(pair: GearPair) -> PairGeometry:
     # (both equal the reference values, exactly, when x1 + x2 = 0).
     x_sum = pair.pinion.profile_shift + pair.gear.profile_shift
     z_sum = pair.pinion.teeth + pair.gear.teeth
-    alpha_wt = inverse_involute(
-        involute(alpha_t) + 2 * jnp.tan(alpha_n) * x_sum / z_sum, alpha_t
-    )
+    alpha_wt = inverse_involute(involute(alpha_t) + 2 * jnp.tan(alpha_n) * x_sum / z_sum, alpha_t)
     a = (g1.pitch_radius + g2.pitch_radius) * (jnp.cos(alpha_t) / jnp.cos(alpha_wt))
     line_of_action = a * jnp.sin(alpha_wt)
     path_end = jnp.sqrt(g1.tip_radius**2 - g1.base_radius**2)

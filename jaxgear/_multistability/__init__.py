@@ -15,6 +15,10 @@ if TYPE_CHECKING:
     )
     from ._basins import basin_map as basin_map
     from ._box import StateBox as StateBox
+    from ._diagram import (
+        attractor_diagram as attractor_diagram,
+        coexistence_windows as coexistence_windows,
+    )
     from ._settle import Settling as Settling
 
 
