@@ -106,6 +106,12 @@ def basins(
         raise ValueError(f"the chunk store {store.path} of --out {out} is a file, not a directory")
     total = shape[0] * shape[1] + 1
     bar = None if quiet else Progress(total)
+    shown = [0]
+
+    def advance(done: int, n: int) -> None:
+        bar.update(done - shown[0])
+        shown[0] = done
+
     ds = basin_map(
         model,
         coordinates=(names[0], names[1]),
@@ -116,7 +122,7 @@ def basins(
         grouping=Grouping(max_period=max_period),
         chunk_size=chunk_size,
         store=store,
-        progress=None if bar is None else (lambda done, n: bar.update(done)),
+        progress=None if bar is None else advance,
     )
     if bar is not None:
         bar.close()

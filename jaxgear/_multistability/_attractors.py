@@ -320,8 +320,13 @@ def _search(
                 first_member=first,
             )
         )
-    if names:
-        found.sort(key=lambda a: -a.signals[names[0]]["rms"])
+    order = list(range(len(found)))
+    if names:  # loudest first, and the labels renumbered to match
+        order.sort(key=lambda g: -found[g].signals[names[0]]["rms"])
+    rank = np.empty(len(found), int)
+    rank[order] = np.arange(len(found))
+    labels = np.where(labels >= 0, rank[np.maximum(labels, 0)], -1)
+    found = [found[g] for g in order]
     return Attractors(
         parameter=family.parameter.name if family.model() is not None else "parameter",
         value=value,

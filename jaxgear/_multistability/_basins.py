@@ -58,7 +58,8 @@ def basin_map(
     - `chunk_size`: initial states integrated together (one compiled program).
     - `store`: a `SweepStore` that each chunk's raw results go to as it finishes; a rerun
       with the same inputs reads them back and computes only the rest.
-    - `progress`: called as `progress(states_done, states)` after each chunk.
+    - `progress`: called as `progress(states_done, states)` after each chunk (computed or
+      read back from the store).
 
     **Returns:** an `xarray.Dataset`: `basin (coordinate 1, coordinate 2)` the index of
     the attractor each grid state reaches (-1: its integration failed), the two grid axes
@@ -107,6 +108,8 @@ def basin_map(
         for k in range(n_chunks):
             if k in done:
                 parts.append(store.read(k))
+                if progress is not None:
+                    progress(min((k + 1) * chunk_size, n), n)
                 continue
             index = np.arange(k * chunk_size, (k + 1) * chunk_size).clip(max=n - 1)
             u0 = _nondimensional(family, x, initial[index])
@@ -147,6 +150,7 @@ def _dataset(found: Attractors, names, coordinates, axis1, axis2, grid, settling
     counts = np.asarray([np.sum(labels == k) for k in range(len(attractors))])
     total = max(int(np.sum(labels >= 0)), 1)
     first = found.signal_names[0] if found.signal_names else None
+    key = first.replace("[", "_").replace("]", "") if first else None
     data = {
         "basin": ((a, b), labels.astype(np.int32)),
         "label": (
@@ -161,7 +165,7 @@ def _dataset(found: Attractors, names, coordinates, axis1, axis2, grid, settling
         f"section_{b}": (("attractor",), np.asarray([t.section[0, j] for t in attractors])),
     }
     if first is not None:
-        data[f"{first}_rms"] = (
+        data[f"{key}_rms"] = (
             ("attractor",),
             np.asarray([t.signals[first]["rms"] for t in attractors]),
         )

@@ -5,10 +5,19 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import jax.numpy as jnp
 import numpy as np
 
 from ._attractors import Attractors, Ensemble, Grouping, _as_family, find_attractors
 from ._settle import Settling
+
+
+def _interleaved(a: list, b: list) -> list:
+    """`a[0], b[0], a[1], b[1], ...`, then the rest of the longer."""
+    out = []
+    for k in range(max(len(a), len(b))):
+        out += a[k : k + 1] + b[k : k + 1]
+    return out
 
 
 def _seeds(found: Attractors | None) -> list[np.ndarray]:
@@ -37,8 +46,9 @@ def attractor_diagram(
     upward, each value seeded from the one below, then downward, each seeded from both
     neighbours, so that an attractor followed from either side is found where a random
     draw would miss its small basin. Basin fractions count the draws only. `seed_slots`
-    states on the neighbours' attractors are added at each value (the loudest first;
-    repeated to fill the slots, so that every value runs one compiled batch).
+    states on the neighbours' attractors are added at each value (those of the two
+    neighbours alternately, each loudest first; repeated to fill the slots, the box's
+    centre at the first value, so that every value runs one compiled batch).
 
     **Returns:** an `xarray.Dataset` over `(parameter, attractor)`, the attractor axis
     padded to the largest count: `count`, and per attractor `label`, `period`,
@@ -57,16 +67,21 @@ def attractor_diagram(
     values = np.asarray(values, float)
     if values.ndim != 1 or values.size < 2 or not np.all(np.diff(values) > 0):
         raise ValueError(f"values must be at least 2 ascending numbers, got {values}")
+    if ensemble.extra is not None:
+        raise ValueError("ensemble.extra: the diagram seeds each value itself; leave it unset")
     family, _ = _as_family(model, parameter)
+    box = ensemble.box
+    if box is None:
+        from ._box import StateBox
+
+        box = StateBox(*family.default_box(jnp.asarray(values[0], jnp.float64)))
+    centre = np.asarray(box.center)
 
     def search(k, seeds):
         # a fixed number of seed slots (the last seed repeated, or the first draw when
         # there is none), so that every value runs the one compiled batch
-        if seeds:
-            seeds = (list(seeds) + [seeds[-1]] * seed_slots)[:seed_slots]
-            extra = np.asarray(seeds)
-        else:
-            extra = None  # the first value of the upward pass: no neighbour yet
+        seeds = list(seeds) or [centre]  # the first value of the upward pass: none yet
+        extra = np.asarray((seeds + [seeds[-1]] * seed_slots)[:seed_slots])
         run = Ensemble(ensemble.members, ensemble.seed, ensemble.box, extra)
         return find_attractors(
             model,
@@ -87,7 +102,7 @@ def attractor_diagram(
     found[-1] = up[-1]
     for k in range(n - 2, -1, -1):
         below = up[k - 1] if k > 0 else None
-        found[k] = search(k, _seeds(below) + _seeds(found[k + 1]))
+        found[k] = search(k, _interleaved(_seeds(below), _seeds(found[k + 1])))
         if progress is not None:
             progress(2 * n - 1 - k, 2 * n)
     if progress is not None:

@@ -26,7 +26,8 @@ class Settling:
     - `transient_periods`, `kept_periods`, `samples_per_period`: forcing periods run
       before the kept window, in it, and samples a period in it.
     - `lyapunov_periods`, `lyapunov_transient`: periods of the tangent run after the
-      kept window (0: no exponent), and how many of them are discarded.
+      kept window that the exponent is fitted over (0: no exponent), and periods run
+      before them and discarded.
     - `solver`, `rtol`, `atol`, `lanes`: the Runge-Kutta pair, its tolerances on the
       vector field's state and the engine's pool of lanes.
     """
