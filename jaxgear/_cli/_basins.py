@@ -12,12 +12,12 @@ from typing import Annotated
 
 import typer
 
-from .._config._pair_config import config_from_options
 from ._options import (
     ConfigOption,
     PresetOption,
     SetOption,
     check_writable,
+    load_model,
     required_out,
     write_replacing,
 )
@@ -80,21 +80,13 @@ def basins(
 
     jax.config.update("jax_enable_x64", True)
 
-    from .._config._dynamics_config import dynamics_from_config
-    from .._config._train_config import is_train_source
     from .._multistability._attractors import Grouping
     from .._multistability._basins import basin_map
     from .._multistability._settle import Settling
     from .._sweep._store import SweepStore, default_store_path
     from .._sweep._sweeps import Progress, save_sweep
 
-    extra = [f"speed={speed!r}"] if speed is not None else []
-    if is_train_source(preset, config):
-        from .._config._train_config import load_train_config, train_from_config
-
-        model = train_from_config(load_train_config(preset, config, [*extra, *(overrides or [])]))
-    else:
-        model = dynamics_from_config(config_from_options(preset, config, overrides, extra))
+    model = load_model(preset, config, overrides, speed)
     states = tuple(model.state_names())
     for name in names:
         if name not in states:

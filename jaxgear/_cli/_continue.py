@@ -12,8 +12,14 @@ from typing import Annotated
 
 import typer
 
-from .._config._pair_config import config_from_options
-from ._options import ConfigOption, PresetOption, SetOption, check_writable, write_replacing
+from ._options import (
+    ConfigOption,
+    PresetOption,
+    SetOption,
+    check_writable,
+    load_model,
+    write_replacing,
+)
 from ._sweep import _value
 
 
@@ -85,18 +91,10 @@ def continue_branch(
 
     jax.config.update("jax_enable_x64", True)
 
-    from .._config._dynamics_config import dynamics_from_config
-    from .._config._train_config import is_train_source
     from .._sweep._continuation import ContinuationOptions, continue_response
     from .._sweep._sweeps import save_sweep
 
-    extra = [f"speed={speed!r}"] if speed is not None else []
-    if is_train_source(preset, config):
-        from .._config._train_config import load_train_config, train_from_config
-
-        model = train_from_config(load_train_config(preset, config, [*extra, *(overrides or [])]))
-    else:
-        model = dynamics_from_config(config_from_options(preset, config, overrides, extra))
+    model = load_model(preset, config, overrides, speed)
     second = None
     curve_options = [(o, v) for o, v in (("--fold", fold), ("--flip", flip)) if v is not None]
     if len(curve_options) == 2 and fold[0] != flip[0]:

@@ -95,6 +95,24 @@ def check_writable(path: Path | None, option: str, *, figure: bool = False) -> N
         )
 
 
+def load_model(preset, config, overrides, speed: float | None = None):
+    """The pair or the train of the command line's source (a train when it has
+    `[[meshes]]`), with `--set` `overrides` after `--speed` (`speed=...`, rpm).
+
+    **Raises:** `ValueError` naming a missing source, an unknown key or a bad value."""
+    from .._config._train_config import is_train_source
+
+    extra = [f"speed={speed!r}"] if speed is not None else []
+    if is_train_source(preset, config):
+        from .._config._train_config import load_train_config, train_from_config
+
+        return train_from_config(load_train_config(preset, config, [*extra, *(overrides or [])]))
+    from .._config._dynamics_config import dynamics_from_config
+    from .._config._pair_config import config_from_options
+
+    return dynamics_from_config(config_from_options(preset, config, overrides, extra))
+
+
 def write_replacing(out: Path, write) -> None:
     """Write a result file whole or not at all: `write(tmp)` to a temporary name beside
     `out`, then rename it over `out`, so an interrupted run leaves no partial file."""

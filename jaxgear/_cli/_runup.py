@@ -13,23 +13,10 @@ from ._options import (
     PresetOption,
     SetOption,
     check_writable,
+    load_model,
     required_out,
     write_replacing,
 )
-
-
-def _model(preset, config, overrides):
-    """The pair or the train of the source (a train when it has `[[meshes]]`)."""
-    from .._config._train_config import is_train_source
-
-    if is_train_source(preset, config):
-        from .._config._train_config import load_train_config, train_from_config
-
-        return train_from_config(load_train_config(preset, config, overrides or []))
-    from .._config._dynamics_config import dynamics_from_config
-    from .._config._pair_config import config_from_options
-
-    return dynamics_from_config(config_from_options(preset, config, overrides))
 
 
 def runup(
@@ -127,7 +114,7 @@ def runup(
     if len(set(names)) != len(names):
         raise ValueError(f"--output: each output once, got {', '.join(names)}")
 
-    model = _model(preset, config, overrides)
+    model = load_model(preset, config, overrides)
     meter = diffrax.NoProgressMeter() if quiet else _meter()
     t0 = time.perf_counter()
     ds = run(
