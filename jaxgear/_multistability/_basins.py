@@ -10,7 +10,7 @@ from collections.abc import Callable
 import jax.numpy as jnp
 import numpy as np
 
-from ._attractors import Attractors, Grouping, _operating_point, _search
+from ._attractors import Attractors, Grouping, _from_si, _operating_point, _search
 from ._box import StateBox
 from ._settle import Settled, Settling, settle
 
@@ -112,7 +112,7 @@ def basin_map(
                     progress(min((k + 1) * chunk_size, n), n)
                 continue
             index = np.arange(k * chunk_size, (k + 1) * chunk_size).clip(max=n - 1)
-            u0 = _nondimensional(family, x, initial[index])
+            u0 = _from_si(family, x, jnp.asarray(initial[index], jnp.float64))
             arrays = {
                 key: np.asarray(v) for key, v in settle(family, settling, x, u0)._asdict().items()
             }
@@ -129,12 +129,6 @@ def basin_map(
     )
     found = _search(family, x, value, initial, settled, settling, grouping, True, n)
     return _dataset(found, names, (i, j), axis1, axis2, grid, settling)
-
-
-def _nondimensional(family, x, states):
-    from ._attractors import _from_si
-
-    return _from_si(family, x, jnp.asarray(states, jnp.float64))
 
 
 def _dataset(found: Attractors, names, coordinates, axis1, axis2, grid, settling: Settling):
