@@ -1,5 +1,6 @@
 """The harmonically forced Duffing oscillator and its one-term harmonic balance (a closed
-form), the reference of the continuation and attractor tests."""
+form), the reference of the continuation, harmonic-balance and attractor tests; and the two-well
+Duffing oscillator, whose period-1 orbit period-doubles."""
 
 import equinox as eqx
 import jax
@@ -21,6 +22,25 @@ class Duffing(eqx.Module):
         x, v = u[0], u[1]
         a = -2 * self.zeta * v - x - self.alpha * x**3 + self.force * jnp.cos(self.drive * t)
         return jnp.stack([v, a])
+
+
+class TwoWellDuffing(eqx.Module):
+    """x'' + 0.3 x' - x + x^3 = gamma cos(1.2 t), as in tests/test_periodic.py."""
+
+    gamma: jax.Array
+
+    def __call__(self, t, u, args):
+        x, v = u[0], u[1]
+        return jnp.stack([v, -0.3 * v + x - x**3 + self.gamma * jnp.cos(1.2 * t)])
+
+
+def _gamma(f):
+    return f.gamma
+
+
+def two_well_family(gamma=0.2):
+    """`TwoWellDuffing` in its forcing amplitude `gamma`."""
+    return ForcedFamily(TwoWellDuffing(jnp.asarray(gamma)), where=_gamma, period=2 * np.pi / 1.2)
 
 
 def _drive(f):

@@ -14,6 +14,7 @@ from _duffing_reference import (
     duffing_family,
     harmonic_balance_drive,
     harmonic_balance_folds,
+    two_well_family,
 )
 
 import jaxgear as jg
@@ -23,16 +24,6 @@ from jaxgear._sweep._continuation import (
     ForcedFamily,
     continue_orbits,
 )
-
-
-class TwoWellDuffing(eqx.Module):
-    """x'' + 0.3 x' - x + x^3 = gamma cos(1.2 t), as in tests/test_periodic.py."""
-
-    gamma: jax.Array
-
-    def __call__(self, t, u, args):
-        x, v = u[0], u[1]
-        return jnp.stack([v, -0.3 * v + x - x**3 + self.gamma * jnp.cos(1.2 * t)])
 
 
 def first_harmonic(branch):
@@ -156,7 +147,7 @@ def _gamma(f):
 
 @pytest.fixture(scope="module")
 def two_well():
-    family = ForcedFamily(TwoWellDuffing(jnp.asarray(0.2)), where=_gamma, period=2 * np.pi / 1.2)
+    family = two_well_family()
     options = ContinuationOptions(samples=0)
     branch = continue_orbits(family, 0.20, 0.30, jnp.asarray([1.0, 0.0]), options=options)
     return family, branch

@@ -1,5 +1,5 @@
 """Sweeps: brute-force bifurcation diagrams and maps, their chunk stores, run-ups, fault
-datasets, continuation of periodic orbits and hybrid diagrams.
+datasets, continuation of periodic orbits (by shooting or harmonic balance) and hybrid diagrams.
 
 The public names are imported on first use (`jaxgear._lazy`)."""
 
@@ -26,6 +26,11 @@ if TYPE_CHECKING:
         continue_response as continue_response,
         orbits_at as orbits_at,
         switch_period_doubling as switch_period_doubling,
+    )
+    from ._harmonic_balance import HarmonicBalance as HarmonicBalance
+    from ._orbit_method import (
+        AbstractOrbitMethod as AbstractOrbitMethod,
+        Shooting as Shooting,
     )
     from ._dataset import (
         FAULTS as FAULTS,

@@ -40,7 +40,6 @@ import typing
 from collections.abc import Callable
 from typing import Any
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -52,13 +51,8 @@ from .._custom_types import Scalar
 from .._dynamics._helical_pair import HelicalPairDynamics
 from .._dynamics._train import GearTrain
 from .._dynamics._train_parameters import TrainParameter as _TrainParameter
-from .._solve._periodic import (
-    ORBIT_SOLVER,
-    ORBIT_STEPSIZE_CONTROLLER,
-    STABILITY_LABELS,
-    period_map,
-    stability_code,
-)
+from .._solve._periodic import STABILITY_LABELS, stability_code
+from ._orbit_method import AbstractOrbitMethod, Shooting
 from ._sweeps import _check_values, _unit, _version, model_attributes, parse_parameter
 
 
@@ -411,6 +405,9 @@ class Branch(eqx.Module):
     - `bifurcation_kind`: `(bifurcation,)`, indices into `BIFURCATION_LABELS`;
       `bifurcation_parameter`, `bifurcation_state`, `bifurcation_multipliers`; and
       `bifurcation_index`, the point after which each lies.
+    - `unknowns`: `(point, unknown)`, each orbit as its method holds it, in the vector
+      field's units (the state at the section for `Shooting`, the Fourier coefficients for
+      `HarmonicBalance`); `method`, that `AbstractOrbitMethod`.
     - `parameter_name`, `parameter_unit`, `state_names`, `n_periods`, `status` (why the
       branch ended: `"reached stop"`, `"returned to start"`, `"max_points"`,
       `"step below min_step"`).
@@ -432,7 +429,9 @@ class Branch(eqx.Module):
     bifurcation_state: Float[Array, "bifurcation state"]
     bifurcation_multipliers: Complex[Array, "bifurcation state"]
     bifurcation_index: Int[Array, " bifurcation"]
+    unknowns: Float[Array, "point unknown"]
     model: Any
+    method: AbstractOrbitMethod
     parameter_name: str = eqx.field(static=True)
     parameter_unit: str = eqx.field(static=True)
     state_names: tuple[str, ...] = eqx.field(static=True)
@@ -537,7 +536,11 @@ class Branch(eqx.Module):
             "parameter": self.parameter_name,
             "n_periods": self.n_periods,
             "status": self.status,
+            "method": self.method.name,
         }
+        for name, (dims, value, var_attrs) in self.method.dataset_variables(self).items():
+            variables[name] = (dims, value, var_attrs)
+        attrs.update(self.method.dataset_attributes())
         if self.model is not None:
             attrs.update(model_attributes(self.model))
         return xr.Dataset(variables, coords=coords, attrs=attrs)
@@ -554,23 +557,22 @@ def _state_units(names: tuple[str, ...], si: bool) -> dict[str, str]:
 
 
 class _Numerics(eqx.Module):
-    """What the compiled corrector needs besides the point: the section, the scales and
-    the solver (static)."""
+    """What the compiled corrector needs besides the point: the section, the scales, the
+    orbit's representation and Newton's settings (static)."""
 
     t0: Scalar
     start: Scalar
     scale: Scalar
     sigma: Scalar
+    method: AbstractOrbitMethod
+    n_states: int = eqx.field(static=True)
     n_periods: int = eqx.field(static=True)
-    solver: diffrax.AbstractSolver = eqx.field(static=True)
-    controller: diffrax.AbstractStepSizeController = eqx.field(static=True)
-    max_steps: int = eqx.field(static=True)
     max_newton_steps: int = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
 
     @classmethod
-    def of(cls, options, dtype, *, t0, start, scale, n_periods, solver, controller, max_steps):
+    def of(cls, options, dtype, *, t0, start, scale, n_periods, method, n_states):
         """The numerics of a continuation with `options` (`ContinuationOptions`), in
         `dtype`, mapping `s` to the parameter `start + scale s`."""
         return cls(
@@ -578,54 +580,67 @@ class _Numerics(eqx.Module):
             start=jnp.asarray(start, dtype),
             scale=jnp.asarray(scale, dtype),
             sigma=jnp.asarray(options.state_scale, dtype),
+            method=method,
+            n_states=n_states,
             n_periods=n_periods,
-            solver=solver,
-            controller=controller,
-            max_steps=max_steps,
             max_newton_steps=options.max_newton_steps,
             rtol=options.rtol,
             atol=options.atol,
         )
 
+    def parameter(self, s):
+        return self.start + self.scale * s
 
-def _mapped(family, numerics: _Numerics, x: Array) -> Array:
-    """The scaled stroboscopic map `P(sigma z; p(s)) / sigma` at `x = (z, s)`."""
-    n = x.shape[0] - 1
-    vector_field, period = family(numerics.start + numerics.scale * x[n])
-    u = period_map(
-        vector_field,
-        x[:n] * numerics.sigma,
-        t0=numerics.t0,
-        period=numerics.n_periods * period,
-        solver=numerics.solver,
-        stepsize_controller=numerics.controller,
-        max_steps=numerics.max_steps,
+
+def _residual(family, numerics: _Numerics, x: Array) -> Array:
+    """The method's residual in the scaled unknowns at `x = (z, s)`, `z` the unknowns over
+    `sigma`."""
+    m = x.shape[0] - 1
+    g = numerics.method.residual(
+        family, numerics.parameter(x[m]), numerics.t0, numerics.n_periods, x[:m] * numerics.sigma
     )
-    return u / numerics.sigma
+    return g / numerics.sigma
+
+
+def _linearised(family, numerics: _Numerics, x: Array) -> tuple[Array, Array]:
+    """`_residual` at `x` and its Jacobian `(m, m + 1)` in `x`."""
+    m = x.shape[0] - 1
+    g, dz, dp = numerics.method.linearise(
+        family, numerics.parameter(x[m]), numerics.t0, numerics.n_periods, x[:m] * numerics.sigma
+    )
+    jacobian = jnp.concatenate([dz, (dp * numerics.scale)[:, None] / numerics.sigma], 1)
+    return g / numerics.sigma, jacobian
+
+
+def _encode(family, numerics: _Numerics, parameter, u: Array) -> np.ndarray:
+    """The point `(z / sigma, s)` of the orbit through the state `u` (vector-field units)
+    at `parameter`."""
+    z = _encoded(family, numerics, jnp.asarray(parameter, numerics.t0.dtype), jnp.asarray(u))
+    s = (parameter - float(numerics.start)) / float(numerics.scale)
+    return np.append(np.asarray(z) / float(numerics.sigma), s)
+
+
+@eqx.filter_jit
+def _encoded(family, numerics, parameter, u):
+    return numerics.method.encode(family, parameter, numerics.t0, numerics.n_periods, u)
 
 
 @eqx.filter_jit
 def _correct(family, numerics: _Numerics, predicted: Array, tangent: Array):
     """Newton on the bordered system from `predicted` with the arclength equation
-    `tangent . (x - predicted) = 0`. Returns `(x, jacobian (n, n + 1) at x, residual,
-    evaluations, converged)`."""
-    n = predicted.shape[0] - 1
-    eye = jnp.eye(n, n + 1, dtype=predicted.dtype)
-
-    def evaluate(x):
-        value = _mapped(family, numerics, x)
-        return value, value
+    `tangent . (x - predicted) = 0`. Returns `(x, jacobian (m, m + 1) of the residual at
+    x, residual, evaluations, converged)`."""
+    m = predicted.shape[0] - 1
 
     def body(carry):
         x, _, _, k, _, _ = carry
-        jacobian, value = jax.jacfwd(evaluate, has_aux=True)(x)
-        g = value - x[:n]
+        g, jacobian = _linearised(family, numerics, x)
         residual = jnp.max(jnp.abs(g))
         finite = jnp.all(jnp.isfinite(jacobian)) & jnp.all(jnp.isfinite(g))
-        converged = finite & (residual <= numerics.atol + numerics.rtol * jnp.max(jnp.abs(x[:n])))
-        matrix = jnp.concatenate([jacobian - eye, tangent[None]], 0)
+        converged = finite & (residual <= numerics.atol + numerics.rtol * jnp.max(jnp.abs(x[:m])))
+        matrix = jnp.concatenate([jacobian, tangent[None]], 0)
         rhs = jnp.concatenate([g, jnp.dot(tangent, x - predicted)[None]])
-        operator = lx.MatrixLinearOperator(jnp.where(finite, matrix, jnp.eye(n + 1)))
+        operator = lx.MatrixLinearOperator(jnp.where(finite, matrix, jnp.eye(m + 1)))
         dx = lx.linear_solve(operator, -jnp.where(finite, rhs, 0), lx.LU(), throw=False).value
         x_new = jnp.where(converged | ~finite, x, x + dx)
         return x_new, jacobian, residual, k + 1, converged, ~finite
@@ -635,14 +650,9 @@ def _correct(family, numerics: _Numerics, predicted: Array, tangent: Array):
         return (~converged) & (~failed) & (k < numerics.max_newton_steps)
 
     zero = jnp.zeros((), predicted.dtype)
-    init = (predicted, jnp.zeros((n, n + 1), predicted.dtype), zero, 0, False, False)
+    init = (predicted, jnp.zeros((m, m + 1), predicted.dtype), zero, 0, False, False)
     x, jacobian, residual, k, converged, _ = jax.lax.while_loop(cond, body, init)
     return x, jacobian, residual * numerics.sigma, k, converged
-
-
-def _sorted_multipliers(monodromy: np.ndarray) -> np.ndarray:
-    mu = np.linalg.eigvals(monodromy)
-    return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
 def _tests(mu: np.ndarray, tangent: np.ndarray) -> np.ndarray:
@@ -670,21 +680,21 @@ def _point(family, numerics, predicted, tangent, orient=None) -> _Point | None:
     )
     if not bool(converged):
         return None
-    return _analyse(x, jacobian, residual, k, tangent if orient is None else orient)
+    return _analyse(numerics, x, jacobian, residual, k, tangent if orient is None else orient)
 
 
-def _analyse(x, jacobian, residual, k, orient) -> _Point | None:
+def _analyse(numerics, x, jacobian, residual, k, orient) -> _Point | None:
     x, jacobian = np.asarray(x), np.asarray(jacobian)
-    n = x.shape[0] - 1
-    matrix = np.concatenate([jacobian - np.eye(n, n + 1), orient[None]], 0)
-    rhs = np.zeros(n + 1)
+    m = x.shape[0] - 1
+    matrix = np.concatenate([jacobian, orient[None]], 0)
+    rhs = np.zeros(m + 1)
     rhs[-1] = 1.0
     try:
         new = np.linalg.solve(matrix, rhs)
     except np.linalg.LinAlgError:
         return None
     new = new / np.linalg.norm(new)
-    mu = _sorted_multipliers(jacobian[:, :n])
+    mu = numerics.method.multipliers(jacobian[:, :m], numerics.n_states)
     return _Point(x, new, mu, _tests(mu, new), float(residual), int(k))
 
 
@@ -755,9 +765,7 @@ def continue_orbits(
     options: ContinuationOptions = ContinuationOptions(),
     n_periods: int = 1,
     t0: float = 0.0,
-    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
-    max_steps: int = 100_000,
+    method: AbstractOrbitMethod = Shooting(),
     parameter_name: str = "parameter",
 ) -> Branch:
     """Follow the period-`n_periods` orbits of `family` from parameter `start` toward
@@ -773,8 +781,9 @@ def continue_orbits(
       vector field's units, shape `(n,)` (typically the state after a transient).
     - `options`: a `ContinuationOptions`.
     - `n_periods`: `n` of a period-`n` orbit (static); `t0`: the section time.
-    - `solver`, `stepsize_controller`, `max_steps`: of the period map (defaults those of
-      `periodic_orbit`).
+    - `method`: how the orbit is represented and solved for: `Shooting()` (the state at
+      the section and the period map, with its solver) or `HarmonicBalance(harmonics)`
+      (a Fourier series balanced by AFT, stability by Hill's method).
     - `parameter_name`: for the dataset.
 
     **Returns:** a `Branch`.
@@ -800,14 +809,13 @@ def continue_orbits(
         start=start,
         scale=scale,
         n_periods=n_periods,
-        solver=solver,
-        controller=stepsize_controller,
-        max_steps=max_steps,
+        method=method,
+        n_states=guess.shape[0],
     )
-    n = guess.shape[0]
-    e_s = np.zeros(n + 1)
-    e_s[n] = 1.0
-    first = _point(family, numerics, np.append(np.asarray(guess) / options.state_scale, 0.0), e_s)
+    x = _encode(family, numerics, start, guess)
+    e_s = np.zeros(x.shape[0])
+    e_s[-1] = 1.0
+    first = _point(family, numerics, x, e_s)
     if first is None:
         raise RuntimeError(
             f"no periodic orbit found at {parameter_name} = {start:g} from the guess "
@@ -871,24 +879,24 @@ def switch_period_doubling(
     *,
     options: ContinuationOptions = ContinuationOptions(),
     t0: float = 0.0,
-    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
-    max_steps: int = 100_000,
 ) -> Branch:
     """Follow the period-doubled branch born at the period doubling `index` of `branch`
     toward `stop`: the orbits of period `2 n_periods`.
 
-    At the flip the map over `2 n` periods has a pitchfork: its new branch leaves the old
-    one along the eigenvector `v` of the multiplier -1, with no change of parameter. The
-    first point is predicted at `u* + step v` and corrected with the border `(v, 0)` (so
-    Newton cannot fall back onto the period-`n` orbit), then the branch is followed as by
-    `continue_orbits`, its bifurcations located (a period doubling on it is the next of
-    the cascade: switch again).
+    At the flip the orbit, represented over `2 n` periods, is a pitchfork: its new branch
+    leaves the old one along the null vector `v` of the residual's Jacobian there (for
+    shooting, the eigenvector of the multiplier -1; for harmonic balance, the mode of the
+    odd harmonics of the doubled period), with no change of parameter. The first point is
+    predicted at `z* + step v` and corrected with the border `(v, 0)` (so Newton cannot
+    fall back onto the period-`n` orbit), then the branch is followed as by
+    `continue_orbits` with the branch's method at twice the period (`method.doubled()`:
+    twice the harmonics for harmonic balance), its bifurcations located (a period
+    doubling on it is the next of the cascade: switch again).
 
     **Arguments:** `family`, and `branch` from `continue_orbits` or `continue_response`
     (with `ModelFamily(model, name)`); `index` into its bifurcations; `stop`, the end of the
     parameter range, on the side where the new branch exists (a supercritical flip: where
-    the old orbit is unstable); `options`, `t0` and the solver as for `continue_orbits`.
+    the old orbit is unstable); `options` and `t0` as for `continue_orbits`.
 
     **Returns:** the `Branch` of period-`2 n` orbits, from the period doubling.
 
@@ -910,40 +918,33 @@ def switch_period_doubling(
     )
     scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
 
-    def numerics_for(n_periods):
-        return _Numerics.of(
-            options,
-            dtype,
-            t0=t0,
-            start=start,
-            scale=scale,
-            n_periods=n_periods,
-            solver=solver,
-            controller=stepsize_controller,
-            max_steps=max_steps,
-        )
-
-    n = u.shape[0]
-    e_s = np.zeros(n + 1)
-    e_s[n] = 1.0
-    x_flip = np.append(u / options.state_scale, 0.0)
-    # The flip's eigenvector, from the monodromy of the old orbit there.
-    _, jacobian, _, _, _ = _correct(
-        family, numerics_for(branch.n_periods), jnp.asarray(x_flip), jnp.asarray(e_s)
+    doubled = _Numerics.of(
+        options,
+        dtype,
+        t0=t0,
+        start=start,
+        scale=scale,
+        n_periods=2 * branch.n_periods,
+        method=branch.method.doubled(),
+        n_states=u.shape[0],
     )
-    mu, vectors = np.linalg.eig(np.asarray(jacobian)[:, :n])
-    v = np.real(vectors[:, np.argmin(np.abs(mu + 1))])
-    border = np.append(v / np.linalg.norm(v), 0.0)
-    doubled = numerics_for(2 * branch.n_periods)
+    x_flip = _encode(family, doubled, start, u)
+    m = x_flip.shape[0] - 1
+    e_s = np.zeros(m + 1)
+    e_s[m] = 1.0
+    # The flip's mode: the null vector of the doubled orbit's Jacobian there.
+    _, jacobian, _, _, _ = _correct(family, doubled, jnp.asarray(x_flip), jnp.asarray(e_s))
+    v = np.linalg.svd(np.asarray(jacobian)[:, :m])[2][-1]
+    border = np.append(v, 0.0)
     first = None
     for h in options.step * 0.5 ** np.arange(6):
         first = _point(family, doubled, x_flip + h * border, border, border)
-        if first is not None and np.linalg.norm(first.x[:n] - x_flip[:n]) > 0.5 * h:
+        if first is not None and np.linalg.norm(first.x[:m] - x_flip[:m]) > 0.5 * h:
             break
         first = None
     if first is None:
         raise RuntimeError(f"no period-doubled orbit found next to the flip at {start:g}")
-    if first.tangent[n] < 0:  # head toward stop
+    if first.tangent[m] < 0:  # head toward stop
         first = first._replace(tangent=-first.tangent)
     points, arclength, found, status = _follow(family, doubled, first, options, 1.0)
     name = branch.parameter_name
@@ -998,34 +999,34 @@ FoldCurve = BifurcationCurve
 
 
 @eqx.filter_jit
-def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, critical):
-    """The minimally augmented system of a fold (`critical = 1.0`) or a period doubling
-    (`-1.0`, static) at `x = (z, s, s2)`: `(P - z, g)` with `g` the last entry of the
-    solution of `[[M - critical I, b], [c^T, 0]] (w, g) = (0, 1)` (zero exactly where
-    `critical` is a multiplier), its Jacobian `(n + 1, n + 2)` (the derivative of `g` by
-    `-psi^T d(M w)`, a second derivative of the map in forward mode) and the monodromy."""
-    n = x.shape[0] - 2
+def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, shift):
+    """The minimally augmented system of a fold (`shift = 0.0`) or a period doubling
+    (`2.0`, shooting only; static) at `x = (z, s, s2)`: `(G, g)`, `G` the method's residual
+    and `g` the last entry of the solution of `[[A, b], [c^T, 0]] (w, g) = (0, 1)` with
+    `A = dG/dz + shift I` (`M - I` or `M + I` for shooting; zero exactly where `A` is
+    singular), its Jacobian `(m + 1, m + 2)` (the derivative of `g` by `-psi^T d(A w)`, a
+    second derivative of the residual in forward mode) and `dG/dz`."""
+    m = x.shape[0] - 2
 
-    def mapped(x):
-        at = second(family, start2 + scale2 * x[n + 1])
-        return _mapped(at, numerics, x[: n + 1])
+    def residual(x):
+        at = second(family, start2 + scale2 * x[m + 1])
+        return _residual(at, numerics, x[: m + 1])
 
     def both(x):
-        value = mapped(x)
+        value = residual(x)
         return value, value
 
     jacobian, value = jax.jacfwd(both, has_aux=True)(x)
-    a = jacobian[:, :n] - critical * jnp.eye(n, dtype=x.dtype)
+    a = jacobian[:, :m] + shift * jnp.eye(m, dtype=x.dtype)
     matrix = jnp.block([[a, b[:, None]], [c[None], jnp.zeros((1, 1), x.dtype)]])
-    e = jnp.zeros(n + 1, x.dtype).at[n].set(1.0)
+    e = jnp.zeros(m + 1, x.dtype).at[m].set(1.0)
     wg = jnp.linalg.solve(matrix, e)
     psi = jnp.linalg.solve(matrix.T, e)
-    w = jax.lax.stop_gradient(jnp.concatenate([wg[:n], jnp.zeros(2, x.dtype)]))
-    second_derivative = jax.jacfwd(lambda y: jax.jvp(mapped, (y,), (w,))[1])(x)
-    dg = -psi[:n] @ second_derivative
-    residual = jnp.concatenate([value - x[:n], wg[n:]])
-    full = jnp.concatenate([jacobian - jnp.eye(n, n + 2, dtype=x.dtype), dg[None]], 0)
-    return residual, full, jacobian[:, :n]
+    w = jax.lax.stop_gradient(jnp.concatenate([wg[:m], jnp.zeros(2, x.dtype)]))
+    second_derivative = jax.jacfwd(lambda y: jax.jvp(residual, (y,), (w,))[1])(x)
+    dg = -psi[:m] @ second_derivative
+    full = jnp.concatenate([jacobian, dg[None]], 0)
+    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m]
 
 
 def continue_fold(
@@ -1038,9 +1039,6 @@ def continue_fold(
     *,
     options: ContinuationOptions = ContinuationOptions(),
     t0: float = 0.0,
-    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
-    max_steps: int = 100_000,
 ) -> BifurcationCurve:
     """Follow the fold `index` of `branch` in a second parameter: the curve of folds in the
     (parameter, parameter2) plane, by pseudo-arclength continuation of the minimally
@@ -1070,9 +1068,6 @@ def continue_fold(
         stop2,
         options=options,
         t0=t0,
-        solver=solver,
-        stepsize_controller=stepsize_controller,
-        max_steps=max_steps,
     )
 
 
@@ -1086,9 +1081,6 @@ def continue_period_doubling(
     *,
     options: ContinuationOptions = ContinuationOptions(),
     t0: float = 0.0,
-    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
-    max_steps: int = 100_000,
 ) -> BifurcationCurve:
     """Follow the period doubling `index` of `branch` in a second parameter: the curve of
     flips (a Floquet multiplier at -1) in the (parameter, parameter2) plane, as
@@ -1113,9 +1105,6 @@ def continue_period_doubling(
         stop2,
         options=options,
         t0=t0,
-        solver=solver,
-        stepsize_controller=stepsize_controller,
-        max_steps=max_steps,
     )
 
 
@@ -1130,16 +1119,18 @@ def _continue_curve(
     *,
     options,
     t0,
-    solver,
-    stepsize_controller,
-    max_steps,
 ) -> BifurcationCurve:
     """`continue_fold` (`kind` "fold") and `continue_period_doubling` ("period-doubling")."""
     if BIFURCATION_LABELS[int(branch.bifurcation_kind[index])] != kind:
         raise ValueError(f"bifurcation {index} of the branch is not a {kind.replace('-', ' ')}")
     if start2 == stop2 or not (math.isfinite(start2) and math.isfinite(stop2)):
         raise ValueError(f"start2 and stop2 must be finite and differ, got {start2}, {stop2}")
-    critical = 1.0 if kind == "fold" else -1.0
+    if kind == "period-doubling" and not isinstance(branch.method, Shooting):
+        raise ValueError(
+            "method: a curve of period doublings is followed by shooting; continue the "
+            "branch with method=Shooting()"
+        )
+    shift = 0.0 if kind == "fold" else 2.0
     dtype = branch.state.dtype
     p1 = float(branch.bifurcation_parameter[index])
     p_range = np.asarray(branch.parameter)
@@ -1157,32 +1148,31 @@ def _continue_curve(
         start=p1,
         scale=scale1,
         n_periods=branch.n_periods,
-        solver=solver,
-        controller=stepsize_controller,
-        max_steps=max_steps,
+        method=branch.method,
+        n_states=u.shape[0],
     )
-    n = u.shape[0]
     args = (family, second, numerics, jnp.asarray(start2, dtype), jnp.asarray(scale2, dtype))
-    x = np.concatenate([u / options.state_scale, [0.0, 0.0]])
-    # Borders: the right and left null vectors of M - critical I at the first point.
+    x = np.append(_encode(family, numerics, p1, u), 0.0)
+    n = x.shape[0] - 2  # the unknowns
+    # Borders: the right and left null vectors of A at the first point.
     guess = jnp.asarray(np.ones(n) / math.sqrt(n))
-    _, _, monodromy = _curve_system(*args, jnp.asarray(x), guess, guess, critical)
-    left, _, right = np.linalg.svd(np.asarray(monodromy) - critical * np.eye(n))
+    _, _, square = _curve_system(*args, jnp.asarray(x), guess, guess, shift)
+    left, _, right = np.linalg.svd(np.asarray(square) + shift * np.eye(n))
     b, c = jnp.asarray(left[:, -1]), jnp.asarray(right[-1])
 
     def solve(predicted, tangent):
         """Newton on (the augmented system, tangent . (x - predicted) = 0)."""
         y = predicted
         for k in range(options.max_newton_steps):
-            residual, jacobian, monodromy = (
-                np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, critical)
+            residual, jacobian, square = (
+                np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, shift)
             )
             if not np.all(np.isfinite(jacobian)):
                 return None
             size = np.max(np.abs(residual[:n]))
             if k and size <= options.atol + options.rtol * np.max(np.abs(y[:n])):
                 if abs(residual[n]) < 1e-8:
-                    return y, jacobian, monodromy
+                    return y, jacobian, square
             matrix = np.concatenate([jacobian, tangent[None]], 0)
             rhs = np.concatenate([residual, [np.dot(tangent, y - predicted)]])
             y = y - np.linalg.solve(matrix, rhs)
@@ -1197,9 +1187,13 @@ def _continue_curve(
     found = solve(x, e2)
     if found is None:
         raise RuntimeError(f"Newton did not converge on the {kind} at {p1:g}")
-    x, jacobian, monodromy = found
+
+    def multipliers(square):
+        return numerics.method.multipliers(square, numerics.n_states)
+
+    x, jacobian, square = found
     tangent = tangent_at(jacobian, e2)
-    points = [(x, _sorted_multipliers(monodromy))]
+    points = [(x, multipliers(square))]
     h, status = options.step, "max_points"
     cos_turn = math.cos(options.max_turn)
     while len(points) < options.max_points:
@@ -1217,16 +1211,16 @@ def _continue_curve(
             on_bound = solve(x + fraction * (found[0] - x), e2)
             found = on_bound if on_bound is not None else found
             status = "reached stop" if bound == 1 else "returned to start"
-        x, jacobian, monodromy = found
+        x, jacobian, square = found
         tangent = new
-        points.append((x, _sorted_multipliers(monodromy)))
+        points.append((x, multipliers(square)))
         if status != "max_points":
             break
         h = min(h * options.growth, options.max_step)
     xs = np.stack([q for q, _ in points])
     parameter, parameter2 = p1 + scale1 * xs[:, n], start2 + scale2 * xs[:, n + 1]
     states = [
-        _si_state(second(family, jnp.asarray(q2, dtype)), numerics.t0, q1, z)
+        _si_state(second(family, jnp.asarray(q2, dtype)), numerics, q1, z)
         for q1, q2, z in zip(parameter, parameter2, xs[:, :n] * options.state_scale, strict=True)
     ]
     return BifurcationCurve(
@@ -1240,25 +1234,26 @@ def _continue_curve(
 
 
 def _assemble(family, numerics, points, arclength, found, options, parameter_name, status):
-    n = points[0].x.shape[0] - 1
+    m = points[0].x.shape[0] - 1
+    n = numerics.n_states
     x = np.stack([p.x for p in points])
-    parameter = float(numerics.start) + float(numerics.scale) * x[:, n]
-    states = x[:, :n] * options.state_scale
+    parameter = float(numerics.start) + float(numerics.scale) * x[:, m]
+    unknowns = x[:, :m] * options.state_scale
     mu = np.stack([p.multipliers for p in points])
     times, samples, outputs, periods = _orbit_samples(
-        family, numerics, jnp.asarray(parameter), jnp.asarray(states), options.samples
+        family, numerics, jnp.asarray(parameter), jnp.asarray(unknowns), options.samples
     )
-    si_states = _to_si(family, numerics, parameter, states)
+    si_states = _to_si(family, numerics, parameter, unknowns)
     kinds = np.asarray([k for k, _, _ in found], dtype=np.int64)
     index = np.asarray([i for _, i, _ in found], dtype=np.int64)
-    b_x = np.stack([p.x for _, _, p in found]) if found else np.zeros((0, n + 1))
-    b_parameter = float(numerics.start) + float(numerics.scale) * b_x[:, n]
-    b_state = _to_si(family, numerics, b_parameter, b_x[:, :n] * options.state_scale)
+    b_x = np.stack([p.x for _, _, p in found]) if found else np.zeros((0, m + 1))
+    b_parameter = float(numerics.start) + float(numerics.scale) * b_x[:, m]
+    b_state = _to_si(family, numerics, b_parameter, b_x[:, :m] * options.state_scale)
     b_mu = np.stack([p.multipliers for _, _, p in found]) if found else np.zeros((0, n), complex)
     return Branch(
         parameter=jnp.asarray(parameter),
         arclength=jnp.asarray(arclength),
-        state=jnp.asarray(si_states),
+        state=jnp.asarray(si_states).reshape(-1, n),
         multipliers=jnp.asarray(mu),
         stability_code=stability_code(jnp.asarray(mu), options.stability_tolerance),
         newton_steps=jnp.asarray([p.steps for p in points]),
@@ -1269,10 +1264,12 @@ def _assemble(family, numerics, points, arclength, found, options, parameter_nam
         outputs=outputs,
         bifurcation_kind=jnp.asarray(kinds),
         bifurcation_parameter=jnp.asarray(b_parameter),
-        bifurcation_state=jnp.asarray(b_state),
+        bifurcation_state=jnp.asarray(b_state).reshape(-1, n),
         bifurcation_multipliers=jnp.asarray(b_mu),
         bifurcation_index=jnp.asarray(index),
+        unknowns=jnp.asarray(unknowns),
         model=family.model(),
+        method=numerics.method,
         parameter_name=parameter_name,
         parameter_unit=family.parameter_unit(),
         state_names=family.state_names(n),
@@ -1282,39 +1279,45 @@ def _assemble(family, numerics, points, arclength, found, options, parameter_nam
     )
 
 
-def _to_si(family, numerics, parameter, states) -> np.ndarray:
-    if states.shape[0] == 0:
-        return states
-    return np.asarray(_si_states(family, numerics, jnp.asarray(parameter), jnp.asarray(states)))
+def _to_si(family, numerics, parameter, unknowns) -> np.ndarray:
+    """SI states at the section of the orbits with the given unknowns (vector-field
+    units), `(k, n)`."""
+    if unknowns.shape[0] == 0:
+        return np.zeros((0, numerics.n_states))
+    return np.asarray(_si_states(family, numerics, jnp.asarray(parameter), jnp.asarray(unknowns)))
 
 
 @eqx.filter_jit
-def _si_state(family, t0, parameter, state):
-    return family.to_si(jnp.asarray(parameter), t0, jnp.asarray(state))[1]
+def _si_state(family, numerics, parameter, unknowns):
+    u = numerics.method.section_state(jnp.asarray(unknowns), numerics.n_states)
+    return family.to_si(jnp.asarray(parameter), numerics.t0, u)[1]
 
 
 @eqx.filter_jit
-def _si_states(family, numerics, parameter, states):
-    return jax.vmap(lambda p, u: family.to_si(p, numerics.t0, u)[1])(parameter, states)
+def _si_states(family, numerics, parameter, unknowns):
+    return jax.vmap(lambda p, z: _si_state(family, numerics, p, z))(parameter, unknowns)
 
 
-def _orbit_samples(family, numerics, parameter, states, samples):
+def _orbit_samples(family, numerics, parameter, unknowns, samples):
     """Times, SI states and outputs over one period of every orbit, and the periods, in
     batches of a fixed size (one compilation)."""
     count = parameter.shape[0]
+    n = numerics.n_states
     if samples == 0:
         _, period = jax.vmap(lambda p: family(p))(parameter)
-        si_period = jax.vmap(lambda p, t, u: family.to_si(p, t, u)[0])(
-            parameter, numerics.n_periods * period, states
+        si_period = jax.vmap(lambda p, t: family.to_si(p, t, jnp.zeros(n, t.dtype))[0])(
+            parameter, numerics.n_periods * period
         )
         empty = jnp.zeros((count, 0), parameter.dtype)
-        return empty, jnp.zeros((count, 0, states.shape[1]), states.dtype), {}, si_period
+        return empty, jnp.zeros((count, 0, n), unknowns.dtype), {}, si_period
     batch = 32
     padded = -(-count // batch) * batch
     p = jnp.concatenate([parameter, jnp.full(padded - count, parameter[-1])])
-    u = jnp.concatenate([states, jnp.broadcast_to(states[-1], (padded - count, states.shape[1]))])
+    z = jnp.concatenate(
+        [unknowns, jnp.broadcast_to(unknowns[-1], (padded - count, unknowns.shape[1]))]
+    )
     pieces = [
-        _sample_batch(family, numerics, p[i : i + batch], u[i : i + batch], samples)
+        _sample_batch(family, numerics, p[i : i + batch], z[i : i + batch], samples)
         for i in range(0, padded, batch)
     ]
     joined = jax.tree_util.tree_map(lambda *a: jnp.concatenate(a)[:count], *pieces)
@@ -1322,33 +1325,18 @@ def _orbit_samples(family, numerics, parameter, states, samples):
 
 
 @eqx.filter_jit
-def _sample_batch(family, numerics, parameter, states, samples: int):
-    def one(p, u):
-        vector_field, period = family(p)
+def _sample_batch(family, numerics, parameter, unknowns, samples: int):
+    def one(p, z):
+        _, period = family(p)
         period = numerics.n_periods * period
-        ts = numerics.t0 + period * jnp.arange(samples, dtype=u.dtype) / max(samples, 1)
-        if samples:
-            solution = diffrax.diffeqsolve(
-                diffrax.ODETerm(vector_field),
-                numerics.solver,
-                t0=numerics.t0,
-                t1=numerics.t0 + period,
-                dt0=period / 64,
-                y0=u,
-                saveat=diffrax.SaveAt(ts=jnp.concatenate([ts, (numerics.t0 + period)[None]])),
-                stepsize_controller=numerics.controller,
-                max_steps=numerics.max_steps,
-                throw=False,
-            )
-            us = solution.ys[:-1]
-        else:
-            us = jnp.zeros((0, u.shape[0]), u.dtype)
+        ts = numerics.t0 + period * jnp.arange(samples, dtype=z.dtype) / samples
+        us = numerics.method.orbit(family, p, numerics.t0, numerics.n_periods, z, samples)
         outputs = jax.vmap(lambda t, y: family.outputs(p, t, y))(ts, us)
         si_ts, si_us = jax.vmap(lambda t, y: family.to_si(p, t, y))(ts, us)
-        si_period, _ = family.to_si(p, period, u)
-        return si_ts - si_ts[:1] if samples else si_ts, si_us, outputs, si_period
+        si_period, _ = family.to_si(p, period, us[0])
+        return si_ts - si_ts[:1], si_us, outputs, si_period
 
-    return jax.vmap(one)(parameter, states)
+    return jax.vmap(one)(parameter, unknowns)
 
 
 class Crossings(eqx.Module):
@@ -1379,19 +1367,17 @@ def orbits_at(
     *,
     options: ContinuationOptions = ContinuationOptions(),
     t0: float = 0.0,
-    solver: diffrax.AbstractSolver = ORBIT_SOLVER,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
-    max_steps: int = 100_000,
     batch: int = 16,
 ) -> Crossings:
     """Every orbit of `branch` at each of `values`: where a segment between two points of
     the branch spans a value, Newton at that fixed value from the state interpolated
-    along the segment (a few iterations; every crossing, so a value inside a fold window
-    gets all its coexisting orbits). A point that does not converge is left out.
+    along the segment (a few iterations, with the branch's method; every crossing, so a
+    value inside a fold window gets all its coexisting orbits). A point that does not
+    converge is left out.
 
     **Arguments:** `family` and `branch` as from `continue_orbits` (or `ModelFamily(model,
     name)` and the branch of `continue_response`); `values` `(m,)` in the parameter's
-    unit; `options` (its Newton tolerances, `state_scale`), `t0` and the solver: as for
+    unit; `options` (its Newton tolerances, `state_scale`) and `t0`: as for
     `continue_orbits`; `batch`, orbits corrected side by side (`vmap`; 1: one at a time,
     with the corrector `continue_orbits` compiled).
 
@@ -1399,8 +1385,9 @@ def orbits_at(
     """
     values = np.asarray(values, float).reshape(-1)
     p = np.asarray(branch.parameter)
-    states = np.asarray(branch.state)
+    unknowns = np.asarray(branch.unknowns)
     dtype = branch.state.dtype
+    n = branch.state.shape[1]
     numerics = _Numerics.of(
         options,
         dtype,
@@ -1408,13 +1395,11 @@ def orbits_at(
         start=0.0,
         scale=1.0,
         n_periods=branch.n_periods,
-        solver=solver,
-        controller=stepsize_controller,
-        max_steps=max_steps,
+        method=branch.method,
+        n_states=n,
     )
-    n = states.shape[1]
-    e_s = np.zeros(n + 1)
-    e_s[n] = 1.0
+    e_s = np.zeros(unknowns.shape[1] + 1)
+    e_s[-1] = 1.0
     jobs = []
     for k, v in enumerate(values):
         for i in range(p.size - 1):
@@ -1425,7 +1410,7 @@ def orbits_at(
             if not inside:
                 continue
             w = (v - p[i]) / (p[i + 1] - p[i]) if p[i + 1] != p[i] else 0.0
-            jobs.append((v, k, i, (1 - w) * states[i] + w * states[i + 1]))
+            jobs.append((v, k, i, (1 - w) * unknowns[i] + w * unknowns[i + 1]))
     if batch < 1:
         raise ValueError(f"batch must be >= 1, got {batch}")
     rows = []
@@ -1433,24 +1418,25 @@ def orbits_at(
         chunk = jobs[first : first + batch]
         pad = chunk + [chunk[-1]] * (batch - len(chunk))
         v = jnp.asarray([j[0] for j in pad], dtype)
-        guess = jnp.asarray(np.stack([j[3] for j in pad]), dtype)
-        u = _from_si_many(family, v, guess) / options.state_scale
-        x0 = jnp.concatenate([u, jnp.zeros((batch, 1), dtype)], 1)
+        z = jnp.asarray(np.stack([j[3] for j in pad]), dtype) / options.state_scale
+        x0 = jnp.concatenate([z, jnp.zeros((batch, 1), dtype)], 1)
         if batch == 1:
             at = eqx.tree_at(lambda m: m.start, numerics, v[0])
             out = [np.asarray(a)[None] for a in _correct(family, at, x0[0], jnp.asarray(e_s))]
         else:
             out = [np.asarray(a) for a in _correct_many(family, numerics, v, x0, jnp.asarray(e_s))]
-        for m, (value, k, i, _) in enumerate(chunk):
-            x, jacobian, residual, steps, converged = (a[m] for a in out)
-            point = _analyse(x, jacobian, residual, steps, e_s) if converged else None
+        for j, (value, k, i, _) in enumerate(chunk):
+            x, jacobian, residual, steps, converged = (a[j] for a in out)
+            point = _analyse(numerics, x, jacobian, residual, steps, e_s) if converged else None
             if point is not None:
                 rows.append((value, k, i, point))
     si = _to_si(
         family,
         numerics,
         np.asarray([r[0] for r in rows]),
-        np.stack([r[3].x[:n] * options.state_scale for r in rows]) if rows else np.zeros((0, n)),
+        np.stack([r[3].x[:-1] * options.state_scale for r in rows])
+        if rows
+        else np.zeros((0, unknowns.shape[1])),
     )
     return Crossings(
         value=jnp.asarray([r[0] for r in rows], dtype),
@@ -1484,7 +1470,7 @@ def continue_response(
     transient_periods: int = 300,
     options: ContinuationOptions = ContinuationOptions(),
     n_periods: int = 1,
-    stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    method: AbstractOrbitMethod = Shooting(),
 ) -> Branch:
     """The branch of periodic steady states of a gear pair or train in one of its sweep
     parameters, by shooting on the stroboscopic mesh-period (section) map and
@@ -1502,7 +1488,8 @@ def continue_response(
     - `guess`: SI state near the orbit at `start` at a multiple of the mesh period;
       default the state after `transient_periods` mesh periods of `simulate` from the
       static equilibrium at `start`.
-    - `options`, `n_periods`, `stepsize_controller`: as for `continue_orbits`.
+    - `options`, `n_periods`, `method`: as for `continue_orbits` (`Shooting()` or
+      `HarmonicBalance(harmonics)`).
 
     **Returns:** a `Branch` (SI).
 
@@ -1533,6 +1520,6 @@ def continue_response(
         u,
         options=options,
         n_periods=n_periods,
-        stepsize_controller=stepsize_controller,
+        method=method,
         parameter_name=family.parameter.name,
     )

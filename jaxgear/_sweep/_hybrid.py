@@ -49,10 +49,10 @@ from ._continuation import (
     BIFURCATION_LABELS,
     ContinuationOptions,
     ModelFamily,
-    _sorted_multipliers,
     continue_orbits,
     orbits_at,
 )
+from ._orbit_method import sorted_eigenvalues
 from ._sweeps import DERIVED_OUTPUTS, MOTION_PERIODIC, sweep
 
 
@@ -500,7 +500,7 @@ def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, contro
                 pass
         u[todo[going]] += step
         todo = todo[going][np.all(np.isfinite(step), 1)]
-    mu = [_sorted_multipliers(a) for a in out.pop("monodromy")]
+    mu = [sorted_eigenvalues(a) for a in out.pop("monodromy")]
     out["multipliers"] = np.asarray(mu, dtype=complex).reshape(m, n)
     out["state"] = np.asarray(_to_si(family, jnp.asarray(values), jnp.asarray(out["state"])))
     return out

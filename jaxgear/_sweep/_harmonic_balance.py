@@ -1,0 +1,313 @@
+"""Harmonic balance with alternating frequency-time evaluation (AFT), and Hill's method.
+
+A periodic orbit of `du/dt = f(t, u)` with base period `T` (a multiple `n_periods` of the
+forcing period; 2 for an orbit born in a period doubling) is approximated by a truncated
+real Fourier series in the phase `s = (t - t0) / T`,
+
+    u(t) = c_0 + sum_{k=1}^{H} (c_k^c cos(2 pi k s) + c_k^s sin(2 pi k s)),
+
+its `(2H + 1) n` coefficients the unknowns. The residual is the Galerkin balance of
+`du/dt - f`, divided by `omega = 2 pi / T` so that it has the units of the state:
+
+    R(c) = (D c - F(c)) / omega,
+
+`D` the derivative of the series (`k omega` coupling each cosine with its sine) and `F(c)`
+the Fourier coefficients of `f(t, u(t))`. `F` is evaluated by AFT: the series is summed at
+`N` equally spaced times, the vector field (the contact's smoothed dead zone and gated
+damping included) evaluated there, and its samples projected back on the harmonics. With
+`N = 4 (2H + 1)` samples by default, a product of up to seven Fourier series of `H`
+harmonics (a polynomial nonlinearity of degree 7) is balanced without aliasing; the dead
+zone is not a polynomial, and the convergence test in `H` (`converged_harmonics`) is what
+bounds the error that remains. Newton's method solves `R = 0`, its Jacobian by
+`jax.jacfwd`.
+
+**Hill's method.** A perturbation `exp(lambda t) p(t)` with `p` of period `T` satisfies
+`(D - dF/dc) p = -lambda p` in the same basis, so the eigenvalues of the residual's
+Jacobian `dR/dc` are `-lambda / omega`, and the Floquet multipliers are
+`mu = exp(lambda T) = exp(-2 pi eig(dR/dc))`. The Jacobian has `(2H + 1) n` eigenvalues:
+each physical exponent `lambda` appears with its copies `lambda + i k omega`, and the
+truncation adds spurious ones. The `n` physical ones are chosen by their eigenvectors
+(the symmetry criterion): written in the complex basis `exp(i k omega t)`, a copy
+shifted by `i j omega` has its harmonic content shifted by `j`, so the `n` whose content
+is centred nearest `k = 0` are taken, a copy of an exponent already chosen (a difference of
+`i k omega`, `k != 0`) passed over.
+"""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
+from ._orbit_method import AbstractOrbitMethod
+
+
+SAMPLES_PER_TERM = 4
+"""The default AFT samples per term of the series: `N = 4 (2H + 1)`."""
+COPY_TOLERANCE = 1e-3
+"""Two Hill exponents (in units of `omega`) closer than this to a difference of `i k`,
+`k != 0`, are one physical exponent: a negative real multiplier appears as the conjugate
+pair `sigma +- i / 2`, which truncation leaves only nearly a copy of each other (the one
+kept is taken as the real multiplier `-exp(2 pi sigma)`)."""
+
+
+def fourier_basis(harmonics: int, phases: np.ndarray) -> np.ndarray:
+    """The real Fourier basis at the phases `s` (fractions of the period): columns `1,
+    cos(2 pi s), sin(2 pi s), ..., cos(2 pi H s), sin(2 pi H s)`, shape `(len(s), 2H + 1)`."""
+    k = np.arange(1, harmonics + 1)
+    angle = 2 * np.pi * np.asarray(phases, float)[:, None] * k[None]
+    basis = np.empty((angle.shape[0], 2 * harmonics + 1))
+    basis[:, 0] = 1.0
+    basis[:, 1::2] = np.cos(angle)
+    basis[:, 2::2] = np.sin(angle)
+    return basis
+
+
+def projection(harmonics: int, samples: int) -> np.ndarray:
+    """The `(2H + 1, N)` matrix taking `N` equally spaced samples over a period to the
+    coefficients of the series of `H` harmonics (exact on it when `N > 2H`)."""
+    basis = fourier_basis(harmonics, np.arange(samples) / samples)
+    weights = np.full(2 * harmonics + 1, 2.0 / samples)
+    weights[0] = 1.0 / samples
+    return basis.T * weights[:, None]
+
+
+class HarmonicBalance(AbstractOrbitMethod):
+    """The orbit as a truncated Fourier series, solved by harmonic balance with AFT, its
+    stability by Hill's method (module docstring).
+
+    **Fields:**
+
+    - `harmonics`: `H`, the harmonics of the base period kept (static, >= 1).
+    - `samples`: `N`, the AFT time samples per base period (static); default
+      `4 (2H + 1)`. Must exceed `2H`.
+    - `hill_harmonics`: the harmonics of the Hill matrix whose eigenvalues give the
+      multipliers (static); default all `H`. The Hill matrix of fewer harmonics is the
+      leading block of the Jacobian; its physical exponents converge fast in its size,
+      and its eigenvalues cost the cube of it.
+    - `solver`, `stepsize_controller`, `max_steps`: of the one period integrated to turn
+      a state into a first series (`encode`); defaults those of `periodic_orbit`.
+
+    **Raises:** `ValueError` for `harmonics < 1` or `samples <= 2 harmonics`.
+    """
+
+    harmonics: int = eqx.field(static=True, default=16)
+    samples: int | None = eqx.field(static=True, default=None)
+    hill_harmonics: int | None = eqx.field(static=True, default=None)
+    solver: diffrax.AbstractSolver = eqx.field(static=True, default=ORBIT_SOLVER)
+    stepsize_controller: diffrax.AbstractStepSizeController = eqx.field(
+        static=True, default=ORBIT_STEPSIZE_CONTROLLER
+    )
+    max_steps: int = eqx.field(static=True, default=100_000)
+    name = "harmonic-balance"
+
+    def __check_init__(self):
+        if not isinstance(self.harmonics, int) or self.harmonics < 1:
+            raise ValueError(f"harmonics: need at least 1, got {self.harmonics!r}")
+        if self.samples is not None and not self.samples > 2 * self.harmonics:
+            raise ValueError(
+                f"samples: {self.samples} time samples cannot resolve {self.harmonics} "
+                f"harmonics (need more than 2 x harmonics = {2 * self.harmonics})"
+            )
+        if self.hill_harmonics is not None and not 1 <= self.hill_harmonics <= self.harmonics:
+            raise ValueError(
+                f"hill_harmonics: need 1 to harmonics = {self.harmonics}, got "
+                f"{self.hill_harmonics!r}"
+            )
+
+    @property
+    def terms(self) -> int:
+        """`2H + 1`: the coefficients of each state."""
+        return 2 * self.harmonics + 1
+
+    @property
+    def n_samples(self) -> int:
+        """`N`, the AFT samples per period."""
+        return self.samples if self.samples is not None else SAMPLES_PER_TERM * self.terms
+
+    def size(self, n: int) -> int:
+        return self.terms * n
+
+    def coefficients(self, z: Array, n: int) -> Float[Array, "term state"]:
+        """The unknowns as a `(2H + 1, n)` array: row 0 the mean, rows `2k - 1` and `2k`
+        the cosine and sine of harmonic `k`."""
+        return jnp.reshape(z, (self.terms, n))
+
+    def encode(self, family, parameter, t0, n_periods, u):
+        vector_field, period = family(parameter)
+        period = n_periods * period
+        n_samples = self.n_samples
+        ts = t0 + period * jnp.arange(n_samples + 1, dtype=u.dtype) / n_samples
+        solution = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field),
+            self.solver,
+            t0=ts[0],
+            t1=ts[-1],
+            dt0=period / 64,
+            y0=u,
+            saveat=diffrax.SaveAt(ts=ts),
+            stepsize_controller=self.stepsize_controller,
+            max_steps=self.max_steps,
+            throw=False,
+        )
+        matrix = jnp.asarray(projection(self.harmonics, n_samples), u.dtype)
+        return jnp.reshape(matrix @ solution.ys[:-1], -1)
+
+    def residual(self, family, parameter, t0, n_periods, z):
+        return self._balance(family, parameter, t0, n_periods, z, jacobian=False)[0]
+
+    def linearise(self, family, parameter, t0, n_periods, z):
+        """The Jacobian in the coefficients assembled from the vector field's Jacobian at
+        the AFT samples, `dR/dc = D - P J(t_s) E / omega` (`n` tangents a sample rather
+        than one evaluation of the whole residual per unknown), the derivative in the
+        parameter by one forward-mode pass."""
+        g, dz = self._balance(family, parameter, t0, n_periods, z, jacobian=True)
+        _, dp = jax.jvp(
+            lambda p: self.residual(family, p, t0, n_periods, z),
+            (parameter,),
+            (jnp.ones_like(parameter),),
+        )
+        return g, dz, dp
+
+    def _balance(self, family, parameter, t0, n_periods, z, *, jacobian: bool):
+        vector_field, period = family(parameter)
+        period = n_periods * period
+        omega = 2 * jnp.pi / period
+        n = z.shape[0] // self.terms
+        c = self.coefficients(z, n)
+        n_samples = self.n_samples
+        phases = np.arange(n_samples) / n_samples
+        basis = jnp.asarray(fourier_basis(self.harmonics, phases), z.dtype)
+        matrix = jnp.asarray(projection(self.harmonics, n_samples), z.dtype)
+        ts = t0 + period * jnp.asarray(phases, z.dtype)
+        us = basis @ c
+
+        def field(t, u):
+            return vector_field(t, u, None)
+
+        rates = jax.vmap(field)(ts, us)
+        g = jnp.reshape(_derivative(c) - (matrix @ rates) / omega, -1)
+        if not jacobian:
+            return g, None
+        local = jax.vmap(jax.jacfwd(field, argnums=1))(ts, us)  # (sample, n, n)
+        forcing = jnp.einsum("ks,sij,sl->kilj", matrix, local, basis) / omega
+        eye = jnp.eye(n, dtype=z.dtype)
+        derivative = jnp.einsum("kl,ij->kilj", jnp.asarray(_derivative_matrix(self.harmonics)), eye)
+        size = self.terms * n
+        return g, jnp.reshape(derivative.astype(z.dtype) - forcing, (size, size))
+
+    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
+        harmonics = self.hill_harmonics or self.harmonics
+        size = (2 * harmonics + 1) * n
+        return hill_multipliers(jacobian[:size, :size], n, harmonics)
+
+    def section_state(self, z, n):
+        c = self.coefficients(z, n)
+        return c[0] + jnp.sum(c[1::2], 0)
+
+    def orbit(self, family, parameter, t0, n_periods, z, samples):
+        del family, parameter, t0, n_periods
+        n = z.shape[0] // self.terms
+        basis = jnp.asarray(fourier_basis(self.harmonics, np.arange(samples) / samples), z.dtype)
+        return basis @ self.coefficients(z, n)
+
+    def doubled(self) -> "HarmonicBalance":
+        """Twice the harmonics (and samples) over twice the period: the same resolution."""
+        return HarmonicBalance(
+            harmonics=2 * self.harmonics,
+            samples=None if self.samples is None else 2 * self.samples,
+            hill_harmonics=None if self.hill_harmonics is None else 2 * self.hill_harmonics,
+            solver=self.solver,
+            stepsize_controller=self.stepsize_controller,
+            max_steps=self.max_steps,
+        )
+
+    def dataset_attributes(self) -> dict:
+        return {"harmonics": self.harmonics, "aft_samples": self.n_samples}
+
+    def dataset_variables(self, branch) -> dict:
+        """The series of each orbit, `harmonic_coefficients (point, term, state)` (SI; term
+        0 the mean, `2k - 1` and `2k` the cosine and sine of harmonic `k`), and the
+        amplitude of each output per harmonic, `amplitude_<output> (point, harmonic[,
+        mesh])`, both from the branch's samples over one period (exact for the harmonics
+        below half the sample count, to which they are cut)."""
+        count = branch.samples.shape[1]
+        if count < 3:
+            return {}
+        harmonics = min(self.harmonics, (count - 1) // 2)
+        matrix = projection(harmonics, count)
+        terms = ("mean",) + tuple(
+            f"{w}{k}" for k in range(1, harmonics + 1) for w in ("cos", "sin")
+        )
+        variables = {
+            "term": ("term", np.asarray(terms), {}),
+            "harmonic": ("harmonic", np.arange(harmonics + 1), {}),
+            "harmonic_coefficients": (
+                ("point", "term", "state"),
+                np.einsum("ts,psn->ptn", matrix, np.asarray(branch.samples)),
+                {"units": "m (displacements), m/s (velocities)"}
+                if branch.model is not None
+                else {},
+            ),
+        }
+        units = dict(branch.output_units)
+        for name, value in branch.outputs.items():
+            c = np.einsum("ts,ps...->pt...", matrix, np.asarray(value))
+            amplitude = np.concatenate([np.abs(c[:, :1]), np.hypot(c[:, 1::2], c[:, 2::2])], 1)
+            dims = ("point", "harmonic") + (("mesh",) if amplitude.ndim == 3 else ())
+            variables[f"amplitude_{name}"] = (dims, amplitude, {"units": units.get(name, "")})
+        return variables
+
+
+def _derivative(c: Float[Array, "term state"]) -> Float[Array, "term state"]:
+    """The coefficients of `du/ds / (2 pi)` (the derivative in units of `omega`)."""
+    harmonics = (c.shape[0] - 1) // 2
+    k = jnp.arange(1, harmonics + 1, dtype=c.dtype)[:, None]
+    cos, sin = c[1::2], c[2::2]
+    out = jnp.zeros_like(c)
+    return out.at[1::2].set(k * sin).at[2::2].set(-k * cos)
+
+
+def _derivative_matrix(harmonics: int) -> np.ndarray:
+    """`_derivative` as a `(2H + 1, 2H + 1)` matrix."""
+    matrix = np.zeros((2 * harmonics + 1, 2 * harmonics + 1))
+    for k in range(1, harmonics + 1):
+        matrix[2 * k - 1, 2 * k] = k
+        matrix[2 * k, 2 * k - 1] = -k
+    return matrix
+
+
+def hill_multipliers(jacobian: np.ndarray, n: int, harmonics: int) -> np.ndarray:
+    """The `n` Floquet multipliers of an orbit from the Jacobian of its harmonic-balance
+    residual (module docstring: the eigenvalues whose eigenvectors' harmonic content is
+    centred nearest zero, copies `lambda + i k omega` passed over), largest modulus
+    first."""
+    sigma, vectors = np.linalg.eig(np.asarray(jacobian))
+    blocks = vectors.reshape(2 * harmonics + 1, n, -1)
+    # The eigenvectors in the complex basis exp(i k omega t), k = -H .. H: harmonic k of
+    # the real basis, (a cos + b sin), is (a - i b) / 2 at +k and (a + i b) / 2 at -k.
+    cos, sin = blocks[1::2], blocks[2::2]
+    plus = (np.abs(cos - 1j * sin) ** 2).sum(1) / 4  # (harmonic, eigenvalue)
+    minus = (np.abs(cos + 1j * sin) ** 2).sum(1) / 4
+    k = np.arange(1, harmonics + 1)[:, None]
+    total = (np.abs(blocks[0]) ** 2).sum(0) + plus.sum(0) + minus.sum(0)
+    centroid = np.abs((k * (plus - minus)).sum(0) / total)
+    exponents = -sigma  # lambda / omega
+    chosen: list[int] = []
+    for i in np.argsort(centroid, kind="stable"):
+        difference = exponents[chosen] - exponents[i]
+        shift = np.round(difference.imag)
+        if np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
+            continue
+        chosen.append(int(i))
+        if len(chosen) == n:
+            break
+    chosen_exponents = exponents[chosen]
+    mu = np.exp(2 * np.pi * chosen_exponents)
+    # An exponent at i / 2 (its conjugate, the copy passed over) is a negative real
+    # multiplier; truncation leaves it only nearly there.
+    half = np.abs(np.abs(chosen_exponents.imag) - 0.5) < COPY_TOLERANCE
+    mu = np.where(half, -np.exp(2 * np.pi * chosen_exponents.real), mu)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]

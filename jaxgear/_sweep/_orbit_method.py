@@ -1,0 +1,157 @@
+"""How a periodic orbit is represented when it is solved for and continued: its unknowns,
+their residual, and the stability read from the residual's Jacobian.
+
+`continue_orbits` is one pseudo-arclength code over any such representation. Two implement
+it:
+
+- `Shooting`: the unknowns are the orbit's state at the section time, the residual is
+  `P(u) - u` (the stroboscopic map over the orbit's period), and the Floquet multipliers are
+  the eigenvalues of `dP/du = I + dG/du`.
+- `jaxgear.HarmonicBalance`: the unknowns are the orbit's Fourier coefficients, the
+  residual their Galerkin balance, and the multipliers come from Hill's method
+  (`jaxgear._sweep._harmonic_balance`).
+"""
+
+import abc
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Complex, Float
+
+from .._custom_types import Scalar
+from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER, period_map
+
+
+class AbstractOrbitMethod(eqx.Module):
+    """A representation of the periodic orbits of a forced system (see the module's
+    docstring). A method's unknowns `z` are a vector of `size(n)` entries for a system of
+    `n` states; the orbit's base period is `n_periods` forcing periods, its section time
+    `t0`. All in the vector field's units."""
+
+    name: eqx.AbstractClassVar[str]
+    """The method's name in datasets and messages."""
+
+    @abc.abstractmethod
+    def size(self, n: int) -> int:
+        """The number of unknowns of an orbit of a system of `n` states."""
+
+    @abc.abstractmethod
+    def encode(self, family, parameter: Scalar, t0: Scalar, n_periods: int, u: Array) -> Array:
+        """Unknowns near the orbit through the state `u` at `t0` (a state after a transient,
+        or a point of the orbit)."""
+
+    @abc.abstractmethod
+    def residual(self, family, parameter: Scalar, t0: Scalar, n_periods: int, z: Array) -> Array:
+        """The residual of the unknowns `z`, zero on a periodic orbit, in the units of `z`
+        (a failed evaluation gives NaN)."""
+
+    def linearise(self, family, parameter, t0, n_periods, z) -> tuple[Array, Array, Array]:
+        """`(G, dG/dz, dG/dp)`: the residual and its derivatives in the unknowns and in the
+        parameter (here by `jax.jacfwd`)."""
+
+        def residual(z, p):
+            g = self.residual(family, p, t0, n_periods, z)
+            return g, g
+
+        (dz, dp), g = jax.jacfwd(residual, argnums=(0, 1), has_aux=True)(z, parameter)
+        return g, dz, dp
+
+    @abc.abstractmethod
+    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
+        """The `n` Floquet multipliers, largest modulus first, from the square Jacobian
+        `d residual / dz` at an orbit (host arrays)."""
+
+    @abc.abstractmethod
+    def section_state(self, z: Array, n: int) -> Array:
+        """The orbit's state at the section time `t0`, shape `(n,)`."""
+
+    @abc.abstractmethod
+    def orbit(
+        self, family, parameter: Scalar, t0: Scalar, n_periods: int, z: Array, samples: int
+    ) -> Float[Array, "sample state"]:
+        """The orbit's states at `t0 + j T / samples`, `j = 0 .. samples - 1`, with `T` the
+        orbit's period."""
+
+    def doubled(self) -> "AbstractOrbitMethod":
+        """The method for the orbits of twice the period, born in a period doubling, at the
+        same resolution (here the same method)."""
+        return self
+
+    def dataset_variables(self, branch) -> dict:
+        """Variables that this representation adds to a branch's dataset, as `name: (dims,
+        values, attributes)` (none here)."""
+        del branch
+        return {}
+
+    def dataset_attributes(self) -> dict:
+        """Attributes that this representation adds to a branch's dataset (none here)."""
+        return {}
+
+
+class Shooting(AbstractOrbitMethod):
+    """The orbit as its state at the section, solved by shooting on the stroboscopic map
+    over its period: residual `P(u) - u`, multipliers the eigenvalues of the monodromy
+    matrix `dP/du`.
+
+    **Fields** (those of the period map): `solver`, `stepsize_controller`, `max_steps`;
+    defaults those of `jaxgear.periodic_orbit` (Dopri8 at rtol 1e-10)."""
+
+    solver: diffrax.AbstractSolver = eqx.field(static=True, default=ORBIT_SOLVER)
+    stepsize_controller: diffrax.AbstractStepSizeController = eqx.field(
+        static=True, default=ORBIT_STEPSIZE_CONTROLLER
+    )
+    max_steps: int = eqx.field(static=True, default=100_000)
+    name = "shooting"
+
+    def size(self, n: int) -> int:
+        return n
+
+    def encode(self, family, parameter, t0, n_periods, u):
+        del family, parameter, t0, n_periods
+        return u
+
+    def residual(self, family, parameter, t0, n_periods, z):
+        vector_field, period = family(parameter)
+        u = period_map(
+            vector_field,
+            z,
+            t0=t0,
+            period=n_periods * period,
+            solver=self.solver,
+            stepsize_controller=self.stepsize_controller,
+            max_steps=self.max_steps,
+        )
+        return u - z
+
+    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
+        return sorted_eigenvalues(jacobian + np.eye(n))
+
+    def section_state(self, z, n):
+        return z[:n]
+
+    def orbit(self, family, parameter, t0, n_periods, z, samples):
+        vector_field, period = family(parameter)
+        period = n_periods * period
+        ts = t0 + period * jnp.arange(samples + 1, dtype=z.dtype) / samples
+        solution = diffrax.diffeqsolve(
+            diffrax.ODETerm(vector_field),
+            self.solver,
+            t0=ts[0],
+            t1=ts[-1],
+            dt0=period / 64,
+            y0=z,
+            saveat=diffrax.SaveAt(ts=ts),
+            stepsize_controller=self.stepsize_controller,
+            max_steps=self.max_steps,
+            throw=False,
+        )
+        return solution.ys[:-1]
+
+
+def sorted_eigenvalues(matrix: np.ndarray) -> Complex[np.ndarray, " n"]:
+    """The eigenvalues of a square host matrix, largest modulus first."""
+    mu = np.linalg.eigvals(matrix)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]

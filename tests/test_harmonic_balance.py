@@ -1,0 +1,192 @@
+"""Harmonic balance with AFT and Hill's method (`jaxgear.HarmonicBalance`), checked against
+the Duffing oscillator's one-term closed form and against shooting (`jaxgear.Shooting`) on
+the same branches: the Duffing oscillator's, the two-well Duffing oscillator's period
+doubling, and the gear pair's."""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from _duffing_reference import (
+    duffing_family,
+    harmonic_balance_drive,
+    harmonic_balance_folds,
+    two_well_family,
+)
+
+import jaxgear as jg
+from jaxgear._sweep._continuation import ContinuationOptions, continue_orbits
+
+
+def first_harmonic(branch, harmonics):
+    """The amplitude of the first harmonic of x, from each orbit's coefficients."""
+    c = np.asarray(branch.unknowns).reshape(-1, 2 * harmonics + 1, 2)
+    return np.hypot(c[:, 1, 0], c[:, 2, 0])
+
+
+CURVE = ContinuationOptions(step=0.02, max_step=0.05)
+
+
+@pytest.mark.parametrize("alpha", [0.1, -0.1], ids=["hardening", "softening"])
+@pytest.mark.claim(
+    "harmonic balance gives the frequency-response curve, folds included",
+    reference="the one-term harmonic balance of the Duffing oscillator (a closed form)",
+    tolerance="1e-10 in drive along the curve, 1e-8 at the folds",
+)
+def test_one_term_balance_is_the_closed_form(alpha):
+    branch = continue_orbits(
+        duffing_family(alpha),
+        0.8,
+        1.2,
+        jnp.zeros(2),
+        options=eqx.tree_at(lambda o: (o.rtol, o.atol), CURVE, (1e-13, 1e-14)),
+        method=jg.HarmonicBalance(harmonics=1),
+    )
+    assert branch.status == "reached stop"
+    w = np.asarray(branch.parameter)
+    amplitude = first_harmonic(branch, 1)
+    # With one harmonic the balance is the closed form's own equations (the cubic's third
+    # harmonic is dropped, and 12 AFT samples resolve x^3 of a first harmonic exactly); Newton
+    # is run to 1e-13 here.
+    lower, upper = harmonic_balance_drive(amplitude, alpha)
+    assert np.max(np.fmin(np.abs(w - lower), np.abs(w - upper))) < 1e-10
+    found = branch.bifurcations()
+    assert [label for label, _, _ in found] == ["fold", "fold"]
+    np.testing.assert_allclose(
+        sorted(p for _, p, _ in found), harmonic_balance_folds(alpha), atol=1e-8
+    )
+    # The backbone: at the peak the drive is sqrt(1 + 3/4 alpha A^2 - 2 zeta^2), the
+    # closed form where its two roots meet.
+    peak = int(np.argmax(amplitude))
+    backbone = np.sqrt(1 + 0.75 * alpha * amplitude[peak] ** 2 - 2 * 0.01**2)
+    assert abs(w[peak] - backbone) < 2e-4  # the branch's point spacing near the peak
+    # Hill's stability: the middle branch between the folds, and only it, is unstable.
+    i, j = (int(k) for k in np.asarray(branch.bifurcation_index))
+    stable = np.asarray(branch.stable)
+    assert stable[: i + 1].all() and stable[j + 1 :].all() and not stable[i + 1 : j + 1].any()
+
+
+@pytest.fixture(scope="module")
+def duffing_pair():
+    """The hardening Duffing branch by shooting and by 9-harmonic balance."""
+    family = duffing_family(0.1)
+    shooting = continue_orbits(family, 0.8, 1.2, jnp.zeros(2), options=CURVE)
+    balance = continue_orbits(
+        family, 0.8, 1.2, jnp.zeros(2), options=CURVE, method=jg.HarmonicBalance(harmonics=9)
+    )
+    return family, shooting, balance
+
+
+@pytest.mark.claim(
+    "harmonic-balance orbits, their Floquet multipliers (Hill) and folds agree with shooting",
+    reference="shooting on the same Duffing branch (Dopri8, rtol 1e-10)",
+    tolerance="states 1e-8, multipliers 1e-9, folds 1e-7",
+)
+def test_multi_term_balance_agrees_with_shooting(duffing_pair):
+    family, shooting, balance = duffing_pair
+    folds = [p for _, p, _ in balance.bifurcations()]
+    assert [label for label, _, _ in balance.bifurcations()] == ["fold", "fold"]
+    np.testing.assert_allclose(folds, [p for _, p, _ in shooting.bifurcations()], atol=1e-7)
+    # The folds are at 1.02013 and 1.02139: three coexisting orbits between them.
+    values = [0.85, 0.95, 1.0, 1.0205, 1.021, 1.1]
+    # Newton to 1e-12 (next to a fold a residual of 1e-8 leaves 1e-6 in the state).
+    tight = eqx.tree_at(lambda o: (o.rtol, o.atol), CURVE, (1e-12, 1e-13))
+    a = jg.orbits_at(family, shooting, values, options=tight)
+    b = jg.orbits_at(family, balance, values, options=tight)
+    assert np.array_equal(np.asarray(a.value_index), np.asarray(b.value_index))
+    assert np.bincount(np.asarray(b.value_index)).tolist() == [1, 1, 1, 3, 3, 1]
+    # Measured: states 7e-10 apart, multipliers 2e-11 (a conjugate pair in either order).
+    np.testing.assert_allclose(np.asarray(b.state), np.asarray(a.state), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        np.sort_complex(np.asarray(b.multipliers)),
+        np.sort_complex(np.asarray(a.multipliers)),
+        atol=1e-9,
+    )
+    assert np.array_equal(np.asarray(b.stable), np.asarray(a.stable))
+    assert not np.all(np.asarray(b.stable))
+
+
+def test_dataset_holds_the_series(duffing_pair):
+    _, _, balance = duffing_pair
+    ds = balance.to_dataset()
+    assert ds.attrs["method"] == "harmonic-balance" and ds.attrs["harmonics"] == 9
+    c = ds["harmonic_coefficients"].values  # (point, term, state)
+    # The series at the section time (phase 0) is the orbit's state there.
+    np.testing.assert_allclose(c[:, 0] + c[:, 1::2].sum(1), balance.state, atol=1e-12)
+    assert ds["term"].values[:3].tolist() == ["mean", "cos1", "sin1"]
+
+
+def test_hill_locates_the_period_doubling_and_the_doubled_branch_follows():
+    """The two-well Duffing oscillator's period-1 orbit period-doubles at gamma ~ 0.265
+    (test_continuation.py): located by Hill's multipliers at the parameter shooting finds,
+    and the branch switched onto there is, at gamma = 0.28, the period-2 orbit that
+    shooting over two periods converges to."""
+    family, options = two_well_family(), ContinuationOptions(samples=0)
+    balance = jg.HarmonicBalance(harmonics=12)
+    shooting = continue_orbits(family, 0.20, 0.30, jnp.asarray([1.0, 0.0]), options=options)
+    # From the orbit's state at 0.20 (one period integrated from [1, 0] is too far from the
+    # orbit for Newton on the series).
+    branch = continue_orbits(family, 0.20, 0.30, shooting.state[0], options=options, method=balance)
+    assert [label for label, _, _ in branch.bifurcations()] == ["period-doubling"]
+    flip, reference = branch.bifurcation_parameter[0], shooting.bifurcation_parameter[0]
+    assert abs(float(flip - reference)) < 1e-6
+    assert np.min(np.abs(np.asarray(branch.bifurcation_multipliers[0]) + 1)) < 1e-6
+    past = np.asarray(branch.parameter) > float(flip)
+    assert np.all(np.asarray(branch.stability_code)[past] == 1)  # "period-doubling"
+    assert np.asarray(branch.stable)[~past].all()
+    doubled = jg.switch_period_doubling(family, branch, 0, 0.30, options=options)
+    assert doubled.n_periods == 2 and doubled.method == jg.HarmonicBalance(harmonics=24)
+    at = jg.orbits_at(family, doubled, [0.28], options=options)
+    assert at.state.shape[0] == 1 and bool(at.stable[0])
+    # Shooting over two periods from the balance's orbit converges to the same one.
+    two = continue_orbits(
+        family,
+        0.28,
+        0.30,
+        at.state[0],
+        options=ContinuationOptions(max_points=1, samples=0),
+        n_periods=2,
+    )
+    np.testing.assert_allclose(np.asarray(two.state[0]), np.asarray(at.state[0]), atol=1e-7)
+    one = jg.orbits_at(family, branch, [0.28], options=options)
+    assert float(jnp.max(jnp.abs(one.state[0] - at.state[0]))) > 0.05
+
+
+@pytest.mark.claim(
+    "harmonic balance of the gear pair agrees with shooting where the teeth stay in contact",
+    reference="the shooting orbit at the same speed (Dopri8, rtol 1e-10)",
+    tolerance="relative state error 1e-4 (measured 1e-9 at 24 harmonics)",
+)
+def test_gear_pair_orbit_in_contact_agrees_with_shooting(preset_v0):
+    one = ContinuationOptions(max_points=1, samples=0)
+    shooting = jg.continue_response(preset_v0, "speed", 8000.0, 9000.0, options=one)
+    balance = jg.continue_response(
+        preset_v0,
+        "speed",
+        8000.0,
+        9000.0,
+        options=eqx.tree_at(lambda o: o.samples, one, 64),  # the series summed: no solve
+        method=jg.HarmonicBalance(harmonics=16),
+    )
+    a, b = np.asarray(shooting.state[0]), np.asarray(balance.state[0])
+    assert np.max(np.abs(b - a)) / np.max(np.abs(a)) < 1e-4
+    # In contact: the DTE stays between 0 and the backlash over the whole orbit.
+    dte = np.asarray(balance.outputs["dte"][0])
+    assert dte.min() > 0
+    np.testing.assert_allclose(
+        np.abs(balance.multipliers[0]), np.abs(shooting.multipliers[0]), rtol=1e-6
+    )
+    assert bool(balance.stable[0]) == bool(shooting.stable[0])
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        (dict(harmonics=0), "harmonics: need at least 1"),
+        (dict(harmonics=8, samples=16), "samples: 16 time samples cannot resolve 8"),
+        (dict(harmonics=8, hill_harmonics=9), "hill_harmonics"),
+    ],
+)
+def test_bad_settings_are_refused_naming_the_field(fields, message):
+    with pytest.raises(ValueError, match=message):
+        jg.HarmonicBalance(**fields)
