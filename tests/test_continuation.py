@@ -416,6 +416,17 @@ def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
             + ["--flip", "mesh_damping_ratio", "0.05", "0.2"],
             "the same second parameter",
         ),
+        (["speed", "8000", "9000", "--method", "newton"], "--method 'newton': expected one of"),
+        (
+            ["speed", "8000", "9000", "--method", "harmonic-balance", "--harmonics", "0"],
+            "--harmonics 0: need at least 1",
+        ),
+        (
+            ["speed", "8000", "9000", "--method", "harmonic-balance", "--harmonics", "8"]
+            + ["--aft-samples", "16"],
+            "--aft-samples 16: too few for 8 harmonics",
+        ),
+        (["speed", "8000", "9000", "--harmonics", "8"], "--harmonics: only with --method"),
     ],
 )
 def test_continue_command_refuses_bad_input(args, message, tmp_path):

@@ -155,28 +155,33 @@ def test_hill_locates_the_period_doubling_and_the_doubled_branch_follows():
 @pytest.mark.claim(
     "harmonic balance of the gear pair agrees with shooting where the teeth stay in contact",
     reference="the shooting orbit at the same speed (Dopri8, rtol 1e-10)",
-    tolerance="relative state error 1e-4 (measured 1e-9 at 24 harmonics)",
+    tolerance="relative state error 1e-4 (measured 3e-7 at 16 harmonics, 4e-9 at 24)",
 )
-def test_gear_pair_orbit_in_contact_agrees_with_shooting(preset_v0):
+def test_gear_pair_by_the_command_agrees_with_shooting_in_contact(preset_v0, tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli._app import app
+
+    out, plot = tmp_path / "frc.nc", tmp_path / "frc.png"
+    args = ["continue", "speed", "8000", "8200", "--preset", "zhang2025_v0"]
+    args += ["--method", "harmonic-balance", "--harmonics", "16", "--max-points", "3"]
+    result = CliRunner().invoke(app, [*args, "--out", str(out), "--plot", str(plot)])
+    assert result.exit_code == 0, result.output
+    ds = jg.load_sweep(out)
+    assert ds.attrs["method"] == "harmonic-balance" and ds.attrs["harmonics"] == 16
+    assert ds.sizes["point"] == 3 and ds.sizes["term"] == 33 and plot.stat().st_size > 0
+    # The DTE's amplitudes: the mesh frequency's harmonic (1) leads the second.
+    amplitude = ds["amplitude_dte"].values
+    assert np.all(amplitude[:, 1] > amplitude[:, 2])
+    # In contact: the DTE stays above zero over the whole orbit.
+    assert ds["orbit_dte"].values[0].min() > 0
     one = ContinuationOptions(max_points=1, samples=0)
     shooting = jg.continue_response(preset_v0, "speed", 8000.0, 9000.0, options=one)
-    balance = jg.continue_response(
-        preset_v0,
-        "speed",
-        8000.0,
-        9000.0,
-        options=eqx.tree_at(lambda o: o.samples, one, 64),  # the series summed: no solve
-        method=jg.HarmonicBalance(harmonics=16),
-    )
-    a, b = np.asarray(shooting.state[0]), np.asarray(balance.state[0])
+    a, b = np.asarray(shooting.state[0]), ds["state_at_section"].values[0]
     assert np.max(np.abs(b - a)) / np.max(np.abs(a)) < 1e-4
-    # In contact: the DTE stays between 0 and the backlash over the whole orbit.
-    dte = np.asarray(balance.outputs["dte"][0])
-    assert dte.min() > 0
-    np.testing.assert_allclose(
-        np.abs(balance.multipliers[0]), np.abs(shooting.multipliers[0]), rtol=1e-6
-    )
-    assert bool(balance.stable[0]) == bool(shooting.stable[0])
+    mu = ds["multipliers_real"].values[0] + 1j * ds["multipliers_imag"].values[0]
+    np.testing.assert_allclose(np.abs(mu), np.abs(shooting.multipliers[0]), rtol=1e-6)
+    assert bool(ds["stable"].values[0]) == bool(shooting.stable[0])
 
 
 @pytest.mark.parametrize(
@@ -190,3 +195,18 @@ def test_gear_pair_orbit_in_contact_agrees_with_shooting(preset_v0):
 def test_bad_settings_are_refused_naming_the_field(fields, message):
     with pytest.raises(ValueError, match=message):
         jg.HarmonicBalance(**fields)
+
+
+def test_a_train_without_a_common_period_in_the_harmonic_set_is_refused(tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli._app import app
+
+    out = tmp_path / "frc.nc"
+    args = ["continue", "speed", "3000", "3100", "--preset", "ev_reducer_2stage"]
+    args += ["--method", "harmonic-balance", "--harmonics", "16", "--out", str(out)]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2, result.output
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "no common period within the harmonic set" in lines[0]
+    assert list(tmp_path.iterdir()) == []

@@ -3,7 +3,8 @@ orbits of a pair or train in one parameter by pseudo-arclength continuation, wit
 stability and bifurcation points. A leaf of the package.
 
 `jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]
-[--fold PARAM2 START2 STOP2] [--flip PARAM2 START2 STOP2]`
+[--method shooting|harmonic-balance --harmonics H] [--fold PARAM2 START2 STOP2]
+[--flip PARAM2 START2 STOP2]`
 """
 
 import time
@@ -46,6 +47,26 @@ def continue_branch(
         float, typer.Option(help="State unit in the arclength (nondimensional, um).")
     ] = 1.0,
     samples: Annotated[int, typer.Option(min=0, help="Samples over each orbit.")] = 64,
+    method: Annotated[
+        str,
+        typer.Option(
+            help="How each orbit is solved for: shooting (the period map) or harmonic-balance "
+            "(a Fourier series balanced by AFT, stability by Hill's method)."
+        ),
+    ] = "shooting",
+    harmonics: Annotated[
+        int | None,
+        typer.Option(
+            help="Harmonics of the series (harmonic-balance; default 16).", show_default=False
+        ),
+    ] = None,
+    aft_samples: Annotated[
+        int | None,
+        typer.Option(
+            help="AFT time samples a period (harmonic-balance; default 4 (2 H + 1)).",
+            show_default=False,
+        ),
+    ] = None,
     out: Annotated[Path | None, typer.Option("--out", "-o", help="The netCDF dataset.")] = None,
     plot: Annotated[Path | None, typer.Option(help="Also write the branch figure.")] = None,
     fold: Annotated[
@@ -87,6 +108,7 @@ def continue_branch(
             raise ValueError(f"{option} {value!r}: must be > 0")
     if step > max_step:
         raise ValueError(f"--step {step!r}: larger than --max-step {max_step!r}")
+    orbit_method = _orbit_method(method, harmonics, aft_samples)
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -133,6 +155,7 @@ def continue_branch(
         transient_periods=transient_periods,
         options=options,
         n_periods=n_periods,
+        method=orbit_method,
     )
     elapsed = time.perf_counter() - t0
     unit = branch.parameter_unit
@@ -173,6 +196,35 @@ def continue_branch(
             fig.savefig(path, dpi=140)
             plt.close(fig)
             typer.echo(f"wrote {path}")
+
+
+METHODS = ("shooting", "harmonic-balance")
+
+
+def _orbit_method(name: str, harmonics: int | None, samples: int | None):
+    """The `AbstractOrbitMethod` that `--method`, `--harmonics` and `--aft-samples` name.
+
+    **Raises:** `ValueError` naming the option at fault."""
+    if name not in METHODS:
+        raise ValueError(f"--method {name!r}: expected one of {', '.join(METHODS)}")
+    if name == "shooting":
+        for option, value in (("--harmonics", harmonics), ("--aft-samples", samples)):
+            if value is not None:
+                raise ValueError(f"{option}: only with --method harmonic-balance")
+        from .._sweep._orbit_method import Shooting
+
+        return Shooting()
+    from .._sweep._harmonic_balance import HarmonicBalance
+
+    if harmonics is not None and harmonics < 1:
+        raise ValueError(f"--harmonics {harmonics}: need at least 1")
+    harmonics = 16 if harmonics is None else harmonics
+    if samples is not None and samples <= 2 * harmonics:
+        raise ValueError(
+            f"--aft-samples {samples}: too few for {harmonics} harmonics (need more than "
+            f"{2 * harmonics})"
+        )
+    return HarmonicBalance(harmonics=harmonics, samples=samples)
 
 
 def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):

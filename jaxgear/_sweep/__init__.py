@@ -27,19 +27,19 @@ if TYPE_CHECKING:
         orbits_at as orbits_at,
         switch_period_doubling as switch_period_doubling,
     )
-    from ._harmonic_balance import HarmonicBalance as HarmonicBalance
-    from ._orbit_method import (
-        AbstractOrbitMethod as AbstractOrbitMethod,
-        Shooting as Shooting,
-    )
     from ._dataset import (
         FAULTS as FAULTS,
         fault_conditions as fault_conditions,
         fault_dataset as fault_dataset,
     )
+    from ._harmonic_balance import HarmonicBalance as HarmonicBalance
     from ._hybrid import (
         METHOD_NAMES as METHOD_NAMES,
         hybrid_diagram as hybrid_diagram,
+    )
+    from ._orbit_method import (
+        AbstractOrbitMethod as AbstractOrbitMethod,
+        Shooting as Shooting,
     )
     from ._runup import (
         AbstractRunUpOutput as AbstractRunUpOutput,

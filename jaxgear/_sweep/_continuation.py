@@ -788,11 +788,13 @@ def continue_orbits(
 
     **Returns:** a `Branch`.
 
-    **Raises:** `ValueError` for `start == stop`, a `guess` that is not a vector, or
-    `n_periods < 1`; `RuntimeError` if no orbit is found at `start` from `guess`.
+    **Raises:** `ValueError` for `start == stop`, a `guess` that is not a vector,
+    `n_periods < 1`, or a family the method cannot hold; `RuntimeError` if no orbit is found
+    at `start` from `guess`.
     """
     if n_periods < 1:
         raise ValueError(f"n_periods must be >= 1, got {n_periods}")
+    method.check(family, n_periods)
     guess = jnp.asarray(guess)
     if guess.ndim != 1:
         raise ValueError(f"guess must be a state vector, shape (n,), got {guess.shape}")
@@ -1505,6 +1507,7 @@ def continue_response(
         )
     family = ModelFamily(model, parameter)
     _check_values(model, family.parameter, np.asarray([start, stop], float))
+    method.check(family, n_periods)
     at_start = family.at(start)
     if guess is None:
         response = simulate(

@@ -130,6 +130,21 @@ class HarmonicBalance(AbstractOrbitMethod):
     def size(self, n: int) -> int:
         return self.terms * n
 
+    def check(self, family, n_periods: int) -> None:
+        """A base period of `n_periods` sections of `m` mesh periods each has the mesh
+        frequency as its harmonic `n_periods m`: a series of fewer harmonics cannot hold
+        the excitation (a train whose meshes share a common period only after many mesh
+        periods).
+
+        **Raises:** `ValueError` naming `harmonics`."""
+        lowest = n_periods * family.mesh_periods_per_section()
+        if lowest > self.harmonics:
+            raise ValueError(
+                f"harmonics: the excitation repeats only every {lowest} mesh periods, so its "
+                f"mesh frequency is harmonic {lowest} of the base period, beyond the "
+                f"{self.harmonics} harmonics asked (no common period within the harmonic set)"
+            )
+
     def coefficients(self, z: Array, n: int) -> Float[Array, "term state"]:
         """The unknowns as a `(2H + 1, n)` array: row 0 the mean, rows `2k - 1` and `2k`
         the cosine and sine of harmonic `k`."""

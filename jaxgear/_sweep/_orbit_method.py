@@ -34,6 +34,10 @@ class AbstractOrbitMethod(eqx.Module):
     name: eqx.AbstractClassVar[str]
     """The method's name in datasets and messages."""
 
+    def check(self, family, n_periods: int) -> None:
+        """Refuse a family that this representation cannot hold (`ValueError`); any here."""
+        del family, n_periods
+
     @abc.abstractmethod
     def size(self, n: int) -> int:
         """The number of unknowns of an orbit of a system of `n` states."""
