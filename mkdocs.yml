@@ -25,6 +25,7 @@ nav:
   - Sweeps: sweeps.md
   - Run-ups and order maps: runup.md
   - Continuation: continuation.md
+  - Harmonic balance: harmonic_balance.md
   - Multistability: multistability.md
   - Design optimisation: design.md
   - Calibration: calibration.md

@@ -210,3 +210,28 @@ def test_a_train_without_a_common_period_in_the_harmonic_set_is_refused(tmp_path
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "no common period within the harmonic set" in lines[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_convergence_test_chooses_the_harmonics_and_reports_them(duffing_pair):
+    family, shooting, _ = duffing_pair
+    at = jg.orbits_at(family, shooting, [1.0])  # amplitude 0.5: a third harmonic of 4e-3
+    orbit = jg.harmonic_balance(family, 1.0, at.state[0], tolerance=1e-6)
+    # The counts tried, each change measured from the last; the coarser of the first pair
+    # closer than the tolerance is returned, its change the estimate of its error.
+    counts = [h for h, _ in orbit.history]
+    assert counts == [4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128][: len(counts)]
+    assert orbit.harmonics == counts[-2] and orbit.change == orbit.history[-1][1] < 1e-6
+    assert all(change >= 1e-6 for _, change in orbit.history[1:-1])
+    # Measured: 3.7e-6 from 4 to 6 harmonics, 4.4e-9 from 6 to 8, so 6 are chosen.
+    assert orbit.harmonics == 6
+    # Against the shooting orbit (itself to ~1e-10): within the estimated error.
+    error = np.max(np.abs(np.asarray(orbit.state) - np.asarray(at.state[0])))
+    assert error < 10 * orbit.change * np.max(np.abs(np.asarray(at.state[0]))) + 1e-10
+    np.testing.assert_allclose(
+        np.sort_complex(np.asarray(orbit.multipliers)),
+        np.sort_complex(np.asarray(at.multipliers[0])),
+        atol=1e-8,
+    )
+    assert orbit.stable == bool(at.stable[0])
+    given = jg.harmonic_balance(family, 1.0, at.state[0], method=jg.HarmonicBalance(harmonics=6))
+    assert given.harmonics == 6 and np.isnan(given.change) and given.coefficients.shape == (13, 2)

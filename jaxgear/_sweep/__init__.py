@@ -32,7 +32,11 @@ if TYPE_CHECKING:
         fault_conditions as fault_conditions,
         fault_dataset as fault_dataset,
     )
-    from ._harmonic_balance import HarmonicBalance as HarmonicBalance
+    from ._harmonic_balance import (
+        HarmonicBalance as HarmonicBalance,
+        HarmonicOrbit as HarmonicOrbit,
+        harmonic_balance as harmonic_balance,
+    )
     from ._hybrid import (
         METHOD_NAMES as METHOD_NAMES,
         hybrid_diagram as hybrid_diagram,

@@ -326,3 +326,158 @@ def hill_multipliers(jacobian: np.ndarray, n: int, harmonics: int) -> np.ndarray
     half = np.abs(np.abs(chosen_exponents.imag) - 0.5) < COPY_TOLERANCE
     mu = np.where(half, -np.exp(2 * np.pi * chosen_exponents.real), mu)
     return mu[np.argsort(-np.abs(mu), kind="stable")]
+
+
+# ----------------------------------------------------------------------------------------
+# One orbit, and the number of harmonics by a convergence test
+# ----------------------------------------------------------------------------------------
+
+HARMONIC_LADDER = (4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128)
+"""The harmonic counts that `harmonic_balance` tries in turn when none is given."""
+
+
+class HarmonicOrbit(eqx.Module):
+    """A periodic orbit by harmonic balance (see `harmonic_balance`).
+
+    **Fields:**
+
+    - `coefficients`: `(2H + 1, state)`, the series in the vector field's units (row 0 the
+      mean, rows `2k - 1`, `2k` the cosine and sine of harmonic `k` of the base period).
+    - `state`: the orbit's state at the section time `t0` (reported units: SI for a model).
+    - `multipliers`: its Floquet multipliers by Hill's method, largest modulus first.
+    - `residual`: the largest entry of the balance residual (state units).
+    - `method`: the `HarmonicBalance` it was solved with.
+    - `change`: the largest change of the orbit over a period, relative to its largest
+      state, from the previous count of the convergence test to this one (NaN when the
+      count was given).
+    - `history`: `((harmonics, change), ...)`, the convergence test's steps.
+    """
+
+    coefficients: Float[Array, "term state"]
+    state: Float[Array, " state"]
+    multipliers: Array
+    residual: float
+    method: HarmonicBalance
+    change: float
+    history: tuple[tuple[int, float], ...] = eqx.field(static=True)
+
+    @property
+    def harmonics(self) -> int:
+        return self.method.harmonics
+
+    @property
+    def stable(self) -> bool:
+        return bool(np.max(np.abs(np.asarray(self.multipliers))) < 1)
+
+
+def harmonic_balance(
+    family,
+    parameter: float,
+    guess: Float[Array, " state"],
+    *,
+    method: HarmonicBalance | None = None,
+    tolerance: float = 1e-6,
+    n_periods: int = 1,
+    t0: float = 0.0,
+    options=None,
+) -> HarmonicOrbit:
+    """The periodic orbit of `family` at `parameter` by harmonic balance, near the state
+    `guess` (the vector field's units, at `t0`), with its Floquet multipliers by Hill's
+    method.
+
+    With `method=None` the number of harmonics is chosen by a convergence test: the orbit
+    is solved with 4, 6, 8, 12, 16, ... harmonics (`HARMONIC_LADDER`), each from the last,
+    until the orbit (its states over one period, `4 (2H + 1)` samples) changes by less
+    than `tolerance` relative to its largest state from one count to the next; the
+    coarser of the two is returned, its `change` the estimate of its error. The test
+    fails with `RuntimeError` when the ladder ends first (a contact too sharp for its
+    smoothing: see the docs' page on harmonic balance).
+
+    **Arguments:** `family` an `AbstractForcedFamily` (`ModelFamily(model, name)` for a
+    model); `parameter` in its unit; `guess`, shape `(n,)`; `method`, a `HarmonicBalance`
+    to solve with as given; `tolerance` of the test; `n_periods` and `t0` as for
+    `continue_orbits`; `options` a `ContinuationOptions` (its Newton settings; default
+    Newton to a hundredth of `tolerance`, relative).
+
+    **Returns:** a `HarmonicOrbit`.
+
+    **Raises:** `ValueError` for a family the method cannot hold; `RuntimeError` when
+    Newton does not converge or the test does not.
+    """
+    from ._continuation import ContinuationOptions, _encode, _Numerics, _point, _si_state
+
+    if options is None:  # Newton well inside the test's tolerance
+        options = ContinuationOptions(
+            rtol=min(1e-8, 1e-2 * tolerance), atol=1e-14, max_newton_steps=20
+        )
+    guess = jnp.asarray(guess)
+    n = guess.shape[0]
+
+    def solve(trial: HarmonicBalance, x=None):
+        trial.check(family, n_periods)
+        numerics = _Numerics.of(
+            options,
+            guess.dtype,
+            t0=t0,
+            start=parameter,
+            scale=1.0,
+            n_periods=n_periods,
+            method=trial,
+            n_states=n,
+        )
+        x = _encode(family, numerics, parameter, guess) if x is None else x
+        border = np.zeros(x.shape[0])
+        border[-1] = 1.0
+        point = _point(family, numerics, x, border)
+        if point is None:
+            raise RuntimeError(
+                f"harmonic balance with {trial.harmonics} harmonics did not converge at "
+                f"parameter = {parameter:g}: start from a settled state"
+            )
+        return numerics, point
+
+    def samples_of(trial, point, count):
+        z = jnp.asarray(point.x[:-1] * options.state_scale)
+        return np.asarray(trial.orbit(family, parameter, t0, n_periods, z, count))
+
+    def result(trial, numerics, point, change, history):
+        z = jnp.asarray(point.x[:-1] * options.state_scale)
+        return HarmonicOrbit(
+            coefficients=trial.coefficients(z, n),
+            state=_si_state(family, numerics, parameter, z),
+            multipliers=jnp.asarray(point.multipliers),
+            residual=point.residual,
+            method=trial,
+            change=change,
+            history=tuple(history),
+        )
+
+    if method is not None:
+        numerics, point = solve(method)
+        return result(method, numerics, point, float("nan"), [])
+    history: list[tuple[int, float]] = []
+    previous = None
+    for harmonics in HARMONIC_LADDER:
+        trial = HarmonicBalance(harmonics=harmonics)
+        x = None
+        if previous is not None:  # the coarser series, padded with zero harmonics
+            z = np.zeros(trial.size(n))
+            z[: previous[0].size(n)] = previous[2].x[:-1]
+            x = np.append(z, 0.0)
+        numerics, point = solve(trial, x)
+        if previous is None:
+            history.append((harmonics, float("nan")))
+            previous = (trial, numerics, point)
+            continue
+        count = trial.n_samples
+        fine, coarse = samples_of(trial, point, count), samples_of(previous[0], previous[2], count)
+        change = float(np.max(np.abs(fine - coarse)) / np.max(np.abs(fine)))
+        history.append((harmonics, change))
+        if change < tolerance:
+            return result(*previous, change, history)
+        previous = (trial, numerics, point)
+    raise RuntimeError(
+        f"harmonic balance: the orbit at parameter = {parameter:g} still changed by "
+        f"{history[-1][1]:.1e} between {HARMONIC_LADDER[-2]} and {HARMONIC_LADDER[-1]} "
+        f"harmonics (tolerance {tolerance:g}): shooting suits this orbit better"
+    )

@@ -1,0 +1,123 @@
+"""Benchmark and check: the branch of period-1 orbits of `zhang2025_v0` in speed by
+harmonic balance against the same branch by shooting.
+
+    python benchmarks/bench_harmonic_balance.py                   # 8,000-11,000 rpm, H = 16
+    python benchmarks/bench_harmonic_balance.py --quick           # 8,000-8,800 rpm
+    python benchmarks/bench_harmonic_balance.py --harmonics 24 --hill-harmonics 8
+
+Both follow the branch from the same settled state at the first speed with the same
+`ContinuationOptions` (`jaxgear continue`'s defaults): by shooting (`Shooting()`, Dopri8 at
+rtol 1e-10, the reference) and by harmonic balance (`HarmonicBalance(harmonics,
+hill_harmonics)`). Each is run twice and timed twice (wall clock on this machine's cores:
+the first run compiles). Then it compares them:
+
+- the folds and period doublings each locates, paired by speed (rpm apart);
+- at `--compare` speeds across the range, every orbit of each branch there (`orbits_at`):
+  the largest difference of the section states relative to the largest state, and
+  whether the stability labels (Floquet multipliers by shooting, Hill's by harmonic
+  balance) agree, orbit by orbit.
+
+The last line is machine-readable:
+RESULT harmonics=H shooting_points=N shooting_s=... balance_points=N balance_s=...
+speedup=... fold_difference_rpm=... state_difference=... labels_agree=K/M
+"""
+
+import argparse
+import time
+
+import numpy as np
+from _bench_setup import preset_pair  # before JAX starts: XLA flags, x64
+
+import jaxgear as jg
+
+
+def timed_twice(label, run):
+    times, result = [], None
+    for _ in range(2):
+        t0 = time.perf_counter()
+        result = run()
+        times.append(time.perf_counter() - t0)
+    print(f"{label}: {times[0]:.1f} s first run, {times[1]:.2f} s compiled")
+    return result, times[1]
+
+
+def paired(a, b):
+    """Each bifurcation of `a` with the nearest of the same kind in `b`: (label, pa, pb)."""
+    rows = []
+    for label, p, _ in a.bifurcations():
+        same = [q for lab, q, _ in b.bifurcations() if lab == label]
+        if same:
+            rows.append((label, p, min(same, key=lambda q: abs(q - p))))
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--start", type=float, default=8000.0)
+    parser.add_argument("--stop", type=float, default=11000.0)
+    parser.add_argument("--quick", action="store_true", help="8,000-8,800 rpm")
+    parser.add_argument("--harmonics", type=int, default=16)
+    parser.add_argument("--hill-harmonics", type=int, default=None)
+    parser.add_argument("--compare", type=int, default=31, help="speeds compared")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.start, args.stop = 8000.0, 8800.0
+    _, model, _ = preset_pair("zhang2025_v0")
+    options = jg.ContinuationOptions(step=0.02, max_step=0.3, max_points=1000)
+    family = jg.ModelFamily(model, "speed")
+    at_start = family.at(args.start)
+    guess = jg.simulate(at_start, transient_periods=300, kept_periods=1, samples_per_period=1)
+    guess = guess.poincare_ys[0]
+    balance = jg.HarmonicBalance(harmonics=args.harmonics, hill_harmonics=args.hill_harmonics)
+    branches = {}
+    seconds = {}
+    for name, method in (("shooting", jg.Shooting()), ("harmonic balance", balance)):
+        branches[name], seconds[name] = timed_twice(
+            f"{name:16s}",
+            lambda method=method: jg.continue_response(
+                model, "speed", args.start, args.stop, guess, options=options, method=method
+            ),
+        )
+        b = branches[name]
+        print(f"  {b.parameter.shape[0]} orbits, ended: {b.status}")
+    shooting, hb = branches["shooting"], branches["harmonic balance"]
+    rows = paired(shooting, hb)
+    print("bifurcations (shooting -> harmonic balance, rpm):")
+    for label, p, q in rows:
+        print(f"  {label:16s} {p:10.3f} {q:10.3f}  {q - p:+.3f}")
+    unmatched = len(shooting.bifurcations()) - len(rows), len(hb.bifurcations()) - len(rows)
+    print(f"  unpaired: {unmatched[0]} by shooting, {unmatched[1]} by harmonic balance")
+    speeds = np.linspace(args.start, args.stop, args.compare)
+    a = jg.orbits_at(family, shooting, speeds, options=options)
+    b = jg.orbits_at(family, hb, speeds, options=options)
+    worst, agree, total = 0.0, 0, 0
+    for k in range(speeds.size):
+        sa = np.asarray(a.state)[np.asarray(a.value_index) == k]
+        sb = np.asarray(b.state)[np.asarray(b.value_index) == k]
+        la = np.asarray(a.stable)[np.asarray(a.value_index) == k]
+        lb = np.asarray(b.stable)[np.asarray(b.value_index) == k]
+        for i, state in enumerate(sa):
+            total += 1
+            if sb.shape[0] == 0:
+                continue
+            distance = np.max(np.abs(sb - state), 1) / np.max(np.abs(state))
+            j = int(np.argmin(distance))
+            worst = max(worst, float(distance[j]))
+            agree += bool(la[i] == lb[j])
+    print(
+        f"orbits compared at {speeds.size} speeds: {total}; largest relative state "
+        f"difference {worst:.2e}; stability labels agree at {agree} of {total}"
+    )
+    fold = max((abs(q - p) for label, p, q in rows if label == "fold"), default=float("nan"))
+    print(
+        f"RESULT harmonics={args.harmonics} shooting_points={shooting.parameter.shape[0]} "
+        f"shooting_s={seconds['shooting']:.2f} balance_points={hb.parameter.shape[0]} "
+        f"balance_s={seconds['harmonic balance']:.2f} "
+        f"speedup={seconds['shooting'] / seconds['harmonic balance']:.2f} "
+        f"fold_difference_rpm={fold:.3f} state_difference={worst:.2e} "
+        f"labels_agree={agree}/{total}"
+    )
+
+
+if __name__ == "__main__":
+    main()
