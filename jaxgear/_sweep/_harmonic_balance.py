@@ -299,7 +299,50 @@ def hill_multipliers(jacobian: np.ndarray, n: int, harmonics: int) -> np.ndarray
     residual (module docstring: the eigenvalues whose eigenvectors' harmonic content is
     centred nearest zero, copies `lambda + i k omega` passed over), largest modulus
     first."""
-    sigma, vectors = np.linalg.eig(np.asarray(jacobian))
+    jacobian = np.asarray(jacobian)
+    if jacobian.shape[0] > DENSE_HILL_SIZE:
+        exponents = _strip_exponents(jacobian, n)
+        if exponents is not None:
+            return _multipliers(exponents)
+    sigma, vectors = np.linalg.eig(jacobian)
+    return _multipliers(-sigma[_physical(sigma, vectors, n, harmonics)])
+
+
+def _strip_exponents(jacobian: np.ndarray, n: int) -> np.ndarray | None:
+    """The `n` exponents `lambda / omega` of the strip `|Im| <= 1/2`, found among the
+    `2n + 4` eigenvalues nearest `HILL_SHIFT` by shift-invert Arnoldi; `None` unless exactly
+    `n` distinct ones are there. Each physical exponent has one copy in the strip (its
+    multiplier is the same), and the poorly resolved copies that truncation spoils lie
+    about `H` units away; a heavily damped exponent can lie beyond the eigenvalues found,
+    and then the dense eigenproblem decides."""
+    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
+
+    try:
+        sigma = eigs(jacobian, k=2 * n + 4, sigma=HILL_SHIFT, return_eigenvectors=False)
+    except (ArpackError, ArpackNoConvergence, RuntimeError):
+        return None
+    exponents = -sigma[np.abs(sigma.imag) <= 0.5 + COPY_TOLERANCE]
+    kept: list[complex] = []
+    for e in exponents[np.argsort(np.abs(exponents.imag), kind="stable")]:
+        difference = np.asarray(kept) - e
+        shift = np.round(difference.imag)
+        if not np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
+            kept.append(complex(e))
+    return np.asarray(kept) if len(kept) == n else None
+
+
+DENSE_HILL_SIZE = 120
+"""Hill matrices of more rows than this have their exponents taken from the strip
+`|Im| <= 1/2` by shift-invert Arnoldi (`_strip_exponents`) rather than from the dense
+eigenproblem, whose cost grows as the cube of the size."""
+HILL_SHIFT = 0.01
+"""The shift of the Arnoldi iteration, in units of `omega`: off zero, where the Jacobian is
+singular at a fold."""
+
+
+def _physical(sigma, vectors, n, harmonics) -> list[int]:
+    """Indices of the `n` physical exponents among the eigenpairs `(sigma, vectors)` of a
+    Hill matrix, by the symmetry criterion."""
     blocks = vectors.reshape(2 * harmonics + 1, n, -1)
     # The eigenvectors in the complex basis exp(i k omega t), k = -H .. H: harmonic k of
     # the real basis, (a cos + b sin), is (a - i b) / 2 at +k and (a + i b) / 2 at -k.
@@ -319,12 +362,16 @@ def hill_multipliers(jacobian: np.ndarray, n: int, harmonics: int) -> np.ndarray
         chosen.append(int(i))
         if len(chosen) == n:
             break
-    chosen_exponents = exponents[chosen]
-    mu = np.exp(2 * np.pi * chosen_exponents)
+    return chosen
+
+
+def _multipliers(exponents):
+    """Multipliers of the exponents `lambda / omega`, largest modulus first."""
+    mu = np.exp(2 * np.pi * exponents)
     # An exponent at i / 2 (its conjugate, the copy passed over) is a negative real
     # multiplier; truncation leaves it only nearly there.
-    half = np.abs(np.abs(chosen_exponents.imag) - 0.5) < COPY_TOLERANCE
-    mu = np.where(half, -np.exp(2 * np.pi * chosen_exponents.real), mu)
+    half = np.abs(np.abs(exponents.imag) - 0.5) < COPY_TOLERANCE
+    mu = np.where(half, -np.exp(2 * np.pi * exponents.real), mu)
     return mu[np.argsort(-np.abs(mu), kind="stable")]
 
 
