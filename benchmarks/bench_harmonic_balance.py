@@ -4,6 +4,7 @@ harmonic balance against the same branch by shooting.
     python benchmarks/bench_harmonic_balance.py                   # 8,000-11,000 rpm, H = 16
     python benchmarks/bench_harmonic_balance.py --quick           # 8,000-8,800 rpm
     python benchmarks/bench_harmonic_balance.py --harmonics 24 --hill-harmonics 8
+    python benchmarks/bench_harmonic_balance.py --convergence 8000 9500 10000
 
 Both follow the branch from the same settled state at the first speed with the same
 `ContinuationOptions` (`jaxgear continue`'s defaults): by shooting (`Shooting()`, Dopri8 at
@@ -16,6 +17,11 @@ the first run compiles). Then it compares them:
   the largest difference of the section states relative to the largest state, and
   whether the stability labels (Floquet multipliers by shooting, Hill's by harmonic
   balance) agree, orbit by orbit.
+
+`--convergence SPEED ...` instead solves the orbit at each speed (from the state after 600
+mesh periods) by shooting at rtol 1e-12 and by harmonic balance with 4 to 128 harmonics,
+and prints the relative error of the section state and of the RMS DTE over the orbit
+(512 samples) at each count: the convergence study of the docs.
 
 The last line is machine-readable:
 RESULT harmonics=H shooting_points=N shooting_s=... balance_points=N balance_s=...
@@ -51,6 +57,68 @@ def paired(a, b):
     return rows
 
 
+def convergence(model, speeds) -> None:
+    """The harmonic-balance orbit's error against tight shooting, count by count."""
+    import diffrax
+    import jax.numpy as jnp
+
+    family = jg.ModelFamily(model, "speed")
+    tight = jg.Shooting(stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14))
+    newton = jg.ContinuationOptions(max_points=1, samples=512, rtol=1e-12, atol=1e-14)
+    newton = eqx_replace(newton, max_newton_steps=30)
+
+    def rms(branch):
+        dte = np.asarray(branch.outputs["dte"][0])
+        return float(np.sqrt(np.mean((dte - dte.mean()) ** 2)))
+
+    for speed in speeds:
+        at = family.at(speed)
+        guess = jg.simulate(at, transient_periods=600, kept_periods=1, samples_per_period=1)
+        guess = guess.poincare_ys[0]
+        u = family.from_si(jnp.asarray(speed), guess)
+        reference = jg.continue_orbits(family, speed, speed + 1.0, u, options=newton, method=tight)
+        state, figure = np.asarray(reference.state[0]), rms(reference)
+        dte = np.asarray(reference.outputs["dte"][0])
+        contact = "in contact" if dte.min() > 0 else "separating"
+        print(f"{speed:.0f} rpm ({contact}): RMS DTE {figure * 1e6:.5f} um by shooting")
+        for harmonics in (4, 8, 16, 24, 32, 48, 64, 96, 128):
+            t0 = time.perf_counter()
+            try:
+                branch = jg.continue_orbits(
+                    family,
+                    speed,
+                    speed + 1.0,
+                    u,
+                    options=newton,
+                    method=jg.HarmonicBalance(harmonics=harmonics),
+                )
+            except RuntimeError as error:
+                print(f"  H = {harmonics:3d}: {error}")
+                continue
+            seconds = time.perf_counter() - t0
+            error_state = np.max(np.abs(np.asarray(branch.state[0]) - state)) / np.max(
+                np.abs(state)
+            )
+            error_rms = abs(rms(branch) - figure) / figure
+            mu = np.max(
+                np.abs(
+                    np.sort_complex(np.asarray(branch.multipliers[0]))
+                    - np.sort_complex(np.asarray(reference.multipliers[0]))
+                )
+            )
+            print(
+                f"  H = {harmonics:3d}: state {error_state:.1e}, RMS DTE {error_rms:.1e}, "
+                f"multipliers {mu:.1e}, stable {bool(branch.stable[0])} "
+                f"(shooting {bool(reference.stable[0])}); {seconds:.1f} s with compilation"
+            )
+
+
+def eqx_replace(options, **fields):
+    import equinox as eqx
+
+    return eqx.tree_at(lambda o: [getattr(o, k) for k in fields], options, list(fields.values()))
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--start", type=float, default=8000.0)
@@ -59,7 +127,11 @@ def main(argv=None) -> None:
     parser.add_argument("--harmonics", type=int, default=16)
     parser.add_argument("--hill-harmonics", type=int, default=None)
     parser.add_argument("--compare", type=int, default=31, help="speeds compared")
+    parser.add_argument("--convergence", type=float, nargs="+", default=None, metavar="SPEED")
     args = parser.parse_args(argv)
+    if args.convergence:
+        convergence(preset_pair("zhang2025_v0")[1], args.convergence)
+        return
     if args.quick:
         args.start, args.stop = 8000.0, 8800.0
     _, model, _ = preset_pair("zhang2025_v0")

@@ -32,6 +32,11 @@ change sign at the three codimension-one bifurcations of a forced orbit:
 A sign change between two points is located by the Illinois false-position method on the
 arclength step from the first of them, each trial a corrected point of the branch, to
 `locate_tol` in arclength.
+
+All of this is written for any representation of the orbit (`method=`, an
+`AbstractOrbitMethod`): shooting, described above, or harmonic balance, whose unknowns are
+the orbit's Fourier coefficients, its residual their balance and `M`'s eigenvalues the
+Hill multipliers (`jaxgear._sweep._harmonic_balance`).
 """
 
 import abc

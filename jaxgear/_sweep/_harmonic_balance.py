@@ -25,12 +25,15 @@ bounds the error that remains. Newton's method solves `R = 0`, its Jacobian by
 `(D - dF/dc) p = -lambda p` in the same basis, so the eigenvalues of the residual's
 Jacobian `dR/dc` are `-lambda / omega`, and the Floquet multipliers are
 `mu = exp(lambda T) = exp(-2 pi eig(dR/dc))`. The Jacobian has `(2H + 1) n` eigenvalues:
-each physical exponent `lambda` appears with its copies `lambda + i k omega`, and the
-truncation adds spurious ones. The `n` physical ones are chosen by their eigenvectors
-(the symmetry criterion): written in the complex basis `exp(i k omega t)`, a copy
-shifted by `i j omega` has its harmonic content shifted by `j`, so the `n` whose content
-is centred nearest `k = 0` are taken, a copy of an exponent already chosen (a difference of
-`i k omega`, `k != 0`) passed over.
+each physical exponent `lambda` appears with its copies `lambda + i k omega` (the same
+multiplier), and the truncation adds spurious ones. For a large matrix the `n` exponents of
+the strip `|Im| <= 1/2` are taken, found by shift-invert Arnoldi near the origin
+(`_strip_exponents`); otherwise, or when the strip does not hold exactly `n`, the dense
+eigenproblem's `n` physical ones are chosen by their eigenvectors (the symmetry criterion):
+written in the complex basis `exp(i k omega t)`, a copy shifted by `i j omega` has its
+harmonic content shifted by `j`, so the `n` whose content is centred nearest `k = 0` are
+taken, a copy of an exponent already chosen (a difference of `i k omega`, `k != 0`) passed
+over.
 """
 
 import diffrax
@@ -41,7 +44,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
-from ._orbit_method import AbstractOrbitMethod
+from ._orbit_method import AbstractOrbitMethod, sampled_period
 
 
 SAMPLES_PER_TERM = 4
@@ -151,24 +154,20 @@ class HarmonicBalance(AbstractOrbitMethod):
         return jnp.reshape(z, (self.terms, n))
 
     def encode(self, family, parameter, t0, n_periods, u):
+        """The series of one base period integrated from `u`, projected on the harmonics."""
         vector_field, period = family(parameter)
-        period = n_periods * period
-        n_samples = self.n_samples
-        ts = t0 + period * jnp.arange(n_samples + 1, dtype=u.dtype) / n_samples
-        solution = diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field),
+        us = sampled_period(
+            vector_field,
+            u,
+            t0,
+            n_periods * period,
+            self.n_samples,
             self.solver,
-            t0=ts[0],
-            t1=ts[-1],
-            dt0=period / 64,
-            y0=u,
-            saveat=diffrax.SaveAt(ts=ts),
-            stepsize_controller=self.stepsize_controller,
-            max_steps=self.max_steps,
-            throw=False,
+            self.stepsize_controller,
+            self.max_steps,
         )
-        matrix = jnp.asarray(projection(self.harmonics, n_samples), u.dtype)
-        return jnp.reshape(matrix @ solution.ys[:-1], -1)
+        matrix = jnp.asarray(projection(self.harmonics, self.n_samples), u.dtype)
+        return jnp.reshape(matrix @ us, -1)
 
     def residual(self, family, parameter, t0, n_periods, z):
         return self._balance(family, parameter, t0, n_periods, z, jacobian=False)[0]

@@ -138,21 +138,35 @@ class Shooting(AbstractOrbitMethod):
 
     def orbit(self, family, parameter, t0, n_periods, z, samples):
         vector_field, period = family(parameter)
-        period = n_periods * period
-        ts = t0 + period * jnp.arange(samples + 1, dtype=z.dtype) / samples
-        solution = diffrax.diffeqsolve(
-            diffrax.ODETerm(vector_field),
+        return sampled_period(
+            vector_field,
+            z,
+            t0,
+            n_periods * period,
+            samples,
             self.solver,
-            t0=ts[0],
-            t1=ts[-1],
-            dt0=period / 64,
-            y0=z,
-            saveat=diffrax.SaveAt(ts=ts),
-            stepsize_controller=self.stepsize_controller,
-            max_steps=self.max_steps,
-            throw=False,
+            self.stepsize_controller,
+            self.max_steps,
         )
-        return solution.ys[:-1]
+
+
+def sampled_period(vector_field, u, t0, period, samples: int, solver, controller, max_steps):
+    """The states at `t0 + j period / samples`, `j = 0 .. samples - 1`, integrated from `u`
+    at `t0` (a failed solve leaves what the solver reached)."""
+    ts = t0 + period * jnp.arange(samples + 1, dtype=u.dtype) / samples
+    solution = diffrax.diffeqsolve(
+        diffrax.ODETerm(vector_field),
+        solver,
+        t0=ts[0],
+        t1=ts[-1],
+        dt0=period / 64,
+        y0=u,
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=controller,
+        max_steps=max_steps,
+        throw=False,
+    )
+    return solution.ys[:-1]
 
 
 def sorted_eigenvalues(matrix: np.ndarray) -> Complex[np.ndarray, " n"]:
