@@ -42,6 +42,7 @@ nav:
       - 06 Faults and modifications: notebooks/06_faults_and_modifications.ipynb
       - 07 Run-up: notebooks/07_run_up.ipynb
       - 08 Continuation: notebooks/08_continuation.ipynb
+      - 10 Harmonic balance: notebooks/10_harmonic_balance.ipynb
   - API reference:
       - Geometry: api/geometry.md
       - Mesh stiffness: api/stiffness.md

@@ -86,8 +86,9 @@ root = np.sqrt(np.clip(b**2 - k**2 + force**2 / amplitude**2, 0, None))
 ok = b**2 - k**2 + force**2 / amplitude**2 >= 0
 
 fig, ax = plt.subplots(figsize=(7, 4))
-ax.plot(np.sqrt(b - root)[ok], amplitude[ok], "k-", lw=3, alpha=0.25, label="closed form")
-ax.plot(np.sqrt(b + root)[ok], amplitude[ok], "k-", lw=3, alpha=0.25)
+low = np.sqrt(np.where(ok & (b >= root), b - root, np.nan))
+ax.plot(low, amplitude, "k-", lw=3, alpha=0.25, label="closed form")
+ax.plot(np.sqrt(np.where(ok, b + root, np.nan)), amplitude, "k-", lw=3, alpha=0.25)
 for h, branch in branches.items():
     c = np.asarray(branch.unknowns).reshape(branch.parameter.shape[0], 2 * h + 1, 2)
     stable = np.asarray(branch.stable)

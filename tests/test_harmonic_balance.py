@@ -155,7 +155,7 @@ def test_hill_locates_the_period_doubling_and_the_doubled_branch_follows():
 @pytest.mark.claim(
     "harmonic balance of the gear pair agrees with shooting where the teeth stay in contact",
     reference="the shooting orbit at the same speed (Dopri8, rtol 1e-10)",
-    tolerance="relative state error 1e-4 (measured 3e-7 at 16 harmonics, 4e-9 at 24)",
+    tolerance="relative state error 1e-4 (7.5e-6 at 16 harmonics against shooting at 1e-12)",
 )
 def test_gear_pair_by_the_command_agrees_with_shooting_in_contact(preset_v0, tmp_path):
     from typer.testing import CliRunner
