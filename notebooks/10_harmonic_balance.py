@@ -107,9 +107,12 @@ print("shooting:", [(label, round(p, 6)) for label, p, _ in shooting.bifurcation
 # ## The gear pair
 #
 # The same branch of `zhang2025_v0` by shooting and by harmonic balance with 16
-# harmonics. Where the teeth stay in contact the two agree to about 1e-7 of the state;
-# near the folds, where the large-amplitude orbit separates, the smoothed dead zone's
-# corner needs many harmonics (docs/harmonic_balance.md).
+# harmonics. Where the teeth stay in contact the two agree to about 1e-5 of the state
+# (1e-10 with 32 harmonics) and their folds to 0.001 rpm. Where the large-amplitude orbit
+# separates, the smoothed dead zone's corner needs many harmonics: there the two branches'
+# folds differ by up to about 1 rpm, and harmonic balance with 16 harmonics finds a few
+# folds and period doublings that shooting does not, artefacts of the truncation
+# (docs/harmonic_balance.md has the convergence study).
 
 # %%
 model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
