@@ -4,6 +4,7 @@ the same branches: the Duffing oscillator's, the two-well Duffing oscillator's p
 doubling, and the gear pair's."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -235,3 +236,47 @@ def test_the_convergence_test_chooses_the_harmonics_and_reports_them(duffing_pai
     assert orbit.stable == bool(at.stable[0])
     given = jg.harmonic_balance(family, 1.0, at.state[0], method=jg.HarmonicBalance(harmonics=6))
     assert given.harmonics == 6 and np.isnan(given.change) and given.coefficients.shape == (13, 2)
+
+
+@pytest.mark.claim(
+    "the gradient of a frequency-response curve's peak by harmonic balance",
+    reference="central differences of the peak, refined as the maximum along the curve",
+    tolerance="1e-5 relative (measured 5e-8)",
+)
+def test_gradient_of_the_peak_amplitude_against_central_differences():
+    """By the envelope theorem the derivative of the curve's maximum is the partial
+    derivative of the amplitude at the peak's drive, which `HarmonicBalance.solve` gives by
+    the implicit-function theorem; against central differences of the maximum itself,
+    each found by a bounded search in the drive."""
+    from scipy.optimize import minimize_scalar
+
+    method = jg.HarmonicBalance(harmonics=7)
+    base = duffing_family(0.1, zeta=0.05, force=0.05)  # a single peak near 1.0067
+    branch = continue_orbits(base, 0.9, 1.1, jnp.zeros(2), method=method)
+    amplitudes = first_harmonic(branch, 7)
+    k = int(np.argmax(amplitudes))
+    w0, z0 = float(branch.parameter[k]), branch.unknowns[k]
+
+    @jax.jit
+    def amplitude(fields, w):
+        where = lambda f: (f.vector_field.alpha, f.vector_field.zeta, f.vector_field.force)  # noqa: E731
+        c = method.solve(eqx.tree_at(where, base, tuple(fields)), w, z0).reshape(15, 2)
+        return jnp.hypot(c[1, 0], c[2, 0])
+
+    def peak(fields):
+        found = minimize_scalar(
+            lambda w: -float(amplitude(fields, jnp.asarray(w))),
+            bracket=(w0 - 0.01, w0, w0 + 0.01),
+            tol=1e-12,
+        )
+        return -found.fun, found.x
+
+    theta = jnp.asarray([0.1, 0.05, 0.05])  # alpha, zeta, force
+    _, drive = peak(theta)
+    gradient = np.asarray(jax.grad(amplitude)(theta, jnp.asarray(drive)))
+    differences = []
+    for i in range(3):
+        h = 1e-5 * float(theta[i])
+        step = jnp.zeros(3).at[i].set(h)
+        differences.append((peak(theta + step)[0] - peak(theta - step)[0]) / (2 * h))
+    np.testing.assert_allclose(gradient, differences, rtol=1e-5)

@@ -238,6 +238,33 @@ class HarmonicBalance(AbstractOrbitMethod):
             max_steps=self.max_steps,
         )
 
+    def solve(self, family, parameter, z, *, t0=0.0, n_periods: int = 1, newton_steps: int = 12):
+        """The orbit's unknowns at `parameter` by Newton from `z`, differentiable (`jax.grad`,
+        `jax.jvp`) in the family's arrays and in `parameter` by the implicit-function
+        theorem, `dc/dtheta = -(dR/dc)^-1 dR/dtheta` (`jax.lax.custom_root`): no
+        derivative goes through the iterations. A fixed number of full Newton steps,
+        under `jit`; check `residual` of the result where convergence matters.
+
+        **Arguments:** `family` (an `AbstractForcedFamily`), `parameter` (its unit), `z`
+        unknowns near the orbit (`encode`, or a branch's `unknowns`), `t0`, `n_periods`
+        (static) and `newton_steps` (static).
+
+        **Returns:** the unknowns `(size(n),)`."""
+
+        def residual(y):
+            return self.residual(family, parameter, t0, n_periods, y)
+
+        def newton(f, y0):
+            def step(_, y):
+                return y - jnp.linalg.solve(jax.jacfwd(f)(y), f(y))
+
+            return jax.lax.fori_loop(0, newton_steps, step, y0)
+
+        def tangent_solve(g, y):
+            return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+
+        return jax.lax.custom_root(residual, z, newton, tangent_solve)
+
     def dataset_attributes(self) -> dict:
         return {"harmonics": self.harmonics, "aft_samples": self.n_samples}
 
