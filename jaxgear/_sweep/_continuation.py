@@ -688,6 +688,13 @@ def _point(family, numerics, predicted, tangent, orient=None) -> _Point | None:
     return _analyse(numerics, x, jacobian, residual, k, tangent if orient is None else orient)
 
 
+def _at_fixed_parameter(family, numerics, x) -> _Point | None:
+    """`_point` from `x` with its parameter held (the border along the parameter alone)."""
+    border = np.zeros(x.shape[0])
+    border[-1] = 1.0
+    return _point(family, numerics, x, border)
+
+
 def _analyse(numerics, x, jacobian, residual, k, orient) -> _Point | None:
     x, jacobian = np.asarray(x), np.asarray(jacobian)
     m = x.shape[0] - 1
@@ -819,10 +826,7 @@ def continue_orbits(
         method=method,
         n_states=guess.shape[0],
     )
-    x = _encode(family, numerics, start, guess)
-    e_s = np.zeros(x.shape[0])
-    e_s[-1] = 1.0
-    first = _point(family, numerics, x, e_s)
+    first = _at_fixed_parameter(family, numerics, _encode(family, numerics, start, guess))
     if first is None:
         raise RuntimeError(
             f"no periodic orbit found at {parameter_name} = {start:g} from the guess "

@@ -477,7 +477,13 @@ def harmonic_balance(
     **Raises:** `ValueError` for a family the method cannot hold; `RuntimeError` when
     Newton does not converge or the test does not.
     """
-    from ._continuation import ContinuationOptions, _encode, _Numerics, _point, _si_state
+    from ._continuation import (
+        ContinuationOptions,
+        _at_fixed_parameter,
+        _encode,
+        _Numerics,
+        _si_state,
+    )
 
     if options is None:  # Newton well inside the test's tolerance
         options = ContinuationOptions(
@@ -499,9 +505,7 @@ def harmonic_balance(
             n_states=n,
         )
         x = _encode(family, numerics, parameter, guess) if x is None else x
-        border = np.zeros(x.shape[0])
-        border[-1] = 1.0
-        point = _point(family, numerics, x, border)
+        point = _at_fixed_parameter(family, numerics, x)
         if point is None:
             raise RuntimeError(
                 f"harmonic balance with {trial.harmonics} harmonics did not converge at "
