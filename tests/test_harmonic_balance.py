@@ -280,3 +280,34 @@ def test_gradient_of_the_peak_amplitude_against_central_differences():
         step = jnp.zeros(3).at[i].set(h)
         differences.append((peak(theta + step)[0] - peak(theta - step)[0]) / (2 * h))
     np.testing.assert_allclose(gradient, differences, rtol=1e-5)
+
+
+def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0):
+    """Inside the hysteresis loop of `zhang2025_v0` (folds 8,769.3 and 8,782.6 rpm) the
+    harmonic-balance branch has three orbits at 8,777.5 rpm, two of them stable. Given as
+    `extra` states of a search (with 16 from the default box), each stable one is the
+    refined orbit of a distinct attractor found, and the unstable one is not an
+    attractor. (Harmonic balance sees no basins: the fractions come from the box.)"""
+    branch = jg.continue_response(
+        preset_v0, "speed", 8700.0, 8790.0, method=jg.HarmonicBalance(harmonics=16)
+    )
+    at = jg.orbits_at(jg.ModelFamily(preset_v0, "speed"), branch, [8777.5])
+    states, stable = np.asarray(at.state), np.asarray(at.stable)
+    assert states.shape[0] == 3 and stable.sum() == 2
+    settling = jg.Settling(
+        transient_periods=300, kept_periods=24, samples_per_period=8, lyapunov_periods=0
+    )
+    extra = [*states, states[0]]  # four, as test_attractors.py's search gives (one program)
+    found = jg.find_attractors(
+        preset_v0, 8777.5, ensemble=jg.Ensemble(members=16, extra=extra), settling=settling
+    )
+
+    def on(attractor, state):  # the refined orbit through the state, to 0.02 um
+        orbit = attractor.orbit_state
+        return orbit is not None and np.max(np.abs(orbit[:5] - state[:5])) < 2e-8
+
+    hits = [[a for a in found.attractors if on(a, s)] for s in states]
+    assert [len(h) for h, ok in zip(hits, stable, strict=True) if ok] == [1, 1]
+    first, second = (h[0] for h, ok in zip(hits, stable, strict=True) if ok)
+    assert first is not second and first.stable and second.stable
+    assert not [h for h, ok in zip(hits, stable, strict=True) if not ok][0]
