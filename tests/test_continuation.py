@@ -419,12 +419,12 @@ def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
         (["speed", "8000", "9000", "--method", "newton"], "--method 'newton': expected one of"),
         (
             ["speed", "8000", "9000", "--method", "harmonic-balance", "--harmonics", "0"],
-            "--harmonics 0: need at least 1",
+            "--harmonics: need at least 1, got 0",
         ),
         (
             ["speed", "8000", "9000", "--method", "harmonic-balance", "--harmonics", "8"]
             + ["--aft-samples", "16"],
-            "--aft-samples 16: too few for 8 harmonics",
+            "--aft-samples: 16 time samples cannot resolve 8 harmonics",
         ),
         (["speed", "8000", "9000", "--harmonics", "8"], "--harmonics: only with --method"),
     ],

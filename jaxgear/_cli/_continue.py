@@ -216,15 +216,12 @@ def _orbit_method(name: str, harmonics: int | None, samples: int | None):
         return Shooting()
     from .._sweep._harmonic_balance import HarmonicBalance
 
-    if harmonics is not None and harmonics < 1:
-        raise ValueError(f"--harmonics {harmonics}: need at least 1")
-    harmonics = 16 if harmonics is None else harmonics
-    if samples is not None and samples <= 2 * harmonics:
-        raise ValueError(
-            f"--aft-samples {samples}: too few for {harmonics} harmonics (need more than "
-            f"{2 * harmonics})"
-        )
-    return HarmonicBalance(harmonics=harmonics, samples=samples)
+    try:
+        return HarmonicBalance(harmonics=16 if harmonics is None else harmonics, samples=samples)
+    except ValueError as error:  # the field's message, named by its option
+        field, _, why = str(error).partition(": ")
+        option = {"harmonics": "--harmonics", "samples": "--aft-samples"}.get(field, field)
+        raise ValueError(f"{option}: {why}") from None
 
 
 def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):
