@@ -44,7 +44,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
-from ._orbit_method import AbstractOrbitMethod, sampled_period
+from ._orbit_method import AbstractOrbitMethod, largest_first, sampled_period
 
 
 SAMPLES_PER_TERM = 4
@@ -348,13 +348,24 @@ def _strip_exponents(jacobian: np.ndarray, n: int) -> np.ndarray | None:
     except (ArpackError, ArpackNoConvergence, RuntimeError):
         return None
     exponents = -sigma[np.abs(sigma.imag) <= 0.5 + COPY_TOLERANCE]
-    kept: list[complex] = []
-    for e in exponents[np.argsort(np.abs(exponents.imag), kind="stable")]:
-        difference = np.asarray(kept) - e
+    kept = _distinct(exponents, np.argsort(np.abs(exponents.imag), kind="stable"))
+    return exponents[kept] if len(kept) == n else None
+
+
+def _distinct(exponents: np.ndarray, order: np.ndarray, count: int | None = None) -> list[int]:
+    """Indices, taken in `order`, of the `exponents` that are not copies of one taken
+    before (a difference of `i k`, `k != 0`, to `COPY_TOLERANCE`); the first `count` of them
+    (all when `None`)."""
+    kept: list[int] = []
+    for i in order:
+        difference = exponents[kept] - exponents[i]
         shift = np.round(difference.imag)
-        if not np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
-            kept.append(complex(e))
-    return np.asarray(kept) if len(kept) == n else None
+        if np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
+            continue
+        kept.append(int(i))
+        if len(kept) == count:
+            break
+    return kept
 
 
 DENSE_HILL_SIZE = 120
@@ -378,17 +389,7 @@ def _physical(sigma, vectors, n, harmonics) -> list[int]:
     k = np.arange(1, harmonics + 1)[:, None]
     total = (np.abs(blocks[0]) ** 2).sum(0) + plus.sum(0) + minus.sum(0)
     centroid = np.abs((k * (plus - minus)).sum(0) / total)
-    exponents = -sigma  # lambda / omega
-    chosen: list[int] = []
-    for i in np.argsort(centroid, kind="stable"):
-        difference = exponents[chosen] - exponents[i]
-        shift = np.round(difference.imag)
-        if np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
-            continue
-        chosen.append(int(i))
-        if len(chosen) == n:
-            break
-    return chosen
+    return _distinct(-sigma, np.argsort(centroid, kind="stable"), n)  # -sigma: lambda / omega
 
 
 def _multipliers(exponents):
@@ -397,8 +398,7 @@ def _multipliers(exponents):
     # An exponent at i / 2 (its conjugate, the copy passed over) is a negative real
     # multiplier; truncation leaves it only nearly there.
     half = np.abs(np.abs(exponents.imag) - 0.5) < COPY_TOLERANCE
-    mu = np.where(half, -np.exp(2 * np.pi * exponents.real), mu)
-    return mu[np.argsort(-np.abs(mu), kind="stable")]
+    return largest_first(np.where(half, -np.exp(2 * np.pi * exponents.real), mu))
 
 
 # ----------------------------------------------------------------------------------------

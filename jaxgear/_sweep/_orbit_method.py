@@ -171,5 +171,9 @@ def sampled_period(vector_field, u, t0, period, samples: int, solver, controller
 
 def sorted_eigenvalues(matrix: np.ndarray) -> Complex[np.ndarray, " n"]:
     """The eigenvalues of a square host matrix, largest modulus first."""
-    mu = np.linalg.eigvals(matrix)
+    return largest_first(np.linalg.eigvals(matrix))
+
+
+def largest_first(mu: np.ndarray) -> np.ndarray:
+    """Multipliers ordered by modulus, largest first (ties kept in their order)."""
     return mu[np.argsort(-np.abs(mu), kind="stable")]
