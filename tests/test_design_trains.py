@@ -175,11 +175,14 @@ def test_a_trains_design_gradient_matches_central_differences():
     np.testing.assert_allclose(grad, fd, rtol=2e-5, atol=1e-6 * abs(float(value)))
 
 
-# ~4 min: screening and one step of the two-stage preset
 @pytest.mark.slow(
     repeats="test_design_trains.py::test_the_command_designs_a_train_with_its_files_numerics"
 )
 def test_cli_optimizes_the_two_stage_backlashes(tmp_path):
+    """Screening and one step of a two-stage train by the command. The preset's own tooth
+    counts (21/65, 23/67) make a section of 65 input-mesh periods, whose forward-mode
+    shooting took 28 minutes on 2 cores: `SMALL_TRAIN`'s section is 2 periods (same
+    bodies, shafts and meshes otherwise)."""
     from typer.testing import CliRunner
 
     from jaxgear._cli._app import app
@@ -191,6 +194,7 @@ def test_cli_optimizes_the_two_stage_backlashes(tmp_path):
         "ev_reducer_2stage",
         "--set",
         "torque=15",
+        *(word for setting in SMALL_TRAIN for word in ("--set", setting)),
         "--vary",
         "meshes[0].backlash,meshes[1].backlash",
         "--speeds",

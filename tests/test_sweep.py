@@ -192,21 +192,24 @@ def test_failed_points_are_flagged_not_raised(model):
     assert np.all(np.isnan(ds["poincare_y1"].values[1])) and np.isnan(ds["dte_rms"].values[1])
 
 
-def test_continuation_carries_the_state(model):
-    # Regular speeds: at 8,000-11,000 rpm these unsettled 10-period motions amplify the
-    # difference between clipped steps (queue engine) and interpolation (simulate) to 1e-8 m.
+CARRIED = dict(mode="continuation", chains=1, overlap=0, chunk_steps=2)
+"""A continuation sweep's settings (one chain, two points a chunk); no Lyapunov run, which
+the claims on carried states do not need and which doubles the compiled program."""
+
+
+@pytest.fixture(scope="module")
+def carried_sweep(model):
+    """Speeds 3,000-6,000 rpm (3 points), carried up and down. Regular speeds: at
+    8,000-11,000 rpm these unsettled 10-period motions amplify the difference between
+    clipped steps (queue engine) and interpolation (simulate) to 1e-8 m."""
     values = np.linspace(3000.0, 6000.0, 3)
-    ds = sweep(
-        model,
-        "speed",
-        values,
-        mode="continuation",
-        direction="both",
-        chains=1,
-        overlap=0,
-        chunk_steps=2,
-        **QUICK,
-    )
+    options = {**QUICK, "lyapunov_periods": 0, **CARRIED}
+    return sweep(model, "speed", values, direction="both", **options)
+
+
+def test_continuation_carries_the_state(model, carried_sweep):
+    ds = carried_sweep
+    values = ds["speed"].values
     assert ds["poincare_y1"].dims == ("direction", "speed", "poincare_sample")
     assert list(ds["direction"].values) == ["up", "down"]
     # The up chain by hand: each point starts from the last state of the one below.
@@ -246,15 +249,7 @@ def test_continuation_carries_the_state(model):
     # One direction alone is that direction of "both": the same chain, in fewer lanes (the
     # lane count changes the roundoff of the step control, measured 3e-10 relative).
     down = sweep(
-        model,
-        "speed",
-        values,
-        mode="continuation",
-        direction="down",
-        chains=1,
-        overlap=0,
-        chunk_steps=2,
-        **QUICK,
+        model, "speed", values, direction="down", **{**QUICK, "lyapunov_periods": 0, **CARRIED}
     )
     assert list(down["direction"].values) == ["down"]
     np.testing.assert_allclose(
@@ -279,15 +274,17 @@ def test_continuation_chains_cover_every_point_once(model):
         assert np.all(step == (1 if plan.route[lane] == 0 else -1))
 
 
-def test_grid_with_helix_angle_recomputes_stiffness(model):
-    angles = np.radians([15.0, 25.0])
-    ds = sweep(
-        model,
-        "helix_angle",
-        angles,
-        grid=("backlash", [1e-5, 2e-5]),
-        **{**QUICK, "lyapunov_periods": 0},
+@pytest.fixture(scope="module")
+def helix_grid(model):
+    """Helix angles 15 and 25 deg by backlashes 10 and 20 um, with the exponents (the map
+    figure draws them)."""
+    return sweep(
+        model, "helix_angle", np.radians([15.0, 25.0]), grid=("backlash", [1e-5, 2e-5]), **QUICK
     )
+
+
+def test_grid_with_helix_angle_recomputes_stiffness(model, helix_grid):
+    angles, ds = np.radians([15.0, 25.0]), helix_grid
     assert ds["poincare_y1"].dims == ("helix_angle", "backlash", "poincare_sample")
     # equal to the 1-D point with the pair and its stiffness rebuilt by hand
     pair = eqx_set(model, "helix_angle", angles[1]).pair
@@ -345,7 +342,7 @@ def test_store_refuses_another_sweep(model, tmp_path):
     other.release()
 
 
-def test_plots(speed_sweep, model):
+def test_plots(speed_sweep, carried_sweep, helix_grid):
     """The figures draw the dataset's values: every Poincare sample at its parameter value
     (um), the exponent per period below, and the grid's motion classes and exponents."""
     import matplotlib
@@ -367,21 +364,12 @@ def test_plots(speed_sweep, model):
     assert top.get_ylabel() == "y1 at Poincare section (um)"
     assert bottom.get_xlabel() == "speed (rpm)"
     plt.close(fig)
-    both = sweep(
-        model,
-        "speed",
-        [8000.0, 9000.0],
-        mode="continuation",
-        direction="both",
-        chains=1,
-        **{**QUICK, "lyapunov_periods": 0},
-    )
-    fig = plot_bifurcation(both, output="y1")
+    fig = plot_bifurcation(carried_sweep, output="y1")
     markers = {c.get_paths()[0].vertices.shape[0] for c in fig.axes[0].collections}
     assert len(markers) == 2  # dots up, crosses down
     assert len(fig.axes[1].get_lines()) == 2 + 2  # up and down, and the two guide lines
     plt.close(fig)
-    grid = sweep(model, "speed", [8000.0, 9000.0], grid=("backlash", [1e-5, 2e-5]), **QUICK)
+    grid = helix_grid
     fig = plot_map(grid, color="both")
     assert len(fig.axes) == 4  # two maps, two colour bars
     classes, exponents = (ax.collections[0].get_array() for ax in fig.axes[:2])
