@@ -171,7 +171,15 @@ def test_a_trains_design_gradient_matches_central_differences():
     value, grad, (_, _, band) = value_and_gradient(f, "periodic")(u, None)
     assert bool(jnp.all(band.regular))
     fj = eqx.filter_jit(lambda z: f(z, None)[0])
-    fd = np.asarray([(fj(u.at[i].add(h)) - fj(u.at[i].add(-h))) / (2 * h) for i in range(2)])
+
+    def central(h):
+        return np.asarray([(fj(u.at[i].add(h)) - fj(u.at[i].add(-h))) / (2 * h) for i in range(2)])
+
+    # Central differences are off by O(h^2): on the first helix angle, measured 1.1e-3,
+    # 2.7e-4, 7.6e-5 and 1.6e-5 relative at h = 8, 4, 2 and 1e-4 (the gradient is right;
+    # the objective curves in it). Richardson's extrapolation of h and h / 2 cancels that
+    # term (measured 4.5e-6).
+    fd = (4 * central(h / 2) - central(h)) / 3
     np.testing.assert_allclose(grad, fd, rtol=2e-5, atol=1e-6 * abs(float(value)))
 
 

@@ -112,8 +112,9 @@ def test_train_sweep_parameters_are_paths():
 def test_cli_sweeps_the_two_stage_preset(tmp_path):
     """`jaxgear sweep` of the two-stage preset with a changed stage-2 backlash (the small
     configuration of TWO_STAGE: 2 + 3 forcing periods of 65 stage-1 mesh periods, 2 samples
-    a stage-1 period): the dataset and figure, and each point equal to `simulate` of the
-    same train at that speed."""
+    a stage-1 period; no Lyapunov run, which would double the compiled program and which
+    `test_one_mesh_train_sweeps_like_the_pair` checks on a train): the dataset and figure,
+    and each point equal to `simulate` of the same train at that speed."""
     from typer.testing import CliRunner
 
     from jaxgear._cli._app import app
@@ -139,7 +140,7 @@ def test_cli_sweeps_the_two_stage_preset(tmp_path):
             "--samples-per-period",
             "130",
             "--lyapunov-periods",
-            "2",
+            "0",
             "--out",
             str(out),
             "--plot",
