@@ -289,7 +289,7 @@ def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0):
     refined orbit of a distinct attractor found, and the unstable one is not an
     attractor. (Harmonic balance sees no basins: the fractions come from the box.)"""
     branch = jg.continue_response(
-        preset_v0, "speed", 8760.0, 8790.0, method=jg.HarmonicBalance(harmonics=16)
+        preset_v0, "speed", 8700.0, 8790.0, method=jg.HarmonicBalance(harmonics=16)
     )
     at = jg.orbits_at(jg.ModelFamily(preset_v0, "speed"), branch, [8777.5])
     states, stable = np.asarray(at.state), np.asarray(at.stable)
