@@ -310,6 +310,17 @@ def test_spur_equivalent_pair_stiffness_is_the_full_width_peak():
     assert float(jg.spur_equivalent_pair_stiffness(spur)) == pytest.approx(spur_single, rel=1e-4)
 
 
+@jax.jit
+def _series_coefficients(beta):
+    """The 8-harmonic series of the paper's pair at helix angle `beta` (traced), as one
+    vector `(mean, cos, sin)`: one program for every angle below."""
+    s = jg.mesh_stiffness_series(with_field(zhang_pair(), HELIX, beta), n_harmonics=8)
+    return jnp.concatenate([s.mean[None], s.cos, s.sin])
+
+
+_series_jacobian = jax.jit(jax.jacfwd(_series_coefficients))
+
+
 @pytest.mark.parametrize("helix_deg", [12.0, 23.5, 31.0])
 def test_fourier_series_is_exact_and_smooth_in_the_helix_angle(helix_deg):
     """The coefficients are the Fourier integrals of the piecewise-smooth TVMS: the mean
@@ -317,16 +328,11 @@ def test_fourier_series_is_exact_and_smooth_in_the_helix_angle(helix_deg):
     differences (a fit to equispaced samples fails this at 23.5 deg, where a kink sits
     within 4e-4 of a sample)."""
     pair = with_field(zhang_pair(), HELIX, math.radians(helix_deg))
-
-    @jax.jit
-    def coefficients(beta):
-        s = jg.mesh_stiffness_series(with_field(pair, HELIX, beta), n_harmonics=8)
-        return jnp.concatenate([s.mean[None], s.cos, s.sin])
-
+    coefficients = _series_coefficients
     beta = jnp.asarray(math.radians(helix_deg))
     c = coefficients(beta)
     assert float(c[0]) == pytest.approx(float(jg.mean_mesh_stiffness(pair)), rel=1e-10)
-    grad = jax.jit(jax.jacfwd(coefficients))(beta)
+    grad = _series_jacobian(beta)
     step = 1e-6
     fd = (coefficients(beta + step) - coefficients(beta - step)) / (2 * step)
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * float(jnp.max(jnp.abs(fd))))
