@@ -328,13 +328,12 @@ def test_fourier_series_is_exact_and_smooth_in_the_helix_angle(helix_deg):
     differences (a fit to equispaced samples fails this at 23.5 deg, where a kink sits
     within 4e-4 of a sample)."""
     pair = with_field(zhang_pair(), HELIX, math.radians(helix_deg))
-    coefficients = _series_coefficients
     beta = jnp.asarray(math.radians(helix_deg))
-    c = coefficients(beta)
+    c = _series_coefficients(beta)
     assert float(c[0]) == pytest.approx(float(jg.mean_mesh_stiffness(pair)), rel=1e-10)
     grad = _series_jacobian(beta)
     step = 1e-6
-    fd = (coefficients(beta + step) - coefficients(beta - step)) / (2 * step)
+    fd = (_series_coefficients(beta + step) - _series_coefficients(beta - step)) / (2 * step)
     np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=1e-6 * float(jnp.max(jnp.abs(fd))))
 
 
