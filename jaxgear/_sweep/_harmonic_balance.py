@@ -254,9 +254,10 @@ class HarmonicBalance(AbstractOrbitMethod):
         def residual(y):
             return self.residual(family, parameter, t0, n_periods, y)
 
-        def newton(f, y0):
+        def newton(_, y0):  # the residual and its assembled Jacobian in one pass
             def step(_, y):
-                return y - jnp.linalg.solve(jax.jacfwd(f)(y), f(y))
+                g, dz = self._balance(family, parameter, t0, n_periods, y, jacobian=True)
+                return y - jnp.linalg.solve(dz, g)
 
             return jax.lax.fori_loop(0, newton_steps, step, y0)
 
