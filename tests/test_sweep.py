@@ -192,7 +192,14 @@ def test_failed_points_are_flagged_not_raised(model):
     assert np.all(np.isnan(ds["poincare_y1"].values[1])) and np.isnan(ds["dte_rms"].values[1])
 
 
-CARRIED = dict(mode="continuation", chains=1, overlap=0, chunk_steps=2)
+CARRIED = {
+    **QUICK,
+    "lyapunov_periods": 0,
+    "mode": "continuation",
+    "chains": 1,
+    "overlap": 0,
+    "chunk_steps": 2,
+}
 """A continuation sweep's settings (one chain, two points a chunk); no Lyapunov run, which
 the claims on carried states do not need and which doubles the compiled program."""
 
@@ -203,8 +210,7 @@ def carried_sweep(model):
     8,000-11,000 rpm these unsettled 10-period motions amplify the difference between
     clipped steps (queue engine) and interpolation (simulate) to 1e-8 m."""
     values = np.linspace(3000.0, 6000.0, 3)
-    options = {**QUICK, "lyapunov_periods": 0, **CARRIED}
-    return sweep(model, "speed", values, direction="both", **options)
+    return sweep(model, "speed", values, direction="both", **CARRIED)
 
 
 def test_continuation_carries_the_state(model, carried_sweep):
@@ -248,9 +254,7 @@ def test_continuation_carries_the_state(model, carried_sweep):
     )
     # One direction alone is that direction of "both": the same chain, in fewer lanes (the
     # lane count changes the roundoff of the step control, measured 3e-10 relative).
-    down = sweep(
-        model, "speed", values, direction="down", **{**QUICK, "lyapunov_periods": 0, **CARRIED}
-    )
+    down = sweep(model, "speed", values, direction="down", **CARRIED)
     assert list(down["direction"].values) == ["down"]
     np.testing.assert_allclose(
         down["poincare_y1"].values[0], ds["poincare_y1"].values[1], rtol=1e-8, atol=1e-15
