@@ -25,6 +25,7 @@ from jaxgear._design._optimise import (
     optimize,
     value_and_gradient,
 )
+from jaxgear._design._robust import FromRest, SingleOrbit
 
 
 NAMES = ("helix_angle", "backlash", "mesh_damping_ratio")
@@ -94,14 +95,16 @@ def _simulated_band_objective(space, unit, transient_periods=600):
 @pytest.fixture(scope="module")
 def optimized(space):
     """`optimize`: four Adam steps from 15 deg (the lower bound) on SMOOTH_SPEEDS, without
-    the margin penalty. One run for the two claims below: compiling its evaluator (the band
-    terms and their Jacobian by `jax.jacfwd` through the shooting solve) is most of their
-    cost."""
+    the margin penalty, each design's figure that of the motion reached from rest
+    (`FromRest`: a search of one member, the static equilibrium, at every step). One run
+    for the two claims below: compiling its evaluator (the band terms and their Jacobian
+    by `jax.jacfwd` through the shooting solve) is most of their cost."""
     start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
     return optimize(
         space,
         jnp.asarray(SMOOTH_SPEEDS),
         start,
+        robust=FromRest(),
         steps=4,
         optimiser=optax.adam(0.25),
         margin_weight=0.0,
@@ -216,6 +219,7 @@ def test_optimisation_decreases_the_objective_within_bounds(space):
         space,
         jnp.asarray(SPEEDS),
         jnp.asarray(START),
+        robust=SingleOrbit(),
         steps=4,
         optimiser=optax.adam(0.05),
         constraints=(max_axial_force(2000.0),),
@@ -293,6 +297,7 @@ def test_cli_optimize_json(tmp_path):
     assert result.exit_code == 0, result.output
     record = json.loads(result.stdout.strip().splitlines()[-1])
     keys = {"initial", "optimum", "objective_initial", "objective_optimum", "steps", "margin"}
-    assert keys | {"active_bounds", "screened"} <= set(record)
+    assert keys | {"active_bounds", "screened", "attractors"} <= set(record)
+    assert record["robust"] == "worst" and len(record["attractors"]) == 2
     assert record["objective_optimum"] < record["objective_initial"]
     assert len(json.loads((tmp_path / "h.json").read_text())["steps"]) == 3

@@ -22,6 +22,7 @@ from jaxgear._design._optimise import (
     optimize,
     penalised_objective,
 )
+from jaxgear._design._robust import SingleOrbit
 from jaxgear._design._screening import (
     Horizon,
     band_score,
@@ -181,6 +182,7 @@ def test_optimize_from_an_irregular_start(space):
     result = optimize(
         space,
         speeds,
+        robust=SingleOrbit(),
         steps=2,
         screen_samples=8,
         refine=1,

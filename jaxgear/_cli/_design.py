@@ -84,6 +84,17 @@ def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[
     return lower, upper
 
 
+def _attractor_list(records: list[dict]) -> str:
+    """`label value fraction` of each attractor record (`Slots.as_list`), `*` on the one
+    reached from rest."""
+    parts = []
+    for r in records:
+        key = next(k for k in r if k.endswith("_rms"))
+        rest = "*" if r["from_rest"] else ""
+        parts.append(f"{r['label']}{rest} {r[key]:.3g} ({r['basin_fraction']:.2f})")
+    return "; ".join(parts) or "none"
+
+
 def _show(name: str, value: float) -> str:
     unit, factor = _unit_of(name)
     return f"{value * factor:.5g} {unit}".rstrip()
@@ -194,6 +205,14 @@ def optimize(
         float,
         typer.Option(help="Stability margin: largest Floquet multiplier at most 1 - MARGIN."),
     ] = 0.01,
+    robust: Annotated[
+        str,
+        typer.Option(
+            help="The attractors each speed's figure takes: worst (the loudest found), "
+            "basin (weighted by basin fraction), rest (reached from rest), orbit (one orbit "
+            "followed from the start, no search)."
+        ),
+    ] = "worst",
     screen: Annotated[
         int,
         typer.Option(min=0, help="Designs of the global Sobol screening (0: start only)."),
@@ -256,11 +275,14 @@ def optimize(
 
     from .._design._objectives import IrregularMotionError
     from .._design._optimise import DesignSpace, max_axial_force as axial_limit, optimize as run
+    from .._design._robust import ROBUST_CHOICES
     from .._design._screening import DEFAULT_HORIZON
     from .._sweep._sweeps import _check_values, parse_parameter
 
     if not 0 < margin < 1:
         raise ValueError(f"--margin {margin}: must lie in (0, 1)")
+    if robust not in ROBUST_CHOICES:
+        raise ValueError(f"--robust {robust}: must be one of {', '.join(ROBUST_CHOICES)}")
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
     names = [n.strip() for n in vary.split(",") if n.strip()]
@@ -311,6 +333,7 @@ def optimize(
             jnp.asarray(band),
             start,
             measure=measure,
+            robust=ROBUST_CHOICES[robust](),
             optimiser=optax.adam(learning_rate, eps=1e-3),
             steps=steps,
             margin=margin,
@@ -330,6 +353,7 @@ def optimize(
     record = result.as_dict()
     record["speeds"] = band
     record["measure"] = measure
+    record["robust"] = robust
     record["bounds"] = {n: [lo, hi] for n, lo, hi in zip(names, lower, upper, strict=True)}
     if out is not None:
         out.write_text(json.dumps(record, indent=1))
@@ -348,6 +372,8 @@ def optimize(
             "margin",
             "active_bounds",
             "screened",
+            "robust",
+            "attractors",
         )
         typer.echo(json.dumps({k: record[k] for k in keys}))
         return
@@ -369,6 +395,11 @@ def optimize(
         f"{m['spectral_radius_initial']:14.4f} {m['spectral_radius_optimum']:14.4f}   "
         f"margin met: {m['met_initial']} -> {m['met_optimum']}"
     )
+    if record["attractors"]:
+        typer.echo("attractors found (RMS of the first signal, basin fraction; * from rest):")
+        for row in record["attractors"]:
+            start, best = (_attractor_list(row[k]) for k in ("initial", "optimum"))
+            typer.echo(f"  {row['speed']:8.6g} rpm  start {start}  optimum {best}")
     irregular = [r["speed"] for r in record["speeds_initial"] if not r["stable_orbit"]]
     if irregular:
         typer.echo(

@@ -27,6 +27,7 @@ penalty (differentiable wherever an orbit is found, stable or not) and the scree
 the design out of it (docs/design.md).
 """
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 
@@ -48,6 +49,7 @@ from ._objectives import (
     band_objective,
     band_response,
 )
+from ._robust import AbstractAttractorChoice, WorstAttractor, flatten_slots, stack
 from ._screening import DEFAULT_HORIZON, Horizon, Screening, evaluate_designs, screen
 
 
@@ -223,14 +225,15 @@ def margin_penalty(violation: Array) -> Array:
 
 
 def penalised_objective(
-    values: Float[Array, " speed"],
-    radius: Float[Array, " speed"],
+    values: Float[Array, " speed *slot"],
+    radius: Float[Array, " speed *slot"],
     constraint: Scalar,
     *,
     use: Array,
     successful: Array,
-    fallback: Float[ArrayLike, " speed"],
+    fallback: Float[ArrayLike, " speed *slot"],
     weights: Float[ArrayLike, " speed"] | None = None,
+    slot_weights: Float[ArrayLike, "speed slot"] | None = None,
     margin: float = DEFAULT_MARGIN,
     margin_weight: float = 1.0,
     penalty_weight: float = 1.0,
@@ -240,20 +243,30 @@ def penalised_objective(
     penalty)`.
 
     `objective` is the weighted mean over the speeds of `values` where `use` (a stable
-    orbit) and of `fallback` (a finite-horizon average, no gradient) elsewhere. `penalty`
-    is `margin_weight * sum(margin_penalty(v))` of the margin violations `v`
-    (`margin_violation`, at the `successful` speeds), plus `penalty_weight * constraint`, plus
-    `irregular_weight` times the (weighted) fraction of speeds not `use`d. Works on
-    concrete and traced arrays."""
-    n = values.shape[0]
+    orbit) and of `fallback` (a finite-horizon average, no gradient) elsewhere. With a
+    slot axis (several attractors a speed) each speed's figure is the sum over its slots
+    weighted by `slot_weights` (a constant, summing to 1 at each speed; the attractor
+    choice's `weights`). `penalty` is `margin_weight * sum(margin_penalty(v))` of the
+    margin violations `v` (`margin_violation`, at the `successful` slots), plus
+    `penalty_weight * constraint`, plus `irregular_weight` times the (weighted) fraction of
+    the objective not taken from a stable orbit. Works on concrete and traced arrays."""
+    values = values if values.ndim == 2 else values[:, None]
+    shape = values.shape
+    radius, use, successful = (jnp.reshape(a, shape) for a in (radius, use, successful))
+    fallback = jax.lax.stop_gradient(jnp.reshape(jnp.asarray(fallback, values.dtype), shape))
+    slot_w = (
+        jnp.ones(shape, values.dtype)
+        if slot_weights is None
+        else jnp.asarray(slot_weights, values.dtype)
+    )
+    n = shape[0]
     w = jnp.ones(n, values.dtype) if weights is None else jnp.asarray(weights, values.dtype)
     w = w / jnp.sum(w)
-    fallback = jax.lax.stop_gradient(jnp.asarray(fallback, values.dtype))
     chosen = jnp.where(use, values, jnp.where(use, 0.0, fallback))
-    objective = jnp.sum(w * chosen)
+    objective = jnp.sum(w * jnp.sum(jnp.where(slot_w > 0, slot_w * chosen, 0.0), 1))
     ok = successful & jnp.isfinite(radius)
     violation = jnp.where(ok, (jnp.where(ok, radius, 0.0) - (1 - margin)) / margin, 0.0)
-    irregular = jnp.sum(jnp.where(use, 0.0, w))
+    irregular = jnp.sum(w * jnp.sum(jnp.where(use, 0.0, slot_w), 1))
     extra = (
         margin_weight * jnp.sum(margin_penalty(violation))
         + penalty_weight * constraint
@@ -385,8 +398,11 @@ class Evaluation(eqx.Module):
     `BandResponse`), `use` (speeds whose stable orbit gives the value), `fallback` (the
     finite-horizon value there, NaN where not needed), `lyapunov` (largest exponent per
     mesh period of the finite-horizon motion where it was computed, else NaN),
-    `spectral_radius` (max over the found orbits), `guesses` (states to start the next
-    orbit solves from)."""
+    `spectral_radius` (max over the found orbits whose margin counts), `guesses` (states
+    to start the next orbit solves from, or seeds on the attractors found), `attractors`
+    (with an attractor search: per speed, a list of records of every attractor found,
+    `Slots.as_list`; else `None`). With a search, `band`, `use` and `fallback` are those of
+    the attractor that sets (or weighs most in) each speed's figure."""
 
     values: Float[Array, " var"]
     value: Scalar
@@ -398,7 +414,8 @@ class Evaluation(eqx.Module):
     fallback: Float[Array, " speed"]
     lyapunov: Float[Array, " speed"]
     spectral_radius: Scalar
-    guesses: Float[Array, "speed state"]
+    guesses: Float[Array, "speed *slot state"]
+    attractors: tuple[list[dict], ...] | None
     seconds: float = eqx.field(static=True)
 
     @property
@@ -406,9 +423,10 @@ class Evaluation(eqx.Module):
         return int(np.sum(~np.asarray(self.use)))
 
     def margin_met(self, margin: float) -> bool:
-        """A stable orbit at every speed, each with `max |mu| <= 1 - margin`."""
-        radius = np.asarray(self.band.spectral_radius)
-        return bool(np.all(np.asarray(self.use)) and np.all(radius <= 1 - margin))
+        """A stable orbit at every speed, each orbit whose margin counts with `max |mu| <=
+        1 - margin`."""
+        radius = float(self.spectral_radius)
+        return bool(np.all(np.asarray(self.use)) and radius <= 1 - margin)
 
 
 class DesignResult(eqx.Module):
@@ -456,7 +474,9 @@ class DesignResult(eqx.Module):
     def as_dict(self) -> dict:
         """JSON-ready: `initial`, `optimum` (name -> SI value), `objective_initial`,
         `objective_optimum`, `reduction`, `margin`, `active_bounds`, `screened`,
-        `stages`, `status`, `steps` (list of step records)."""
+        `stages`, `status`, `steps` (list of step records), `attractors` (per speed, the
+        attractors found at the start and at the optimum, `Slots.as_list`; `None` without
+        a search)."""
         h = jax.tree_util.tree_map(np.asarray, self.history)
         steps = [
             {
@@ -489,6 +509,15 @@ class DesignResult(eqx.Module):
                 )
             return rows
 
+        def attractors_of(start: Evaluation, best: Evaluation) -> list[dict] | None:
+            if start.attractors is None:
+                return None
+            speeds = np.asarray(start.band.speeds)
+            return [
+                {"speed": float(v), "initial": a, "optimum": b}
+                for v, a, b in zip(speeds, start.attractors, best.attractors, strict=True)
+            ]
+
         return {
             "initial": dict(zip(self.names, map(float, self.initial), strict=True)),
             "optimum": dict(zip(self.names, map(float, self.optimum), strict=True)),
@@ -508,15 +537,37 @@ class DesignResult(eqx.Module):
             "stages": dict(self.stages),
             "speeds_initial": speeds_of(self.start),
             "speeds_optimum": speeds_of(self.best),
+            "attractors": attractors_of(self.start, self.best),
             "status": self.status,
             "steps": steps,
         }
 
 
+@eqx.filter_jit
+def _terms_and_jacobians(
+    space, points, unit, guesses, *, measure, method, constraints, band_options
+):
+    """`design_terms` at `points` (rpm) and their Jacobians in the unit box (forward mode
+    for the periodic method, reverse for the transient one): `(jacobians, (terms,
+    band))`. At module level, so that every evaluator of one space, band shape and
+    options (several `optimize` calls) runs one compiled program."""
+    terms = design_terms(
+        space, points, measure=measure, method=method, constraints=constraints, **band_options
+    )
+
+    def wrapped(u, g):
+        out, band = terms(u, g)
+        return out, (out, band)
+
+    jac = jax.jacfwd if method == "periodic" else jax.jacrev
+    return jac(wrapped, has_aux=True)(unit, guesses)
+
+
 class _Evaluator:
     """Evaluates designs for `optimize`: the periodic terms and their Jacobians in one
-    compiled function, the finite-horizon fallback at irregular speeds, the penalised
-    objective and its gradient assembled on the host."""
+    compiled function, at one orbit a speed (`SingleOrbit`: the finite-horizon fallback
+    at irregular speeds) or at the slots of each speed's attractors (an attractor choice
+    with a search), the penalised objective and its gradient assembled on the host."""
 
     def __init__(
         self,
@@ -526,6 +577,7 @@ class _Evaluator:
         measure,
         weights,
         method,
+        robust,
         constraints,
         penalty_weight,
         margin,
@@ -535,7 +587,7 @@ class _Evaluator:
         band_options,
     ):
         self.space, self.speeds, self.method = space, speeds, method
-        self.measure, self.horizon = measure, horizon
+        self.measure, self.horizon, self.robust = measure, horizon, robust
         self.options = dict(
             weights=weights,
             margin=margin,
@@ -543,21 +595,17 @@ class _Evaluator:
             penalty_weight=penalty_weight,
             irregular_weight=irregular_weight,
         )
-        terms = design_terms(
+        search = robust.search
+        points = speeds if search is None else jnp.repeat(speeds, search.slots)
+        self.jacobian = functools.partial(
+            _terms_and_jacobians,
             space,
-            speeds,
+            points,
             measure=measure,
             method=method,
-            constraints=constraints,
-            **band_options,
+            constraints=tuple(constraints),
+            band_options=band_options,
         )
-
-        def wrapped(u, guesses):
-            out, band = terms(u, guesses)
-            return out, (out, band)
-
-        jac = jax.jacfwd if method == "periodic" else jax.jacrev
-        self.jacobian = eqx.filter_jit(lambda u, g: jac(wrapped, has_aux=True)(u, g))
 
     def finite_horizon(self, x):
         """The screening engine's finite-horizon response of design `x` (SI) at the
@@ -567,7 +615,36 @@ class _Evaluator:
         )
 
     def __call__(self, unit, guesses) -> Evaluation:
+        """The `Evaluation` of the design `unit`; `guesses` the previous `Evaluation`'s
+        (orbit states, or seeds on its attractors), or `None`."""
         t0 = time.perf_counter()
+        if self.robust.search is None:
+            parts = self._single_orbit(unit, guesses)
+        else:
+            parts = self._attractors(unit, guesses)
+        values, radius, (jv, jr, jc), constraint, terms, record = parts
+        fn = lambda v, r, c: penalised_objective(v, r, c, **terms, **self.options)  # noqa: E731
+        (value, (objective, extra)), (dv, dr, dc) = jax.value_and_grad(
+            fn, argnums=(0, 1, 2), has_aux=True
+        )(values, radius, constraint)
+        use, successful = terms["use"], terms["successful"]
+        jv = jnp.where(use.reshape(-1)[:, None], jv, 0.0)
+        jr = jnp.where(successful.reshape(-1)[:, None], jr, 0.0)
+        gradient = dv.reshape(-1) @ jv + dr.reshape(-1) @ jr + dc * jc
+        found = np.asarray(radius)[np.asarray(successful)]
+        return Evaluation(
+            values=self.space.to_values(unit),
+            value=value,
+            objective=objective,
+            penalty=extra,
+            gradient=gradient,
+            spectral_radius=jnp.asarray(found.max() if found.size else np.nan),
+            seconds=time.perf_counter() - t0,
+            **record,
+        )
+
+    def _single_orbit(self, unit, guesses):
+        """One orbit a speed, from `guesses` (or the finite-horizon motion from rest)."""
         space = self.space
         x = space.to_values(unit)
         points = None
@@ -577,11 +654,11 @@ class _Evaluator:
             rest = np.asarray(space.model(x).static_equilibrium())
             finite = np.all(np.isfinite(states), -1, keepdims=True)
             guesses = jnp.asarray(np.where(finite, states, rest))
-        (jv, jr, jc), ((values, radius, constraint), band) = self.jacobian(unit, guesses)
+        jacobians, ((values, radius, constraint), band) = self.jacobian(unit, guesses)
         values, radius, band = jax.block_until_ready((values, radius, band))
         if self.method != "periodic":
             radius = jnp.full_like(values, jnp.nan)
-            jr = jnp.zeros_like(jv)
+            jacobians = (jacobians[0], jnp.zeros_like(jacobians[0]), jacobians[2])
         use = np.asarray(band.regular) & np.isfinite(np.asarray(values))
         successful = np.asarray(band.successful) & np.isfinite(np.asarray(radius))
         n = values.shape[0]
@@ -601,36 +678,68 @@ class _Evaluator:
             state = np.asarray(points.final_state)[0]
             bad = ~use | ~np.all(np.isfinite(guesses_next), -1)
             guesses_next = np.where(bad[:, None], state, guesses_next)
-        fn = lambda v, r, c: penalised_objective(  # noqa: E731
-            v,
-            r,
-            c,
+        terms = dict(
             use=jnp.asarray(use),
             successful=jnp.asarray(successful),
             fallback=jnp.asarray(np.where(use, 0.0, fallback)),
-            **self.options,
         )
-        (value, (objective, extra)), (dv, dr, dc) = jax.value_and_grad(
-            fn, argnums=(0, 1, 2), has_aux=True
-        )(values, jnp.where(successful, radius, 0.0), constraint)
-        jv = jnp.where(jnp.asarray(use)[:, None], jv, 0.0)
-        jr = jnp.where(jnp.asarray(successful)[:, None], jr, 0.0)
-        gradient = dv @ jv + dr @ jr + dc * jc
-        found = np.asarray(radius)[successful]
-        return Evaluation(
-            values=x,
-            value=value,
-            objective=objective,
-            penalty=extra,
-            gradient=gradient,
+        record = dict(
             band=band,
             use=jnp.asarray(use),
             fallback=jnp.asarray(fallback),
             lyapunov=jnp.asarray(lyapunov),
-            spectral_radius=jnp.asarray(found.max() if found.size else np.nan),
             guesses=jnp.asarray(guesses_next),
-            seconds=time.perf_counter() - t0,
+            attractors=None,
         )
+        radius = jnp.where(jnp.asarray(successful), radius, 0.0)
+        return values, radius, jacobians, constraint, terms, record
+
+    def _attractors(self, unit, seeds):
+        """The slots of each speed's attractors (`AttractorSearch.run`, seeded with the
+        previous design's `seeds (speed, k, state)`), each period-1 one's orbit solved
+        from its section state."""
+        search = self.robust.search
+        x = self.space.to_values(unit)
+        slots = search.run(self.space.model(x), self.speeds, self.measure, seeds)
+        _, states = flatten_slots(slots, self.speeds)
+        jacobians, ((values, radius, constraint), band) = self.jacobian(unit, jnp.asarray(states))
+        values, radius, band = jax.block_until_ready((values, radius, band))
+        n_speed, n_slot = len(slots), search.slots
+        shape = (n_speed, n_slot)
+        figure, valid = stack(slots, "figure"), stack(slots, "valid")
+        periodic_values = np.asarray(values).reshape(shape)
+        agree = np.abs(periodic_values - figure) <= search.agreement * np.abs(figure)
+        use = valid & np.asarray(band.regular).reshape(shape) & np.isfinite(periodic_values) & agree
+        current = np.where(use, periodic_values, figure)
+        slot_weights = self.robust.weights(
+            current, stack(slots, "fraction"), stack(slots, "rest"), valid
+        )
+        successful = (
+            self.robust.margined(slot_weights, valid)
+            & np.asarray(band.successful).reshape(shape)
+            & np.isfinite(np.asarray(radius)).reshape(shape)
+        )
+        terms = dict(
+            use=jnp.asarray(use),
+            successful=jnp.asarray(successful),
+            fallback=jnp.asarray(np.where(use | ~valid, 0.0, figure)),
+            slot_weights=jnp.asarray(slot_weights),
+        )
+        # the slot that sets (or weighs most in) each speed's figure stands for the speed
+        deciding = np.argmax(slot_weights, 1)
+        pick = np.arange(n_speed) * n_slot + deciding
+        seeds_next = stack(slots, "state")
+        seeds_next = np.where(valid[..., None], seeds_next, np.nan)
+        record = dict(
+            band=jax.tree_util.tree_map(lambda a: a[pick], band),
+            use=jnp.asarray(use[np.arange(n_speed), deciding]),
+            fallback=jnp.asarray(np.where(use, np.nan, figure)[np.arange(n_speed), deciding]),
+            lyapunov=jnp.full(n_speed, np.nan),
+            guesses=jnp.asarray(seeds_next),
+            attractors=tuple(s.as_list() for s in slots),
+        )
+        radius = jnp.where(jnp.asarray(successful).reshape(-1), radius, 0.0)
+        return values.reshape(shape), radius.reshape(shape), jacobians, constraint, terms, record
 
 
 def _refine(
@@ -706,6 +815,7 @@ def optimize(
     measure: Measure = "dte_rms",
     weights: Float[ArrayLike, " speed"] | None = None,
     method: str = "periodic",
+    robust: AbstractAttractorChoice = WorstAttractor(),
     optimiser: optax.GradientTransformation | None = None,
     steps: int = 100,
     margin: float = DEFAULT_MARGIN,
@@ -736,6 +846,11 @@ def optimize(
       there is no screening. Any start: irregular speeds are handled (module docstring).
     - `measure`, `weights`: the band objective (`band_response`, `band_objective`).
     - `method`: `"periodic"` (steady state, forward mode) or `"transient"`.
+    - `robust`: which attractors of each speed the objective takes (`WorstAttractor`,
+      `BasinWeighted`, `FromRest` or `SingleOrbit`; `jaxgear._design._robust`): each
+      design's attractors are searched at every speed and the periodic ones' orbits
+      differentiated. `SingleOrbit()` follows one orbit a speed from the first design on
+      (no search; the only choice with `method="transient"`).
     - `optimiser`: an optax transformation of the design in the unit box, fed the
       gradient of the penalised objective divided by its start value; each step is
       projected onto the box. Default `optax.adam(0.02, eps=1e-3)`: about 2 % of each range
@@ -773,6 +888,19 @@ def optimize(
         raise ValueError(f"method must be 'periodic' or 'transient', got {method!r}")
     if not 0 < margin < 1:
         raise ValueError(f"margin must lie in (0, 1), got {margin}")
+    if not isinstance(robust, AbstractAttractorChoice):
+        raise ValueError(
+            f"robust must be an attractor choice (WorstAttractor(), ...), got {robust!r}"
+        )
+    if robust.search is not None and method != "periodic":
+        raise ValueError(
+            f"robust: {type(robust).__name__} searches attractors, which needs method='periodic'"
+        )
+    if robust.search is not None and measure not in FALLBACK_MEASURES:
+        raise ValueError(
+            f"measure {measure!r}: an attractor search gives finite-horizon figures of "
+            f"{', '.join(FALLBACK_MEASURES)} only; use robust=SingleOrbit() for another"
+        )
     speeds = jnp.asarray(speeds, space.base.speed.dtype)
     x0 = space.initial() if start is None else jnp.asarray(start, space.lower.dtype)
     if x0.shape != (space.size,):
@@ -785,6 +913,7 @@ def optimize(
         measure=measure,
         weights=weights,
         method=method,
+        robust=robust,
         constraints=constraints,
         penalty_weight=penalty_weight,
         margin=margin,

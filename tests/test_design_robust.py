@@ -1,0 +1,136 @@
+"""Design over what the gearbox does: the attractor choices' band figures at a speed where two
+orbits coexist, each against `simulate` from that attractor's state (or from rest), the
+worst attractor's gradient against central differences of `simulate`, and the choices'
+weights."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgear as jg
+from jaxgear._analysis._response import mesh_deflection_and_force
+from jaxgear._design._objectives import at_speed
+from jaxgear._design._optimise import DesignSpace, optimize
+from jaxgear._design._robust import (
+    AttractorSearch,
+    BasinWeighted,
+    FromRest,
+    SingleOrbit,
+    WorstAttractor,
+)
+
+
+# inside the narrow hysteresis loop of zhang2025_v0 (8,750-8,800 rpm): the orbits of the up
+# and down sweeps coexist here (test_attractors.py)
+SPEED = 8777.5
+SEARCH = AttractorSearch(members=8, seeds=0, slots=3)
+OPTIONS = dict(steps=0, margin_weight=0.0, irregular_weight=0.0)
+BAND = dict(transient_periods=200, samples_per_period=16)
+
+
+@pytest.fixture(scope="module")
+def space(preset_v0):
+    lower, upper = jnp.asarray([0.03]), jnp.asarray([0.15])
+    return DesignSpace(preset_v0, ("mesh_damping_ratio",), lower, upper)
+
+
+def _simulated_rms(space, damping, y0=None):
+    """RMS DTE at SPEED of the design `damping` by `simulate` from `y0` (SI; default the
+    static equilibrium, `simulate`'s start): 600 transient periods, then 4 kept periods of
+    16 samples, the RMS by NumPy. Another road than the design code's (no shooting, no
+    search)."""
+    model = at_speed(space.model(jnp.asarray([damping])), SPEED)
+    r = jg.simulate(
+        model,
+        None if y0 is None else jnp.asarray(y0),
+        transient_periods=600,
+        kept_periods=4,
+        samples_per_period=16,
+    )
+    return float(np.std(np.asarray(mesh_deflection_and_force(r)[0])[:-1]))
+
+
+@pytest.fixture(scope="module")
+def worst(space):
+    return optimize(space, [SPEED], robust=WorstAttractor(SEARCH), **OPTIONS, **BAND)
+
+
+@pytest.mark.claim(
+    "robust design: the band figure of the worst attractor found, and its gradient",
+    reference="`simulate` from each attractor's state (600 transient periods) and NumPy; "
+    "central differences of the same",
+    tolerance="values rtol 1e-5; gradient rtol 1e-3",
+)
+def test_worst_attractor_is_the_loudest_state_that_simulate_settles_in(space, worst):
+    """At a speed with two coexisting orbits the worst-attractor objective is the louder
+    one's RMS DTE, as `simulate` from each found attractor's state gives it, and its
+    gradient is the central difference of that simulation's figure."""
+    start = worst.start
+    records = start.attractors[0]
+    assert len(records) >= 2
+    states = np.asarray(start.guesses[0])
+    damping = float(worst.initial[0])
+    figures = [_simulated_rms(space, damping, s) for s in states[np.isfinite(states[:, 0])]]
+    # two distinct motions, one louder by more than the tolerance of the comparison
+    assert max(figures) > 1.01 * min(figures), figures
+    assert float(start.objective) == pytest.approx(max(figures), rel=1e-5)
+    assert start.irregular == 0 and float(start.penalty) == 0.0
+    loud = states[int(np.argmax(figures))]
+    h = 1e-3  # of the range 0.03-0.15
+    step = h * 0.12
+    up, down = (_simulated_rms(space, damping + s, loud) for s in (step, -step))
+    fd = (up - down) / (2 * step)  # per unit damping ratio
+    assert float(start.gradient[0]) / 0.12 == pytest.approx(fd, rel=1e-3)  # unit box -> SI
+
+
+def test_from_rest_and_basin_weighted_figures(space, worst):
+    """`FromRest` takes the motion that `simulate` reaches from rest; `BasinWeighted` the
+    figures weighted by the basin fractions, between the quietest and the loudest."""
+    rest = optimize(
+        space,
+        [SPEED],
+        robust=FromRest(AttractorSearch(members=1, seeds=0, slots=3)),
+        **OPTIONS,
+        **BAND,
+    )
+    damping = float(worst.initial[0])
+    assert float(rest.start.objective) == pytest.approx(_simulated_rms(space, damping), rel=1e-5)
+    basin = optimize(space, [SPEED], robust=BasinWeighted(SEARCH), **OPTIONS, **BAND)
+    records = basin.start.attractors[0]
+    fractions = np.asarray([r["basin_fraction"] for r in records])
+    figures = np.asarray([r["dte_rms"] for r in records])
+    assert fractions.sum() == pytest.approx(1.0)
+    assert figures.min() <= float(basin.start.objective) <= float(worst.start.objective)
+    assert float(basin.start.objective) == pytest.approx(fractions @ figures, rel=1e-2)
+
+
+def test_the_choices_weights():
+    """Worst: the largest valid figure; basin: the valid fractions normalised; rest: the slot
+    reached from rest; padding never weighs."""
+    figures = np.asarray([[1.0, 3.0, 9.0], [2.0, np.nan, 1.0]])
+    fraction = np.asarray([[0.5, 0.5, 0.0], [0.25, 0.0, 0.75]])
+    rest = np.asarray([[True, False, False], [False, False, True]])
+    valid = np.asarray([[True, True, False], [True, False, True]])
+    np.testing.assert_array_equal(
+        WorstAttractor().weights(figures, fraction, rest, valid), [[0, 1, 0], [1, 0, 0]]
+    )
+    np.testing.assert_allclose(
+        BasinWeighted().weights(figures, fraction, rest, valid), [[0.5, 0.5, 0], [0.25, 0, 0.75]]
+    )
+    np.testing.assert_array_equal(
+        FromRest().weights(figures, fraction, rest, valid), [[1, 0, 0], [0, 0, 1]]
+    )
+    assert SingleOrbit().search is None and FromRest().search.members == 1
+
+
+def test_bad_choices_are_refused(space):
+    with pytest.raises(ValueError, match="robust must be an attractor choice"):
+        optimize(space, [SPEED], robust="worst", steps=0)
+    with pytest.raises(ValueError, match="needs method='periodic'"):
+        optimize(space, [SPEED], robust=WorstAttractor(), method="transient", steps=0)
+    with pytest.raises(ValueError, match="measure 'dynamic_factor'"):
+        optimize(space, [SPEED], robust=WorstAttractor(), measure="dynamic_factor", steps=0)
+    with pytest.raises(ValueError, match="members must be an integer >= 1"):
+        AttractorSearch(members=0)
+    with pytest.raises(ValueError, match="seeds must be an integer >= 0"):
+        AttractorSearch(seeds=-1)
