@@ -134,3 +134,33 @@ def test_bad_choices_are_refused(space):
         AttractorSearch(members=0)
     with pytest.raises(ValueError, match="seeds must be an integer >= 0"):
         AttractorSearch(seeds=-1)
+
+
+def test_a_screening_integrates_each_member_from_its_own_start(space):
+    """Screening members: each row of `evaluate_designs(members=4)` is the finite-horizon
+    motion from its own initial state (the static equilibrium first, then the box's draws),
+    as `simulate` from that state gives it; `WorstAttractor` ranks a design by its loudest
+    member, `FromRest` by the first."""
+    from jaxgear._design._screening import Horizon, _drawn_starts, band_score, evaluate_designs
+
+    horizon = Horizon(transient=200, kept=16, lyapunov=10, lyapunov_transient=2)
+    design = np.asarray([[0.05]])
+    points = evaluate_designs(space, design, [SPEED], members=4, horizon=horizon)
+    dte = np.asarray(points.dte_rms)
+    assert dte.shape == (1, 1, 4)
+    starts = _drawn_starts(space.base, [SPEED], 4, 0)[0]
+    assert np.all(np.isnan(starts[0])) and np.all(np.isfinite(starts[1:]))
+    model = at_speed(space.model(jnp.asarray(design[0])), SPEED)
+    for k, y0 in enumerate(starts):
+        r = jg.simulate(
+            model,
+            None if k == 0 else jnp.asarray(y0),
+            transient_periods=200,
+            kept_periods=16,
+            samples_per_period=16,
+        )
+        rms = float(np.std(np.asarray(mesh_deflection_and_force(r)[0])))
+        assert dte[0, 0, k] == pytest.approx(rms, rel=2e-3), k
+    _, worst, _ = band_score(points, robust=WorstAttractor())
+    _, rest, _ = band_score(points, robust=FromRest())
+    assert worst[0] == pytest.approx(dte.max()) and rest[0] == pytest.approx(dte[0, 0, 0])

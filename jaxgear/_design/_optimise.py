@@ -865,10 +865,11 @@ def optimize(
       the screening's weight of irregular points).
     - `constraints`, `penalty_weight`: further penalties (`max_axial_force`, ...).
     - `screen_samples`: designs of a scrambled Sobol screening (`screen`, with the box's
-      vertices; 0: none), or a `Screening` already run; `refine` refinements from its
-      best designs; `seed` of the sample; `horizon` of the screening and of the fallback
-      at irregular speeds; `store` a directory that makes the screening resumable;
-      `progress` its progress line.
+      vertices, each ranked by `robust`'s reduction over its screening members; 0: none),
+      or a `Screening` already run; `refine` refinements from its best designs; `seed`
+      of the sample; `horizon` of the screening and of the fallback at irregular speeds;
+      `store` a directory that makes the screening resumable; `progress` its progress
+      line.
     - `max_gradient_norm`: stop a refinement above this relative gradient norm (or at a
       non-finite one): the sign of chaos in a transient objective.
     - `warm_start`: start each step's orbit solves from the previous orbits (periodic).
@@ -939,6 +940,7 @@ def optimize(
             weights=weights,
             margin=margin,
             irregular_weight=irregular_weight,
+            robust=robust,
             horizon=horizon,
             store=store,
             progress=progress,

@@ -48,6 +48,9 @@ class AttractorSearch:
     - `slots`: attractors per speed that the objective may use (the loudest first, the one
       reached from rest always among them): the evaluation's compiled shape.
     - `settling`, `grouping`: the integration and the grouping of the search.
+    - `screening_members`: initial states per design and speed in a screening
+      (`jaxgear._design._screening.screen`): the static equilibrium and draws in the same
+      box, each integrated over the screening's finite horizon without grouping.
     - `agreement`: the largest relative difference between an attractor's finite-horizon
       figure and that of the orbit solved from its section state for the orbit to stand
       for the attractor (else the solve found another orbit, and the finite-horizon
@@ -62,10 +65,11 @@ class AttractorSearch:
         transient_periods=300, kept_periods=32, samples_per_period=16, lyapunov_periods=0
     )
     grouping: Grouping = Grouping(max_period=8)
+    screening_members: int = 8
     agreement: float = 0.05
 
     def __post_init__(self):
-        for name in ("members", "slots"):
+        for name in ("members", "slots", "screening_members"):
             value = getattr(self, name)
             if not isinstance(value, int | np.integer) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -182,6 +186,16 @@ class AbstractAttractorChoice(eqx.Module):
         objective uses."""
         return valid & (weights > 0)
 
+    def screening_members(self) -> int:
+        """Initial states per design and speed that a screening integrates."""
+        return 1 if self.search is None else self.search.screening_members
+
+    def reduce_members(self, figures, regular) -> tuple[np.ndarray, np.ndarray]:
+        """A screening's `(figure, regular)` per design and speed from its members'
+        finite-horizon figures and regularity (1.0 for a period-1 motion with the margin
+        met), each `(design, speed, member)`, member 0 from rest: here member 0's."""
+        return figures[..., 0], regular[..., 0]
+
     def reduce(self, attractors: Attractors, measure: str) -> float:
         """This choice's figure `measure` over the `attractors` of one speed (their
         finite-horizon figures: a check by the search alone)."""
@@ -205,6 +219,15 @@ class WorstAttractor(AbstractAttractorChoice):
         # any attractor may become the loudest at the next design
         return valid
 
+    def reduce_members(self, figures, regular):
+        """The loudest member (a failed one, infinitely loud)."""
+        loud = np.where(np.isfinite(figures), figures, np.inf)
+        pick = np.argmax(loud, -1)[..., None]
+        return (
+            np.take_along_axis(loud, pick, -1)[..., 0],
+            np.take_along_axis(regular, pick, -1)[..., 0],
+        )
+
 
 class BasinWeighted(AbstractAttractorChoice):
     """The attractors' figures weighted by their basin fractions (an attractor that only
@@ -218,12 +241,18 @@ class BasinWeighted(AbstractAttractorChoice):
         first = np.eye(figures.shape[1])[np.zeros(figures.shape[0], int)]
         return np.where(total > 0, w / np.where(total > 0, total, 1.0), first)
 
+    def reduce_members(self, figures, regular):
+        """The mean over the members (drawn uniformly in the box, so weighted by basin)."""
+        return np.mean(figures, -1), np.mean(regular, -1)
+
 
 class FromRest(AbstractAttractorChoice):
     """The attractor reached from the static equilibrium at rest (`simulate`'s start),
     searched afresh at every design: one member, no seeds, one slot."""
 
-    search: AttractorSearch | None = AttractorSearch(members=1, seeds=0, slots=1)
+    search: AttractorSearch | None = AttractorSearch(
+        members=1, seeds=0, slots=1, screening_members=1
+    )
 
     def weights(self, figures, fraction, rest, valid):
         on = valid & rest

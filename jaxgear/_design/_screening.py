@@ -104,6 +104,8 @@ def evaluate_designs(
     designs: Float[ArrayLike, "design var"],
     speeds: Float[ArrayLike, " speed"],
     *,
+    members: int = 1,
+    seed: int = 0,
     horizon: Horizon = DEFAULT_HORIZON,
     engine: Queue = Queue(lanes=32),
     chunk_size: int | None = None,
@@ -112,15 +114,19 @@ def evaluate_designs(
 ) -> DesignPoints:
     """Finite-horizon response of each design at each speed through the work-queue engine
     (one compiled chunk program for all points; `evaluate_points` of the rows
-    `(design, speed)`).
+    `(design, speed)`, or `(design, speed, member)`).
 
     **Arguments:**
 
     - `space`: a `DesignSpace` (its `base` model and variable `names`).
     - `designs`: SI design values, shape `(design, var)`. `speeds`: rpm, shape `(speed,)`.
+    - `members`: initial states per design and speed: the static equilibrium (from rest)
+      first, then states drawn from `seed` in the base model's default box of initial
+      states at that speed (the attractor search's box; the same draws for every design).
     - `horizon`, `engine`, `chunk_size`, `store`, `progress`: see `evaluate_points`.
 
-    **Returns:** a `DesignPoints` of shape `(design, speed)`.
+    **Returns:** a `DesignPoints` of shape `(design, speed)`, or `(design, speed, member)`
+    with `members > 1`.
 
     **Raises:** `ValueError` for designs or speeds of the wrong shape, or names the sweep
     engine does not know.
@@ -132,10 +138,17 @@ def evaluate_designs(
             f"designs must have shape (design, {len(space.names)}) and speeds (speed,), got "
             f"{designs.shape} and {speeds.shape}"
         )
+    if not isinstance(members, int | np.integer) or members < 1:
+        raise ValueError(f"members must be an integer >= 1, got {members!r}")
     n_design, n_speed = designs.shape[0], speeds.size
+    rows = np.tile(np.repeat(speeds, members), n_design)[:, None]
     table = np.concatenate(
-        [np.repeat(designs, n_speed, 0), np.tile(speeds, n_design)[:, None]], 1
-    )  # (design * speed, var + 1), design-major
+        [np.repeat(designs, n_speed * members, 0), rows], 1
+    )  # (design * speed * member, var + 1), design-major
+    initial = None
+    if members > 1:
+        starts = _drawn_starts(space.base, speeds, members, seed)  # (speed, member, state)
+        initial = np.tile(starts.reshape(n_speed * members, -1), (n_design, 1))
     points = evaluate_points(
         space.base,
         (*space.names, "speed"),
@@ -146,8 +159,28 @@ def evaluate_designs(
         store=store,
         progress=progress,
         kind="design screening",
+        initial=initial,
     )
-    return jax.tree_util.tree_map(lambda a: a.reshape(n_design, n_speed, *a.shape[1:]), points)
+    shape = (n_design, n_speed) if members == 1 else (n_design, n_speed, members)
+    return jax.tree_util.tree_map(lambda a: a.reshape(*shape, *a.shape[1:]), points)
+
+
+def _drawn_starts(model, speeds, members: int, seed: int) -> np.ndarray:
+    """`(speed, member, state)` SI initial states: NaN (from rest) first, then draws in the
+    model's default box at each speed (`StateBox.draw`)."""
+    import jax.numpy as jnp
+
+    from .._multistability._box import StateBox
+    from .._sweep._continuation import ModelFamily
+
+    family = ModelFamily(model, "speed")
+    out = []
+    for speed in speeds:
+        box = StateBox(*family.default_box(jnp.asarray(speed, jnp.float64)))
+        draws = np.array(box.draw(members, seed))
+        draws[0] = np.nan  # the static equilibrium of each design, as the engine starts
+        out.append(draws)
+    return np.stack(out)
 
 
 def evaluate_points(
@@ -163,6 +196,7 @@ def evaluate_points(
     devices: int | None = None,
     dte_orders: bool = False,
     kind: str = "points",
+    initial: Float[ArrayLike, "point state"] | None = None,
 ) -> DesignPoints:
     """Finite-horizon response of `model` at each row of `table` (the values of the sweep
     parameters `names`, SI, speed in rpm), through the work-queue engine: one compiled
@@ -181,6 +215,8 @@ def evaluate_points(
     - `progress`: as for `sweep`. `devices`: local devices to shard each chunk over
       (default all). `dte_orders`: also the DTE amplitudes at the mesh orders (else NaN;
       see `sweep`). `kind`: a label written into the store's spec.
+    - `initial`: the SI state each row starts from, shape `(point, state)`; a row of NaN
+      (and the default `None`, every row) starts from the static equilibrium.
 
     **Returns:** a `DesignPoints` of shape `(point,)`.
 
@@ -199,6 +235,13 @@ def evaluate_points(
     for k, p in enumerate(parameters):
         _check_values(model, p, table[:, k])
     n_points = table.shape[0]
+    if initial is not None:
+        initial = np.asarray(initial, np.float64)
+        if initial.shape != (n_points, model.n_states):
+            raise ValueError(
+                f"initial states must have shape ({n_points}, {model.n_states}), got "
+                f"{initial.shape}"
+            )
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
     if not 1 <= n_devices <= n_local:
@@ -237,6 +280,8 @@ def evaluate_points(
             "lanes": numerics.lanes,
             "model": model_fingerprint(model),
         }
+        if initial is not None:
+            spec["initial_hash"] = hashlib.sha256(initial.tobytes()).hexdigest()
         store.open(spec)
     try:
         chunks = _compute(
@@ -252,6 +297,7 @@ def evaluate_points(
             progress,
             0,
             1,
+            initial=initial,
         )
     finally:
         if store is not None:
@@ -292,15 +338,23 @@ def band_score(
     weights: Float[ArrayLike, " speed"] | None = None,
     margin: float = 0.01,
     irregular_weight: float = 1.0,
+    robust=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The screening rank of each design: `(score, objective, irregular)`, each of shape
     `(design,)`: `objective` the (weighted) band mean RMS DTE (m), `irregular` the fraction
     of speeds that are not period-1 with the margin met, `score = objective * (1 +
-    irregular_weight * irregular)`; a failed point scores infinity."""
+    irregular_weight * irregular)`; a failed point scores infinity. Points with a member
+    axis `(design, speed, member)` are reduced over it by the attractor choice `robust`
+    (`AbstractAttractorChoice.reduce_members`)."""
     dte = np.asarray(points.dte_rms)
+    regular = points.regular(margin).astype(float)
+    if dte.ndim == 3:
+        if robust is None:
+            raise ValueError("robust: give the attractor choice that reduces the members")
+        dte, regular = robust.reduce_members(dte, regular)
     w = np.ones(dte.shape[1]) if weights is None else np.asarray(weights, np.float64)
     objective = dte @ w / w.sum()
-    irregular = 1 - points.regular(margin) @ w / w.sum()
+    irregular = 1 - regular @ w / w.sum()
     score = objective * (1 + irregular_weight * irregular)
     score = np.where(np.isfinite(score), score, np.inf)
     return score, objective, irregular
@@ -390,6 +444,7 @@ def screen(
     weights: Float[ArrayLike, " speed"] | None = None,
     margin: float = 0.01,
     irregular_weight: float = 1.0,
+    robust=None,
     horizon: Horizon = DEFAULT_HORIZON,
     engine: Queue = Queue(lanes=32),
     chunk_size: int | None = None,
@@ -405,6 +460,11 @@ def screen(
       samples, seed=seed)`.
     - `weights`: of the speeds in the band mean. `margin`, `irregular_weight`: see
       `band_score`.
+    - `robust`: an attractor choice (`jaxgear._design._robust`): with a search, each
+      design and speed is evaluated from its `AttractorSearch.screening_members` initial
+      states (`evaluate_designs`) and ranked by the choice's reduction over them (the
+      loudest member for `WorstAttractor`); default (or `SingleOrbit`, `FromRest`): from
+      rest only.
     - `horizon`, `engine`, `chunk_size`, `store`, `progress`: see `evaluate_designs`.
 
     **Returns:** a `Screening`.
@@ -413,10 +473,13 @@ def screen(
     if designs is None:
         designs = sobol_designs(space, samples, seed=seed)
     designs = np.asarray(designs, np.float64)
+    members = 1 if robust is None else robust.screening_members()
     points = evaluate_designs(
         space,
         designs,
         speeds,
+        members=members,
+        seed=seed,
         horizon=horizon,
         engine=engine,
         chunk_size=chunk_size,
@@ -424,7 +487,7 @@ def screen(
         progress=progress,
     )
     score, objective, irregular = band_score(
-        points, weights=weights, margin=margin, irregular_weight=irregular_weight
+        points, weights=weights, margin=margin, irregular_weight=irregular_weight, robust=robust
     )
     return Screening(
         names=tuple(space.names),

@@ -1389,9 +1389,13 @@ def _compute(
     process_index,
     process_count,
     progress_steps=None,
+    initial=None,
 ):
     """Run (or load) every chunk of `plan`; returns the list of chunk result dicts.
-    `progress_steps`: see `sweep`."""
+    `progress_steps`: see `sweep`. `initial (point, state)`: SI states each point of an
+    independent plan starts from (a row of NaN: the start of `y0` / the static
+    equilibrium), handed to the lanes as their carried state; `None`: every point starts
+    there."""
     lanes = plan.index.shape[2]
     kept_per_chunk = plan.keep.reshape(plan.n_chunks, -1).sum(1)
     total = int(kept_per_chunk.sum())
@@ -1424,7 +1428,13 @@ def _compute(
                     carry, carry_ok = chunk["_carry"], chunk["_carry_ok"]
                 continue
             values = jnp.asarray(grid_values[plan.index[k]])  # (steps, lanes, p)
-            restart = jnp.asarray(plan.restart[k])
+            restart = plan.restart[k]
+            if initial is not None:  # independent points: one step, given lanes carried
+                rows = initial[plan.index[k, 0]]
+                carry_ok = np.all(np.isfinite(rows), -1)
+                carry = np.where(carry_ok[:, None], rows, 0.0)
+                restart = restart & ~carry_ok[None]
+            restart = jnp.asarray(restart)
             args = (base, params, numerics, n_devices, values, restart, jnp.asarray(carry))
             args += (jnp.asarray(carry_ok), jnp.asarray(y0), jnp.asarray(has_y0))
             if segmented:
