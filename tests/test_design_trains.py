@@ -232,5 +232,8 @@ def test_cli_optimizes_the_two_stage_backlashes(tmp_path):
     ):
         assert key in record
     assert set(record["optimum"]) == {"meshes[0].backlash", "meshes[1].backlash"}
+    # the default --robust worst searched the train's attractors at the start and optimum
+    assert record["robust"] == "worst" and len(record["attractors"]) == 1
+    assert record["attractors"][0]["initial"] and record["attractors"][0]["optimum"]
     assert record["objective_optimum"] <= record["objective_initial"]
     assert json.loads(out.read_text())["bounds"]["meshes[1].backlash"] == [5e-6, 30e-6]
