@@ -299,3 +299,51 @@ def test_attractor_diagram_coexistence_window_brackets_the_folds():
     assert first - 0.01 < lower < first and last < upper < last + 0.01
     assert np.all(ds["label"].values[ds["count"].values == 2] == "period-1")
     assert np.all(ds["from_rest"].values.sum(1) == 1)
+
+
+def test_sweep_attractors_command_finds_both_branches_of_the_loop(tmp_path, hysteresis_sweeps):
+    """`jaxgear sweep speed ... --attractors 4` across `zhang2025_v0`'s hysteresis loop
+    (folds 8,769.3 and 8,782.6 rpm): the attractor diagram's dataset and figure. At 8,777.5
+    rpm, inside the loop, the diagram holds an attractor at the section state of each of
+    the up and down brute-force sweeps (carried state, 300 periods a point) to 0.02 um;
+    bad input is refused in one line, exit 2, nothing written."""
+    from typer.testing import CliRunner
+
+    from jaxgear._cli._app import app
+
+    out, png = tmp_path / "a.nc", tmp_path / "a.png"
+    args = ["sweep", "speed", "8765", "8790", "--points", "3", "--preset", "zhang2025_v0"]
+    small = [
+        "--attractors",
+        "4",
+        "--transient-periods",
+        "300",
+        "--kept-periods",
+        "24",
+        "--samples-per-period",
+        "8",
+        "--lyapunov-periods",
+        "0",
+    ]
+    result = CliRunner().invoke(app, [*args, *small, "--out", str(out), "--plot", str(png)])
+    assert result.exit_code == 0, result.output
+    ds = jg.load_sweep(out)
+    assert ds.attrs["kind"] == "attractor_diagram" and ds.attrs["members"] == 4
+    np.testing.assert_allclose(ds["speed"].values, [8765.0, 8777.5, 8790.0])
+    assert np.all(ds["count"].values >= 1) and png.stat().st_size > 0
+    speeds, up, down = hysteresis_sweeps
+    k = int(np.argmin(np.abs(speeds - 8777.5)))
+    found = ds["state_at_section"].values[1][: int(ds["count"].values[1])]  # (attractor, state)
+    for sweep_ds in (up, down):
+        state = sweep_ds["final_state"].values[k]
+        gaps = np.max(np.abs(found[:, :5] - state[None, :5]), 1)
+        assert gaps.min() < 2e-8, gaps
+    for bad, name in (
+        (["--attractors", "0"], "--attractors"),
+        (["--attractors", "4", "--direction", "up"], "--attractors"),
+    ):
+        target = tmp_path / "bad.nc"
+        result = CliRunner().invoke(app, [*args, *bad, "--out", str(target)])
+        assert result.exit_code == 2 and name in result.output, (bad, result.output)
+        assert len(result.output.strip().splitlines()) == 1
+        assert not target.exists()

@@ -6,7 +6,7 @@ writes each finished chunk to `FILE.nc.chunks/` as it goes; rerunning the same c
 after an interruption resumes from there. The store is removed once the dataset is written
 (`--keep-store` keeps it). `--method continuation` writes a hybrid diagram instead
 (`jaxgear.hybrid_diagram`, with its period-1 branches unless `--no-branches`; not
-resumable).
+resumable), and `--attractors K` an attractor diagram (`jaxgear.attractor_diagram`).
 """
 
 from __future__ import annotations
@@ -164,6 +164,17 @@ def sweep(
             show_default=False,
         ),
     ] = None,
+    attractors: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="An attractor diagram instead: K initial states a value (the static "
+            "equilibrium and draws in the default box) and states on the neighbouring "
+            "values' attractors, every attractor found with its basin fraction "
+            "(docs/multistability.md; not resumable).",
+            show_default=False,
+        ),
+    ] = None,
 ) -> None:
     """Sweep a model parameter, or a grid of two: the dataset and its diagram.
 
@@ -171,6 +182,11 @@ def sweep(
     Rerunning an interrupted command resumes it from its chunk store.
     """
     hybrid = method is MethodChoice.continuation
+    if attractors is not None and (grid is not None or direction is not None or hybrid):
+        raise ValueError(
+            "--attractors: a 1-D sweep by attractor search (no --grid, --direction or "
+            "--method continuation)"
+        )
     if hybrid and (grid is not None or direction is not None):
         raise ValueError("--method continuation: a 1-D sweep (no --grid, no --direction)")
     if branches is not None and not hybrid:
@@ -216,6 +232,11 @@ def sweep(
             name2,
             np.linspace(_value("--grid START", a), _value("--grid STOP", b), points2),
         )
+    if attractors is not None:
+        _attractor_diagram(
+            model, parameter, values, attractors, options, lyapunov_periods, cfg, out, plot
+        )
+        return
     if hybrid:
         from .._sweep._hybrid import hybrid_diagram
 
@@ -346,6 +367,50 @@ def plot(
         raise ValueError(f"{dataset}: not a sweep dataset written by jaxgear sweep")
     _write_plot(ds, out, output=output, color=color.value)
     typer.echo(f"wrote {out}")
+
+
+def _attractor_diagram(
+    model, parameter, values, members, options, lyapunov_periods, cfg, out, plot
+) -> None:
+    """`sweep --attractors K`: `jaxgear.attractor_diagram` over `values` (ascending), the
+    dataset written to `out` and its figure to `plot`."""
+    from .._multistability._attractors import Ensemble, Grouping
+    from .._multistability._diagram import attractor_diagram, coexistence_windows
+    from .._multistability._settle import Settling
+
+    if values.size < 2 or not values[-1] > values[0]:
+        raise ValueError("--attractors: START below STOP and --points at least 2")
+    kept = int(options.get("kept_periods", 64))
+    settling = Settling(
+        transient_periods=int(options.get("transient_periods", 400)),
+        kept_periods=kept,
+        samples_per_period=int(options.get("samples_per_period", 16)),
+        lyapunov_periods=lyapunov_periods
+        if lyapunov_periods is not None
+        else int(cfg.get("lyapunov_periods", 50)),
+    )
+    t0 = time.perf_counter()
+    ds = attractor_diagram(
+        model,
+        values,
+        parameter=parameter,
+        ensemble=Ensemble(members=members),
+        settling=settling,
+        grouping=Grouping(max_period=min(16, kept - 1)),
+    )
+    elapsed = time.perf_counter() - t0
+    write_replacing(out, lambda path: ds.to_netcdf(path))
+    windows = ", ".join(f"{a:g}-{b:g}" for a, b in coexistence_windows(ds)) or "none"
+    typer.echo(
+        f"{values.size} values, {members} initial states each, in {elapsed:.1f} s; at most "
+        f"{int(ds['count'].max())} attractors; coexistence: {windows}"
+    )
+    typer.echo(f"wrote {out}")
+    if plot is not None:
+        from .._plot._multistability import plot_attractor_diagram
+
+        plot_attractor_diagram(ds).savefig(plot, dpi=140)
+        typer.echo(f"wrote {plot}")
 
 
 def _write_plot(ds, path: Path, *, output: str | None = None, color: str = "both") -> None:
