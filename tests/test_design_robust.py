@@ -164,3 +164,27 @@ def test_a_screening_integrates_each_member_from_its_own_start(space):
     _, worst, _ = band_score(points, robust=WorstAttractor())
     _, rest, _ = band_score(points, robust=FromRest())
     assert worst[0] == pytest.approx(dte.max()) and rest[0] == pytest.approx(dte[0, 0, 0])
+
+
+def test_the_optimum_is_given_as_the_design_holds_its_bodies():
+    """`zhang2025` derives its gears' inertias from the geometry when its file is read, so
+    `--set helix_angle=...` alone gives `simulate` other inertias than the design held;
+    the overrides the command reports give the design's model: the same leaves."""
+    import jax
+
+    from jaxgear._cli._design import _held_overrides
+
+    base = jg.dynamics_from_config(jg.load_config("zhang2025"))
+    optimum = {"helix_angle": float(np.radians(30.0)), "backlash": 3e-5}
+    space = DesignSpace(base, tuple(optimum), jnp.zeros(2), jnp.asarray([1.0, 1e-4]))
+    designed = space.model(jnp.asarray(list(optimum.values())))
+    overrides = _held_overrides(base, optimum)
+    held = jg.dynamics_from_config(jg.load_config("zhang2025", overrides=overrides))
+    plain = jg.dynamics_from_config(
+        jg.load_config("zhang2025", overrides=[f"{k}={v!r}" for k, v in optimum.items()])
+    )
+    same = lambda a, b: all(  # noqa: E731
+        np.allclose(x, y, rtol=1e-12, atol=0)
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True)
+    )
+    assert same(designed, held) and not same(designed, plain)

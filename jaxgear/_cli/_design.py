@@ -84,6 +84,25 @@ def parse_bounds(names: list[str], items: list[str]) -> tuple[list[float], list[
     return lower, upper
 
 
+def _held_overrides(model, optimum: dict) -> list[str] | None:
+    """The `--set` overrides that give `jaxgear simulate` the optimum's model of a pair:
+    the design values, and each gear's mass and inertia as the design holds them. A source
+    that derives its bodies from the geometry (`zhang2025`) derives them again when the
+    helix angle is set, so the design values alone give another model. `None` for a
+    train (its paths are not `--set` keys of a pair)."""
+    from .._dynamics._helical_pair import HelicalPairDynamics
+
+    if not isinstance(model, HelicalPairDynamics):
+        return None
+    out = [f"{name}={value!r}" for name, value in optimum.items()]
+    for gear in ("pinion", "gear"):
+        for field in ("mass", "inertia"):
+            key, value = f"{gear}.{field}", getattr(getattr(model.pair, gear), field)
+            if key not in optimum and value is not None:
+                out.append(f"{key}={float(value)!r}")
+    return out
+
+
 def _attractor_list(records: list[dict]) -> str:
     """`label value fraction` of each attractor record (`Slots.as_list`), `*` on the one
     reached from rest."""
@@ -355,6 +374,7 @@ def optimize(
     record["measure"] = measure
     record["robust"] = robust
     record["bounds"] = {n: [lo, hi] for n, lo, hi in zip(names, lower, upper, strict=True)}
+    record["simulate_overrides"] = _held_overrides(model, record["optimum"])
     if out is not None:
         out.write_text(json.dumps(record, indent=1))
     if plot is not None:
@@ -374,6 +394,7 @@ def optimize(
             "screened",
             "robust",
             "attractors",
+            "simulate_overrides",
         )
         typer.echo(json.dumps({k: record[k] for k in keys}))
         return
@@ -406,6 +427,11 @@ def optimize(
             "start without a stable orbit at "
             + ", ".join(f"{v:.6g}" for v in irregular)
             + " rpm (finite-horizon average used)"
+        )
+    if record["simulate_overrides"] is not None:
+        typer.echo(
+            "the optimum as the design holds it (its bodies' masses and inertias kept): "
+            + " ".join(f"--set {o}" for o in record["simulate_overrides"])
         )
     bounds_text = ", ".join(f"{k} ({v})" for k, v in record["active_bounds"].items())
     typer.echo(f"active bounds: {bounds_text or 'none'}")

@@ -167,7 +167,6 @@ def sweep(
     attractors: Annotated[
         int | None,
         typer.Option(
-            min=1,
             help="An attractor diagram instead: K initial states a value (the static "
             "equilibrium and draws in the default box) and states on the neighbouring "
             "values' attractors, every attractor found with its basin fraction "
@@ -182,6 +181,8 @@ def sweep(
     Rerunning an interrupted command resumes it from its chunk store.
     """
     hybrid = method is MethodChoice.continuation
+    if attractors is not None and attractors < 1:
+        raise ValueError(f"--attractors {attractors}: must be at least 1")
     if attractors is not None and (grid is not None or direction is not None or hybrid):
         raise ValueError(
             "--attractors: a 1-D sweep by attractor search (no --grid, --direction or "

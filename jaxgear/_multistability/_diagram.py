@@ -54,8 +54,8 @@ def attractor_diagram(
     padded to the largest count: `count`, and per attractor `label`, `period`,
     `basin_fraction` with `basin_low` and `basin_high`, `from_rest`, `contact`,
     `lyapunov_per_period`, `state_at_section (parameter, attractor, state)` (a point of
-    its section) and the RMS and peak of each of the model's signals (`dte_rms`, ...),
-    loudest first.
+    its section: the orbit refined by shooting where it was, else the settled state) and
+    the RMS and peak of each of the model's signals (`dte_rms`, ...), loudest first.
 
     **Raises:** `ValueError` for fewer than 2 values, values not ascending, or as
     `find_attractors`.
@@ -133,7 +133,7 @@ def attractor_diagram(
     section = np.full((n, width, n_states), np.nan)
     for k, f in enumerate(found):
         for j, a in enumerate(f.attractors):
-            section[k, j] = a.section[0]
+            section[k, j] = a.orbit_state if a.orbit_state is not None else a.section[0]
     data["state_at_section"] = ((*dims, "state"), section)
     for name in names:
         key = name.replace("[", "_").replace("]", "")
