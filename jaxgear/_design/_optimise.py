@@ -701,7 +701,7 @@ class _Evaluator:
         search = self.robust.search
         x = self.space.to_values(unit)
         slots = search.run(self.space.model(x), self.speeds, self.measure, seeds)
-        _, states = flatten_slots(slots, self.speeds)
+        states = flatten_slots(slots)
         jacobians, ((values, radius, constraint), band) = self.jacobian(unit, jnp.asarray(states))
         values, radius, band = jax.block_until_ready((values, radius, band))
         n_speed, n_slot = len(slots), search.slots

@@ -196,15 +196,6 @@ class AbstractAttractorChoice(eqx.Module):
         met), each `(design, speed, member)`, member 0 from rest: here member 0's."""
         return figures[..., 0], regular[..., 0]
 
-    def reduce(self, attractors: Attractors, measure: str) -> float:
-        """This choice's figure `measure` over the `attractors` of one speed (their
-        finite-horizon figures: a check by the search alone)."""
-        slots = Slots.of(attractors, max(attractors.count, 1), measure)
-        w = self.weights(
-            slots.figure[None], slots.fraction[None], slots.rest[None], slots.valid[None]
-        )
-        return float(np.sum(np.where(w > 0, w * slots.figure[None], 0.0)))
-
 
 class WorstAttractor(AbstractAttractorChoice):
     """The loudest attractor found at each speed (largest figure)."""
@@ -278,14 +269,10 @@ ROBUST_CHOICES = {
 """The attractor choices by their CLI names (`jaxgear optimize --robust`)."""
 
 
-def flatten_slots(slots: "list[Slots]", speeds) -> tuple[np.ndarray, np.ndarray]:
-    """`(speeds (speed * slot,), states (speed * slot, state))`, speed-major: the points of
-    the compiled evaluation."""
-    n_slot = slots[0].state.shape[0]
-    return (
-        np.repeat(np.asarray(speeds, float), n_slot),
-        np.concatenate([s.state for s in slots]),
-    )
+def flatten_slots(slots: "list[Slots]") -> np.ndarray:
+    """The slots' states `(speed * slot, state)`, speed-major: the points of the compiled
+    evaluation (each speed repeated `slot` times)."""
+    return np.concatenate([s.state for s in slots])
 
 
 def stack(slots: "list[Slots]", field: str) -> np.ndarray:
