@@ -44,6 +44,14 @@ if TYPE_CHECKING:
         optimize as optimize,
         value_and_gradient as value_and_gradient,
     )
+    from ._robust import (
+        AbstractAttractorChoice as AbstractAttractorChoice,
+        AttractorSearch as AttractorSearch,
+        BasinWeighted as BasinWeighted,
+        FromRest as FromRest,
+        SingleOrbit as SingleOrbit,
+        WorstAttractor as WorstAttractor,
+    )
     from ._screening import (
         DesignPoints as DesignPoints,
         Horizon as Horizon,
