@@ -9,6 +9,33 @@ import numpy as np
 import jaxgear as jg
 
 
+def simulated_dte_rms(
+    model,
+    y0=None,
+    *,
+    transient_periods: int,
+    kept_periods: int,
+    samples_per_period: int,
+    with_end: bool = False,
+) -> float:
+    """The RMS DTE of `model` by `simulate` from `y0` (SI; default the static equilibrium):
+    the mesh deflection over the kept window, its RMS by NumPy, the window's end sample
+    left out (whole periods) unless `with_end` (as the sweep engine's statistics keep it).
+    The independent reference of the design tests: a transient solve, no shooting, no
+    search, no sensitivities."""
+    from jaxgear._analysis._response import mesh_deflection_and_force
+
+    r = jg.simulate(
+        model,
+        None if y0 is None else jnp.asarray(y0),
+        transient_periods=transient_periods,
+        kept_periods=kept_periods,
+        samples_per_period=samples_per_period,
+    )
+    dte = np.asarray(mesh_deflection_and_force(r)[0])
+    return float(np.std(dte if with_end else dte[:-1]))
+
+
 def zhang_pair(**overrides) -> jg.GearPair:
     """The zhang2025 preset pair, with `key=value` overrides as on the command line."""
     cfg = jg.load_config("zhang2025_v0", overrides=[f"{k}={v}" for k, v in overrides.items()])

@@ -8,9 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 import pytest
+from helpers import simulated_dte_rms
 
-import jaxgear as jg
-from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._design._objectives import (
     IrregularMotionError,
     at_speed,
@@ -79,16 +78,15 @@ def _simulated_band_objective(space, unit, transient_periods=600):
     16 samples each, its RMS by NumPy. Another road than the objective's: a transient solve
     instead of shooting for the orbit, no sensitivities."""
     model = space.model(space.to_values(jnp.asarray(unit)))
-    rms = []
-    for speed in SMOOTH_SPEEDS:
-        r = jg.simulate(
+    rms = [
+        simulated_dte_rms(
             at_speed(model, speed),
             transient_periods=transient_periods,
             kept_periods=4,
             samples_per_period=16,
         )
-        dte = np.asarray(mesh_deflection_and_force(r)[0])[:-1]
-        rms.append(np.std(dte))
+        for speed in SMOOTH_SPEEDS
+    ]
     return float(np.mean(rms))
 
 

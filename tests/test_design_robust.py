@@ -6,9 +6,9 @@ weights."""
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import simulated_dte_rms
 
 import jaxgear as jg
-from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._design._objectives import at_speed
 from jaxgear._design._optimise import DesignSpace, optimize
 from jaxgear._design._robust import (
@@ -40,14 +40,9 @@ def _simulated_rms(space, damping, y0=None):
     16 samples, the RMS by NumPy. Another road than the design code's (no shooting, no
     search)."""
     model = at_speed(space.model(jnp.asarray([damping])), SPEED)
-    r = jg.simulate(
-        model,
-        None if y0 is None else jnp.asarray(y0),
-        transient_periods=600,
-        kept_periods=4,
-        samples_per_period=16,
+    return simulated_dte_rms(
+        model, y0, transient_periods=600, kept_periods=4, samples_per_period=16
     )
-    return float(np.std(np.asarray(mesh_deflection_and_force(r)[0])[:-1]))
 
 
 @pytest.fixture(scope="module")
@@ -152,14 +147,14 @@ def test_a_screening_integrates_each_member_from_its_own_start(space):
     assert np.all(np.isnan(starts[0])) and np.all(np.isfinite(starts[1:]))
     model = at_speed(space.model(jnp.asarray(design[0])), SPEED)
     for k, y0 in enumerate(starts):
-        r = jg.simulate(
+        rms = simulated_dte_rms(
             model,
-            None if k == 0 else jnp.asarray(y0),
+            None if k == 0 else y0,
             transient_periods=200,
             kept_periods=16,
             samples_per_period=16,
+            with_end=True,  # as the engine's statistics
         )
-        rms = float(np.std(np.asarray(mesh_deflection_and_force(r)[0])))
         assert dte[0, 0, k] == pytest.approx(rms, rel=2e-3), k
     _, worst, _ = band_score(points, robust=WorstAttractor())
     _, rest, _ = band_score(points, robust=FromRest())

@@ -166,18 +166,18 @@ def evaluate_designs(
 
 
 def _drawn_starts(model, speeds, members: int, seed: int) -> np.ndarray:
-    """`(speed, member, state)` SI initial states: NaN (from rest) first, then draws in the
-    model's default box at each speed (`StateBox.draw`)."""
+    """`(speed, member, state)` SI initial states: NaN (from rest) first, then the draws
+    of an attractor search's ensemble in the model's default box at each speed
+    (`Ensemble.draws`)."""
     import jax.numpy as jnp
 
-    from .._multistability._box import StateBox
+    from .._multistability._attractors import Ensemble
     from .._sweep._continuation import ModelFamily
 
-    family = ModelFamily(model, "speed")
+    family, ensemble = ModelFamily(model, "speed"), Ensemble(members, seed)
     out = []
     for speed in speeds:
-        box = StateBox(*family.default_box(jnp.asarray(speed, jnp.float64)))
-        draws = np.array(box.draw(members, seed))
+        draws = ensemble.draws(family, jnp.asarray(speed, jnp.float64)).copy()
         draws[0] = np.nan  # the static equilibrium of each design, as the engine starts
         out.append(draws)
     return np.stack(out)

@@ -43,6 +43,13 @@ class Ensemble:
         if not isinstance(self.members, int | np.integer) or self.members < 1:
             raise ValueError(f"members must be an integer >= 1, got {self.members!r}")
 
+    def draws(self, family, parameter) -> np.ndarray:
+        """The `members` initial states at `parameter` of `family` (reported units, `extra`
+        not included): the box's centre first (`box`, or the family's default box there),
+        then the draws from `seed`."""
+        box = self.box if self.box is not None else StateBox(*family.default_box(parameter))
+        return np.asarray(box.draw(self.members, self.seed))
+
 
 @dataclasses.dataclass(frozen=True)
 class Grouping:
@@ -211,8 +218,7 @@ def find_attractors(
     value or without a default box.
     """
     family, x, value = _operating_point(model, value, parameter, settling, grouping)
-    box = ensemble.box if ensemble.box is not None else StateBox(*family.default_box(x))
-    initial = np.asarray(box.draw(ensemble.members, ensemble.seed))
+    initial = ensemble.draws(family, x)
     if ensemble.extra is not None:
         extra = np.atleast_2d(np.asarray(ensemble.extra, float))
         if extra.shape[1:] != initial.shape[1:] or not np.all(np.isfinite(extra)):

@@ -70,12 +70,7 @@ def attractor_diagram(
     if ensemble.extra is not None:
         raise ValueError("ensemble.extra: the diagram seeds each value itself; leave it unset")
     family, _ = _as_family(model, parameter)
-    box = ensemble.box
-    if box is None:
-        from ._box import StateBox
-
-        box = StateBox(*family.default_box(jnp.asarray(values[0], jnp.float64)))
-    centre = np.asarray(box.center)
+    centre = ensemble.draws(family, jnp.asarray(values[0], jnp.float64))[0]  # the box's centre
 
     def search(k, seeds):
         # a fixed number of seed slots (the last seed repeated, or the first draw when
