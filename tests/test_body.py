@@ -80,9 +80,6 @@ def test_web_as_thick_as_the_face_is_a_solid_annulus(pair):
     blank = jg.gear_blank(_with_mass(pair, "gear", m + teeth_mass), "gear")
     assert float(blank.web_thickness) == pytest.approx(b, rel=1e-12)
     assert float(blank.inertia) == pytest.approx(inertia + teeth_inertia, rel=1e-12)
-    solid = jg.ShaftBody().blank(teeth, m + teeth_mass, r_i)  # the same body, no shaft left
-    assert float(solid.shaft_mass) == pytest.approx(0.0, abs=1e-15)
-    assert float(solid.inertia) == pytest.approx(inertia + teeth_inertia, rel=1e-12)
 
 
 def test_zero_web_is_rim_and_hub(pair):
@@ -115,26 +112,54 @@ def test_webbed_gear_meets_the_mass(pair, mass):
     assert float(blank.rim_inner_radius) > float(blank.hub_radius) > float(blank.bore_radius)
 
 
-@pytest.mark.parametrize("mass", [0.3, 0.92, 2.0])
-def test_shaft_pinion_meets_the_mass(pair, mass):
-    body = jg.ShaftBody()
-    blank = jg.gear_blank(_with_mass(pair, "pinion", mass), "pinion", body=body)
+SEAT = 10.5e-3  # a pinion seat that carries 0.92 kg on a shaft of at most 250 mm
+
+
+@pytest.mark.parametrize(
+    "mass, rules",
+    [(0.92, {}), (0.8, {"shaft_length": 0.15}), (0.9, {"shaft_ratio": 0.9, "shaft_length": 0.25})],
+)
+def test_shaft_pinion_by_hand(pair, mass, rules):
+    """The shaft body against its parts written out by hand: the solid blank from the axis
+    (seat) to the root circle over the face width, journals of the rest of the shaft's
+    length, and a coupling annulus whose width makes the mass."""
+    body = jg.ShaftBody(**rules)
+    teeth = jg.gear_teeth(pair, "pinion")
+    blank = body.blank(teeth, mass, SEAT)
+    b, r_f = float(teeth.face_width), float(teeth.root_radius)
+    r_s = float(body.shaft_ratio) * SEAT
+    length, k = float(body.shaft_length), float(body.coupling_ratio)
+    teeth_mass = RHO * b * float(teeth.teeth_area)
+    teeth_inertia = RHO * b * float(teeth.teeth_polar_moment)
+    solid = _annulus(0.0, r_f, b)
+    journals = _annulus(0.0, r_s, length - b)
+    coupling_mass = mass - teeth_mass - solid[0] - journals[0]
+    width = coupling_mass / (RHO * math.pi * ((k * r_s) ** 2 - r_s**2))
+    coupling = _annulus(r_s, k * r_s, width)
+    assert float(blank.coupling_width) == pytest.approx(width, rel=1e-12)
     assert float(blank.mass) == pytest.approx(mass, rel=1e-12)
-    length = float(body.shaft_length(blank))
-    assert float(blank.shaft_mass) == pytest.approx(RHO * math.pi * 9e-3**2 * length, rel=1e-12)
+    inertia = teeth_inertia + solid[1] + journals[1] + coupling[1]
+    assert float(blank.inertia) == pytest.approx(inertia, rel=1e-12)
+    dims = blank.dimensions()
+    assert dims["shaft length"] == pytest.approx(1e3 * length, rel=1e-12)
+    assert dims["coupling width"] == pytest.approx(1e3 * width, rel=1e-12)
+    # a part a designer could draw: the coupling no wider than it is round
+    assert 0 < width < min(length - b, 2 * k * r_s)
+    assert "coupling" in blank.describe() and "polar inertia" in blank.describe()
 
 
 def test_zhang2025_inertias(pair):
-    """The figures of docs/model.md: the webbed gear and the pinion on its shaft, default
-    rules, against the preset's 0.65-of-a-disc values 1.0035e-4 and 1.5152e-3 kg m^2."""
+    """The figures of docs/model.md: the webbed gear and the pinion cut on its shaft,
+    default rules (a 10.5 mm seat for the pinion), against the 0.65-of-a-disc values
+    1.0035e-4 and 1.5152e-3 kg m^2 of the zhang2025_v0 preset."""
     gear = jg.gear_blank(pair, "gear")
-    pinion = jg.gear_blank(pair, "pinion", body=jg.ShaftBody())
+    pinion = jg.gear_blank(_with_bore(pair, "pinion", SEAT), "pinion", body=jg.ShaftBody())
     # regression pins: jaxgear's own output when docs/model.md was written (the mass and
     # inertia rules themselves are checked against closed forms above)
     assert float(gear.inertia) == pytest.approx(2.5339e-3, rel=1e-4)
     assert float(gear.web_thickness) == pytest.approx(7.16e-3, rel=1e-3)
-    assert float(pinion.inertia) == pytest.approx(7.0815e-5, rel=1e-4)
-    assert float(jg.ShaftBody().shaft_length(pinion)) == pytest.approx(0.362, rel=1e-3)
+    assert float(pinion.inertia) == pytest.approx(1.2523e-4, rel=1e-4)
+    assert float(pinion.coupling_width) == pytest.approx(24.89e-3, rel=1e-3)
     # a webbed gear of a given mass has more inertia than a solid disc of that mass
     disc = 0.5 * 1.45 * float(pair.geometry().gear.pitch_radius) ** 2
     assert float(gear.inertia) > disc > 1.5152e-3
@@ -159,9 +184,11 @@ def test_inertia_derivatives(pair):
     h = 1e-6
     fd = (inertia(1.45, 0.02 + h) - inertia(1.45, 0.02 - h)) / (2 * h)
     assert float(d_bore) == pytest.approx(float(fd), rel=1e-6)
-    shaft = jg.ShaftBody(shaft_ratio=0.8)
-    d_mass = jax.grad(inertia)(jnp.asarray(0.92), jnp.asarray(9e-3), "pinion", shaft)
-    assert float(d_mass) == pytest.approx((0.8 * 9e-3) ** 2 / 2, rel=1e-12)
+    # the pinion's extra mass goes into the coupling: (r_c^2 + r_s^2) / 2
+    shaft = jg.ShaftBody(shaft_ratio=0.9)
+    d_mass = jax.grad(inertia)(jnp.asarray(0.92), jnp.asarray(SEAT), "pinion", shaft)
+    r_s = 0.9 * SEAT
+    assert float(d_mass) == pytest.approx(((2 * r_s) ** 2 + r_s**2) / 2, rel=1e-12)
 
 
 def test_jit_and_vmap_equal_eager(pair):
@@ -216,18 +243,50 @@ def test_inertia_range_bounds_a_grid_of_the_rules(pair, mass):
     assert 1.5152e-3 < float(r.minimum)
 
 
+def _shaft_grid(pair, n=(11, 39, 11)):
+    """Inertias of the shaft pinion (0.92 kg, 10.5 mm seat) over a grid of its three rules,
+    NaN where the rules cannot make the mass: each point by `ShaftBody.blank`, whose
+    refusal marks it infeasible."""
+    teeth = jg.gear_teeth(pair, "pinion")
+    out = []
+    for ratio in np.linspace(0.5, 1.0, n[0]):
+        for length in np.linspace(0.06, 0.25, n[1]):
+            for k in np.linspace(1.5, 2.0, n[2]):
+                try:
+                    blank = jg.ShaftBody(ratio, length, k).blank(teeth, 0.92, SEAT)
+                    out.append(float(blank.inertia))
+                except ValueError:
+                    out.append(np.nan)
+    return np.asarray(out)
+
+
 def test_inertia_range_of_the_shaft_pinion(pair):
-    """Over shaft radii of 0.5 to 1 bore radius; the preset's 1.0035e-4 lies above it."""
-    r = jg.inertia_range(pair, "pinion", body=jg.ShaftBody())
-    # regression pins (jaxgear's own output); the shaft radius is the stated bound
-    assert float(r.minimum) == pytest.approx(4.8831e-5, rel=1e-4)
-    assert float(r.maximum) == pytest.approx(7.0815e-5, rel=1e-4)
-    assert float(r.maximum_blank.shaft_radius) == pytest.approx(9e-3, rel=1e-12)
-    assert float(r.maximum) < 1.0035e-4
+    """The extremes over the rules' bounds against a brute-force grid of feasible bodies;
+    the calibrated inertia of the zhang2025 preset (5.29e-5) lies below every buildable
+    0.92 kg pinion."""
+    seated = _with_bore(pair, "pinion", SEAT)
+    r = jg.inertia_range(seated, "pinion", body=jg.ShaftBody())
+    grid = _shaft_grid(pair)
+    assert np.isfinite(grid).sum() > 50
+    assert np.nanmin(grid) >= float(r.minimum) * (1 - 1e-9)
+    assert np.nanmax(grid) <= float(r.maximum) * (1 + 1e-9)
+    assert np.nanmin(grid) == pytest.approx(float(r.minimum), rel=2e-2)
+    assert np.nanmax(grid) == pytest.approx(float(r.maximum), rel=2e-2)
+    for blank in (r.minimum_blank, r.maximum_blank):
+        assert float(blank.mass) == pytest.approx(0.92, rel=1e-12)
+        assert 0.06 - 1e-12 <= float(blank.shaft_length) <= 0.25 + 1e-12
+    assert 5.29e-5 < 8e-5 < float(r.minimum)
     narrow = jg.inertia_range(
-        pair, "pinion", body=jg.ShaftBody(), ranges={"shaft_ratio": (0.7, 0.9)}
+        seated, "pinion", body=jg.ShaftBody(), ranges={"shaft_length": (0.18, 0.22)}
     )
     assert float(r.minimum) < float(narrow.minimum) < float(narrow.maximum) < float(r.maximum)
+
+
+def test_a_pinion_seat_too_small_for_its_mass_is_refused(pair):
+    """A 0.92 kg pinion on an 18 mm seat: no shaft of at most 250 mm with a coupling no
+    wider than it is round makes the mass (the old shaft body put it in a 1 m shaft)."""
+    with pytest.raises(ValueError, match=r"pinion\.mass = 0\.92 kg: no shaft of 60-250 mm"):
+        jg.inertia_range(_with_bore(pair, "pinion", 9e-3), "pinion", body=jg.ShaftBody())
 
 
 @pytest.mark.parametrize(
@@ -243,7 +302,13 @@ def test_inertia_range_of_the_shaft_pinion(pair):
             "gear",
             1.45,
             jg.ShaftBody,
-            r"gear\.mass = 1\.45 kg is below the 2\.211 kg of the solid blank",
+            r"gear\.mass = 1\.45 kg is below the 4\.184 kg of the blank and a shaft of 200 mm",
+        ),
+        (
+            "pinion",
+            0.92,
+            jg.ShaftBody,
+            r"pinion\.mass = 0\.92 kg needs a coupling 54\.1 mm wide, more than its diameter 36",
         ),
         (
             "gear",
@@ -272,7 +337,8 @@ def test_masses_that_cannot_be_met_are_refused(pair, which, mass, body, message)
         ),
         (lambda: jg.WebbedBody(rim_ratio=0.0), "rim_ratio must be above 0"),
         (lambda: jg.WebbedBody(density=-1.0), "density must be positive"),
-        (lambda: jg.ShaftBody(shaft_ratio=0.0), "shaft_ratio must be positive"),
+        (lambda: jg.ShaftBody(shaft_ratio=0.0), "shaft_ratio must be above 0"),
+        (lambda: jg.ShaftBody(shaft_length=0.03), "shaft_length 30 mm must exceed the face"),
     ],
 )
 def test_bad_rules_are_refused(pair, body, message):
@@ -306,13 +372,18 @@ def test_preset_keeps_its_inertias():
 
 def test_body_keys_give_the_inertia(tmp_path):
     path = tmp_path / "bodies.toml"
-    path.write_text('[pinion]\nbody = "shaft"\n[gear]\nbody = "webbed"\nbody_hub_ratio = 1.6\n')
+    path.write_text(
+        '[pinion]\nbody = "shaft"\nbody_shaft_length = 0.22\nbore_radius = 10.5e-3\n'
+        '[gear]\nbody = "webbed"\nbody_hub_ratio = 1.6\n'
+    )
     cfg = jg.load_config("zhang2025_v0", path)
     assert "inertia" not in cfg["gear"] and "inertia" not in cfg["pinion"]
     pair = jg.gear_pair_from_config(cfg)
     plain = zhang_pair()
     expected = (
-        jg.body_inertia(plain, "pinion", body=jg.ShaftBody()),
+        jg.body_inertia(
+            _with_bore(plain, "pinion", SEAT), "pinion", body=jg.ShaftBody(shaft_length=0.22)
+        ),
         jg.body_inertia(plain, "gear", body=jg.WebbedBody(hub_ratio=1.6)),
     )
     np.testing.assert_allclose(pair.inertias(), expected, rtol=1e-15)
@@ -373,7 +444,8 @@ def test_the_command_line_takes_a_body(tmp_path):
 
     runner = CliRunner()
     args = ["tvms", "--preset", "zhang2025_v0", "--json"]
-    done = runner.invoke(app, [*args, "--set", "gear.body=webbed", "--set", "pinion.body=shaft"])
+    shaft = ["--set", "pinion.body=shaft", "--set", "pinion.bore_radius=10.5e-3"]
+    done = runner.invoke(app, [*args, "--set", "gear.body=webbed", *shaft])
     assert done.exit_code == 0, done.output
     bad = runner.invoke(app, [*args, "--set", "pinion.body=webbed"])
     assert bad.exit_code == 2

@@ -57,7 +57,8 @@ def calibrate(
 
     jax.config.update("jax_enable_x64", True)
     from .._config._dynamics_config import dynamics_from_config
-    from .._config._pair_config import config_from_options
+    from .._config._pair_config import config_from_options, gear_bodies, gear_pair_from_config
+    from .._design._bodies import GearBodies
     from .._design._calibration import assess, calibrate as run_calibration, load_problem
     from .._sweep._store import default_store_path
 
@@ -81,6 +82,8 @@ def calibrate(
         problem = dataclasses.replace(problem, search=search)
     cfg = config_from_options(preset, config, overrides or [])
     model = dynamics_from_config(cfg)
+    models = gear_bodies(cfg)
+    bodies = GearBodies(gear_pair_from_config(cfg), models) if models else None
     store = default_store_path(out)
     start = time.perf_counter()
 
@@ -90,9 +93,9 @@ def calibrate(
         )
 
     if assess_only:
-        result = assess(model, problem, store=store)
+        result = assess(model, problem, store=store, bodies=bodies)
     else:
-        result = run_calibration(model, problem, store=store, progress=progress)
+        result = run_calibration(model, problem, store=store, progress=progress, bodies=bodies)
     result.to_dataset().to_netcdf(out)
     if not keep_store:
         import shutil

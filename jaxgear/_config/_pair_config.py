@@ -251,6 +251,22 @@ def gear_pair_from_config(cfg: Mapping[str, Any]) -> GearPair:
     return pair
 
 
+def gear_bodies(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """`{"pinion" | "gear": AbstractGearBody}`: the body models a pair configuration gives
+    its gears (none for a gear with a stated inertia, and none for a train's configuration).
+
+    **Raises:** `ValueError` as `gear_pair_from_config` for bad body keys."""
+    out = {}
+    for name in TABLES:
+        table = cfg.get(name)
+        if not isinstance(table, Mapping):
+            continue
+        body = _gear_body(name, {k: v for k, v in table.items() if k in GEAR_BODY_KEYS})
+        if body is not None:
+            out[name] = body
+    return out
+
+
 def _gear_body(name: str, keys: Mapping[str, Any]):
     """The body model that the `body` keys of gear table `name` give, or `None`.
 

@@ -51,6 +51,7 @@ from .._sweep._sweeps import (
     parse_parameter,
     set_parameters,
 )
+from ._bodies import GearBodies
 from ._screening import DesignPoints, Horizon, Queue, evaluate_points
 
 
@@ -557,8 +558,9 @@ def _base_values(model, names: Sequence[str]) -> np.ndarray:
 
 def candidate_table(model, problem: CalibrationProblem, candidates: np.ndarray) -> np.ndarray:
     """The evaluation table of `candidates (candidate, unknown)`: one row per candidate
-    and target point, candidate-major, columns `problem.columns()`; a column a point does
-    not set keeps the model's value."""
+    and target point, candidate-major, columns `problem.columns()` (with, for model
+    inputs derived from the unknowns, those inputs in the unknowns' place, `_model_inputs`);
+    a column a point does not set keeps the model's value."""
     held = held_values(problem)
     base = _base_values(model, problem.columns()[len(problem.unknowns) :])
     held = np.where(np.isnan(held), base[None], held)
@@ -583,11 +585,16 @@ def evaluate_candidates(
     *,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
+    bodies: GearBodies | None = None,
 ) -> DesignPoints:
     """Point results of `candidates (candidate, unknown)` at every target point, shape
-    `(candidate, point)`, from one batched evaluation."""
+    `(candidate, point)`, from one batched evaluation. With `bodies`, unknown body rules
+    set the gears' inertias (`jaxgear._design._bodies`); use `feasible` for which
+    candidates' bodies can be built."""
     candidates = np.atleast_2d(np.asarray(candidates, np.float64))
     n_c = candidates.shape[0]
+    names, candidates = _model_inputs(problem, candidates, bodies)
+    held = problem.columns()[len(problem.unknowns) :]
     search = problem.search
     # Pad with copies of the last row to whole chunks of `chunk` rows, so that every stage
     # runs the same compiled chunk program (its shape is the chunk's).
@@ -599,7 +606,7 @@ def evaluate_candidates(
     table = np.concatenate([table, np.repeat(table[-1:], rows - table.shape[0], 0)])
     points = evaluate_points(
         model,
-        problem.columns(),
+        (*names, *held),
         table,
         horizon=search.horizon,
         engine=Queue(lanes=search.lanes),
@@ -611,6 +618,37 @@ def evaluate_candidates(
     )
     points = jax.tree_util.tree_map(lambda a: np.asarray(a)[: n_c * n_p], points)
     return _reshape(points, n_c)
+
+
+def _model_inputs(
+    problem: CalibrationProblem, candidates: np.ndarray, bodies: GearBodies | None
+) -> tuple[tuple[str, ...], np.ndarray]:
+    """The model inputs that `candidates (candidate, unknown)` set, and their values: the
+    unknowns themselves, with body rules replaced by the inertias of the bodies they
+    make."""
+    names = tuple(u.name for u in problem.unknowns)
+    if bodies is None or not bodies.derives(names):
+        return names, candidates
+    inertias, _ = bodies.inertias(names, candidates)
+    keep = [k for k, n in enumerate(names) if bodies.field(n) is None]
+    return (
+        (*(names[k] for k in keep), *inertias),
+        np.concatenate([candidates[:, keep], np.stack(list(inertias.values()), 1)], 1),
+    )
+
+
+def feasible(
+    problem: CalibrationProblem, candidates: np.ndarray, bodies: GearBodies | None
+) -> np.ndarray:
+    """Whether each candidate's bodies can be built (all `True` without body models)."""
+    names = tuple(u.name for u in problem.unknowns)
+    if bodies is None or not bodies.derives(names):
+        return np.ones(candidates.shape[0], bool)
+    return bodies.inertias(names, candidates)[1]
+
+
+def _worst_where_infeasible(scores: Scores, ok: np.ndarray) -> Scores:
+    return dataclasses.replace(scores, score=np.where(ok, scores.score, np.inf))
 
 
 def _reshape(points: DesignPoints, n_candidates: int) -> DesignPoints:
@@ -667,12 +705,16 @@ class Calibration:
       up by `search.sensitivity_step` of its range (clipped to the bounds), from the last
       polish pass; `sensitivity_values` the moved values.
     - `seconds`: wall time; `gradient_note`: what the gradient stage did.
+    - `bodies`: the `GearBodies` the calibration derived inertias from, or `None`.
     """
 
     STAGES = ("base", "sobol", "local", "gradient", "polish")
 
-    def __init__(self, problem, candidates, stage, points, scores, seconds, gradient_note):
+    def __init__(
+        self, problem, candidates, stage, points, scores, seconds, gradient_note, bodies=None
+    ):
         self.problem = problem
+        self.bodies = bodies
         self.names = tuple(u.name for u in problem.unknowns)
         self.candidates = candidates
         self.stage = stage
@@ -774,7 +816,24 @@ class Calibration:
             "targets": self.target_report(),
             "sensitivity": sensitivity,
             "gradient": self.gradient_note,
+            "bodies": self.bodies_of_best(),
         }
+
+    def bodies_of_best(self) -> dict[str, dict[str, float]]:
+        """`{gear: {dimension: mm}}` of the best set's bodies, where body models give
+        the gears' inertias (`GearBlank.dimensions`, with the part's mass in kg and its
+        inertia in kg m^2)."""
+        if self.bodies is None:
+            return {}
+        out = {}
+        for which in self.bodies.bodies:
+            blank = self.bodies.blank(self.names, self.best, which)
+            out[which] = {
+                **blank.dimensions(),
+                "mass_kg": float(blank.mass),
+                "inertia_kg_m2": float(blank.inertia),
+            }
+        return out
 
     def report(self, top: int = 3) -> str:
         """A plain-text report: the best sets, each target of the best met or missed, and
@@ -805,16 +864,21 @@ class Calibration:
                     f"  {row['target']}: relative RMS residual "
                     f"{100 * row['relative_rms_residual']:.2f} % ({_compress(row['found'])})"
                 )
-        if np.all(np.isnan(self.sensitivity)):
-            return "\n".join(lines)
-        lines.append("sensitivity of the score (input moved down / up):")
-        for name, entry in s["sensitivity"].items():
-            lines.append(
-                f"  {name}: {entry['down']['value']:.6g} -> {entry['down']['score']:.4f}, "
-                f"{entry['up']['value']:.6g} -> {entry['up']['score']:.4f}"
-            )
+        if not np.all(np.isnan(self.sensitivity)):
+            lines.append("sensitivity of the score (input moved down / up):")
+            for name, entry in s["sensitivity"].items():
+                lines.append(
+                    f"  {name}: {entry['down']['value']:.6g} -> {entry['down']['score']:.4f}, "
+                    f"{entry['up']['value']:.6g} -> {entry['up']['score']:.4f}"
+                )
         if s["gradient"]:
             lines.append(f"gradient stage: {s['gradient']}")
+        if self.bodies is not None:
+            for which, text in self.bodies.describe(self.names, self.best).items():
+                lines.append(
+                    f"{which} body of the best set ({type(self.bodies.bodies[which]).__name__}):"
+                )
+                lines += [f"  {line}" for line in text.splitlines()]
         return "\n".join(lines)
 
     def to_dataset(self):
@@ -898,6 +962,7 @@ def calibrate(
     *,
     store: str | Path | None = None,
     progress: Callable[[str, int, int], None] | None = None,
+    bodies: GearBodies | None = None,
 ) -> Calibration:
     """Find the unknown inputs of `model` that best meet the targets of `problem`.
 
@@ -908,35 +973,42 @@ def calibrate(
     - `store`: a directory: each stage's finished chunks are written under it as they
       finish, and a rerun of the same calibration resumes from them.
     - `progress`: a callback `(stage, done, total)`.
+    - `bodies`: the `GearBodies` of the pair's gears, where body models give their
+      inertias: unknowns `<gear>.body_<rule>` are then the bodies' design rules, and a
+      candidate whose body cannot be built scores worst.
 
     **Returns:** a `Calibration`.
 
     **Raises:** `ValueError` for an unknown or held name the model does not have, bounds
-    or values the model refuses.
+    or values the model refuses, body rules outside their model's bounds, or an unknown
+    inertia of a gear whose body gives it.
     """
     t0 = time.perf_counter()
     search = problem.search
-    for u in problem.unknowns:  # names and bounds checked on the host, before any tracing
-        p = parse_parameter(model, u.name)
-        _check_values(model, p, np.asarray([u.low, u.high]))
+    _check_unknowns(model, problem, bodies)
     root = None if store is None else Path(store)
     d = len(problem.unknowns)
     parts: list[DesignPoints] = []
     candidates: list[np.ndarray] = []
     stages: list[np.ndarray] = []
+    buildable: list[np.ndarray] = []
 
     def run(name: str, values: np.ndarray, number: int) -> Scores:
         sub = None if root is None else root / f"stage_{number:02d}_{name}"
         callback = None if progress is None else (lambda done, total: progress(name, done, total))
-        pts = evaluate_candidates(model, problem, values, store=sub, progress=callback or False)
+        pts = evaluate_candidates(
+            model, problem, values, store=sub, progress=callback or False, bodies=bodies
+        )
         parts.append(pts)
         candidates.append(values)
+        buildable.append(feasible(problem, values, bodies))
         stages.append(np.full(values.shape[0], Calibration.STAGES.index(name)))
-        return score_points(problem, _concat(parts))
+        scores = score_points(problem, _concat(parts))
+        return _worst_where_infeasible(scores, np.concatenate(buildable))
 
     first = []
     if search.include_base:
-        base = _base_values(model, [u.name for u in problem.unknowns])
+        base = _base_inputs(model, problem, bodies)
         lows = np.asarray([u.low for u in problem.unknowns])
         highs = np.asarray([u.high for u in problem.unknowns])
         first.append(("base", np.clip(base, lows, highs)[None]))
@@ -978,24 +1050,60 @@ def calibrate(
         scores,
         time.perf_counter() - t0,
         note,
+        bodies,
     )
 
 
-def assess(model, problem: CalibrationProblem, *, store=None) -> Calibration:
+def _check_unknowns(model, problem: CalibrationProblem, bodies: GearBodies | None) -> None:
+    """Names and bounds checked on the host, before any tracing: body rules by `bodies`,
+    the others by the model."""
+    if bodies is not None:
+        bodies.check(problem.unknowns)
+        rules = [u.name for u in problem.unknowns if bodies.field(u.name) is not None]
+        if rules and problem.curves and problem.search.gradient_steps > 0:
+            raise ValueError(
+                f"unknowns {', '.join(rules)}: the gradient stage does not reach body rules "
+                "(set search.gradient_steps = 0)"
+            )
+    for u in problem.unknowns:
+        if bodies is not None and bodies.field(u.name) is not None:
+            continue
+        p = parse_parameter(model, u.name)
+        _check_values(model, p, np.asarray([u.low, u.high]))
+
+
+def _base_inputs(model, problem: CalibrationProblem, bodies: GearBodies | None) -> np.ndarray:
+    """The model's (or its bodies') values of the unknowns."""
+    out = []
+    for u in problem.unknowns:
+        found = None if bodies is None else bodies.field(u.name)
+        if found is None:
+            out.append(float(parse_parameter(model, u.name).value(model)))
+        else:
+            out.append(float(getattr(bodies.bodies[found[0]], found[1])))
+    return np.asarray(out)
+
+
+def assess(
+    model, problem: CalibrationProblem, *, store=None, bodies: GearBodies | None = None
+) -> Calibration:
     """Evaluate `model` as it is (its own values of the unknowns, not clipped) at every
     target of `problem`: a `Calibration` with that one candidate (stage `"base"`), whose
-    `report()` and `target_report()` say which targets the model meets."""
+    `report()` and `target_report()` say which targets the model meets. `bodies` as in
+    `calibrate`."""
     t0 = time.perf_counter()
-    values = _base_values(model, [u.name for u in problem.unknowns])[None]
-    points = evaluate_candidates(model, problem, values, store=store)
+    _check_unknowns(model, problem, bodies)
+    values = _base_inputs(model, problem, bodies)[None]
+    points = evaluate_candidates(model, problem, values, store=store, bodies=bodies)
     return Calibration(
         problem,
         values,
         np.zeros(1, np.int64),
         points,
-        score_points(problem, points),
+        _worst_where_infeasible(score_points(problem, points), feasible(problem, values, bodies)),
         time.perf_counter() - t0,
         "",
+        bodies,
     )
 
 

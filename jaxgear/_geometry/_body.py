@@ -9,8 +9,9 @@ the rules leave free so that the mass is met exactly, and returns the `GearBlank
 
 - `WebbedBody`: rim under the teeth, a web of reduced thickness, a hub round the bore
   (the web thickness is solved);
-- `ShaftBody`: a solid blank on, or cut on, a shaft that carries the rest of the mass
-  (the shaft's mass is solved), for a pinion heavier than any blank of its face width.
+- `ShaftBody`: a solid blank on, or cut on, a shaft of a stated length, with a coupling
+  hub that carries the rest of the mass (the coupling's width is solved), for a pinion
+  heavier than any blank of its face width.
 
 Everything is pure JAX and differentiable in the masses, radii and rule values; the checks
 that a mass can be met run on the host for concrete values and are skipped under tracing.
@@ -37,6 +38,7 @@ _ROUNDING = (
     1e-12  # a web or shaft this far below zero, relative, is rounding (a mass met at a bound)
 )
 _N_NODES = 16  # Gauss-Legendre nodes per piece of the teeth integrals (smooth integrands)
+_N_GRID = (513, 129)  # journal radii and coupling ratios searched for a shaft body's extremes
 
 
 def _gauss_legendre(n: int, dtype) -> tuple[Array, Array]:
@@ -143,9 +145,14 @@ class GearBlank(eqx.Module):
     From the outside in: the teeth (`teeth`, a `GearTeeth`); the rim, from the root circle
     down to `rim_inner_radius`, of the full face width; the web, from there down to
     `hub_radius`, `web_thickness` wide; the hub, from there down to `bore_radius`, of the
-    full face width; and a solid shaft of radius `shaft_radius` carrying `shaft_mass` (kg;
-    zero for a gear on its own). A solid blank has `rim_inner_radius = hub_radius =
-    bore_radius`.
+    full face width. A solid blank has `rim_inner_radius = hub_radius = bore_radius`.
+
+    A gear on, or cut on, a shaft (`shaft_length > 0`) also has the shaft: its seat fills
+    the bore over the face width, and the rest of its `shaft_length` (the journals, the
+    bearing seats and the spline end together) is a solid cylinder of `shaft_radius`. A
+    coupling hub (or the hub of a motor rotor) on the shaft, an annulus from `shaft_radius`
+    to `coupling_radius`, `coupling_width` wide, carries any mass beyond the part. Zero
+    lengths and widths leave a part out (a gear on its own: `shaft_length = 0`).
     """
 
     teeth: GearTeeth
@@ -154,18 +161,25 @@ class GearBlank(eqx.Module):
     bore_radius: Array
     web_thickness: Array
     shaft_radius: Array
-    shaft_mass: Array
+    shaft_length: Array
+    coupling_radius: Array
+    coupling_width: Array
     density: Array
 
     def parts(self) -> dict[str, tuple[Array, Array]]:
-        """`{part: (mass kg, polar inertia kg m^2)}` for the teeth, rim, web, hub and shaft."""
+        """`{part: (mass kg, polar inertia kg m^2)}` for the teeth, rim, web, hub, shaft
+        and coupling."""
         rho, b = self.density, self.teeth.face_width
+        zero = jnp.zeros_like(self.bore_radius)
+        seat = _annulus(zero, self.bore_radius, jnp.minimum(self.shaft_length, b), rho)
+        journal = _annulus(zero, self.shaft_radius, jnp.maximum(self.shaft_length - b, 0.0), rho)
         return {
             "teeth": (rho * b * self.teeth.teeth_area, rho * b * self.teeth.teeth_polar_moment),
             "rim": _annulus(self.rim_inner_radius, self.teeth.root_radius, b, rho),
             "web": _annulus(self.hub_radius, self.rim_inner_radius, self.web_thickness, rho),
             "hub": _annulus(self.bore_radius, self.hub_radius, b, rho),
-            "shaft": (self.shaft_mass, 0.5 * self.shaft_mass * self.shaft_radius**2),
+            "shaft": (seat[0] + journal[0], seat[1] + journal[1]),
+            "coupling": _annulus(self.shaft_radius, self.coupling_radius, self.coupling_width, rho),
         }
 
     @property
@@ -178,11 +192,47 @@ class GearBlank(eqx.Module):
         """The body's polar moment of inertia about its axis, kg m^2."""
         return sum(i for _, i in self.parts().values())
 
+    def dimensions(self) -> dict[str, float]:
+        """The dimensions a designer draws the part from, in millimetres (diameters,
+        widths and lengths), for concrete values: the part's outline, then the shaft and
+        the coupling where it has them."""
+        mm = 1e3
+        out = {
+            "tip diameter": 2 * self.teeth.tip_radius,
+            "root diameter": 2 * self.teeth.root_radius,
+            "face width": self.teeth.face_width,
+            "bore (seat) diameter": 2 * self.bore_radius,
+        }
+        if float(self.web_thickness) < float(self.teeth.face_width):
+            out |= {
+                "rim inner diameter": 2 * self.rim_inner_radius,
+                "hub diameter": 2 * self.hub_radius,
+                "web thickness": self.web_thickness,
+            }
+        if float(self.shaft_length) > 0:
+            out |= {"shaft length": self.shaft_length, "shaft diameter": 2 * self.shaft_radius}
+        if float(self.coupling_width) > 0:
+            out |= {
+                "coupling diameter": 2 * self.coupling_radius,
+                "coupling width": self.coupling_width,
+            }
+        return {k: float(v) * mm for k, v in out.items()}
+
+    def describe(self) -> str:
+        """The dimensions and the parts' masses, one line each (for reports)."""
+        lines = [f"{k} {v:.1f} mm" for k, v in self.dimensions().items()]
+        masses = ", ".join(
+            f"{k} {float(m):.3f} kg" for k, (m, _) in self.parts().items() if float(m) > 0
+        )
+        lines.append(f"mass {float(self.mass):.3f} kg ({masses})")
+        lines.append(f"polar inertia {float(self.inertia):.4e} kg m^2")
+        return "\n".join(lines)
+
 
 def _solid_blank(teeth: GearTeeth, bore: Array, density: Array) -> GearBlank:
     """The solid blank from the bore to the root circle, with its teeth and no shaft."""
     zero = jnp.zeros_like(bore * density)
-    return GearBlank(teeth, bore, bore, bore, teeth.face_width, bore, zero, density)
+    return GearBlank(teeth, bore, bore, bore, teeth.face_width, bore, zero, bore, zero, density)
 
 
 def bounds(body: type["AbstractGearBody"], field: str) -> tuple[float, float]:
@@ -277,10 +327,13 @@ class WebbedBody(AbstractGearBody):
         mass, bore = _as_array(mass), _as_array(bore_radius)
         rho, b = self.density, teeth.face_width
         rim_inner, hub = self.radii(teeth, bore)
-        fixed = GearBlank(teeth, rim_inner, hub, bore, jnp.zeros_like(b), bore, 0.0 * mass, rho)
+        none = jnp.zeros_like(mass)
+        fixed = GearBlank(
+            teeth, rim_inner, hub, bore, jnp.zeros_like(b), bore, none, bore, none, rho
+        )
         full_web = rho * jnp.pi * b * (rim_inner**2 - hub**2)
         web = b * (mass - fixed.mass) / full_web
-        out = GearBlank(teeth, rim_inner, hub, bore, web, bore, jnp.zeros_like(mass), rho)
+        out = GearBlank(teeth, rim_inner, hub, bore, web, bore, none, bore, none, rho)
         if _is_concrete(mass, bore, rim_inner, hub, rho, web):
             self._check(out, fixed.mass, mass, name)
         return out
@@ -339,55 +392,151 @@ class WebbedBody(AbstractGearBody):
 
 
 class ShaftBody(AbstractGearBody):
-    """A solid blank on, or cut on, a shaft that carries the rest of the mass.
+    """A gear on, or cut on, a shaft of a buildable length, and a coupling hub that carries
+    the rest of the mass; the coupling's width is solved for the mass.
 
     **Arguments:**
 
-    - `shaft_ratio`: radius of the shaft over the bore radius. Default 1.0 (the shaft fills
-      the bore, as at a gear seat or a pinion cut on its shaft), bounds 0.5 to 1.0 (a shaft
-      steps down from its gear seat to bearing seats and splines).
+    - `shaft_ratio`: radius of the shaft's journals over the bore radius. Default 1.0 (a
+      pinion cut on a shaft of one diameter), bounds 0.5 to 1.0 (a shaft steps down from
+      its gear seat to its bearing seats and spline).
+    - `shaft_length`: the shaft's whole length, m, the gear seat included. Default 0.2,
+      bounds 0.06 to 0.25: the bearing spans of single-stage reducers of this size, about
+      60 to 250 mm.
+    - `coupling_ratio`: outside radius of the coupling hub over the shaft radius. Default
+      2.0, bounds 1.5 to 2.0, the proportion of a hub (`WebbedBody.hub_ratio`).
     - `density`: kg/m^3, default steel (`STEEL_DENSITY`).
 
     The blank runs from the bore to the root circle over the face width, with its teeth;
-    the shaft is a solid cylinder of the given radius and whatever length makes the mass
-    (`GearBlank.shaft_mass`, `shaft_length`). For a rotor whose stated mass is more than
-    any blank of its face width can weigh, as the paper's 0.92 kg pinion of 32 mm face
-    width and 18 mm pitch radius.
+    the shaft's seat fills the bore, and its journals (radius `shaft_ratio x bore_radius`)
+    make up the rest of `shaft_length`. Whatever mass the blank and the shaft leave is a
+    coupling hub on a journal (the spline coupling to the motor, or a rotor's hub), so a
+    stated rotor mass is met by parts of stated size instead of by a shaft of whatever
+    length makes it. `blank` refuses a mass that needs a coupling wider than its diameter
+    (a hub about as long as it is wide) or than the journals are long, or a mass less than
+    the blank and the shaft weigh.
     """
 
     shaft_ratio: Array = eqx.field(
         converter=_as_array, default=1.0, metadata={"bounds": (0.5, 1.0)}
     )
+    shaft_length: Array = eqx.field(
+        converter=_as_array, default=0.2, metadata={"bounds": (0.06, 0.25)}
+    )
+    coupling_ratio: Array = eqx.field(
+        converter=_as_array, default=2.0, metadata={"bounds": (1.5, 2.0)}
+    )
     density: Array = eqx.field(converter=_as_array, default=STEEL_DENSITY)
+
+    def _fixed(self, teeth: GearTeeth, bore: Array) -> GearBlank:
+        """The blank and shaft of these rules, without a coupling."""
+        r_s = self.shaft_ratio * bore
+        none = jnp.zeros_like(bore)
+        return GearBlank(
+            teeth,
+            bore,
+            bore,
+            bore,
+            teeth.face_width,
+            r_s,
+            self.shaft_length,
+            2 * r_s,
+            none,
+            self.density,
+        )
 
     def blank(self, teeth, mass, bore_radius, *, name="gear"):
         mass, bore = _as_array(mass), _as_array(bore_radius)
-        rho = self.density
-        solid = _solid_blank(teeth, bore, rho)
-        shaft = mass - solid.mass
-        shaft_radius = self.shaft_ratio * bore
-        out = GearBlank(teeth, bore, bore, bore, teeth.face_width, shaft_radius, shaft, rho)
-        if _is_concrete(mass, bore, rho, self.shaft_ratio, shaft):
-            self._check_density()
-            if not np.all(np.asarray(self.shaft_ratio) > 0):
-                raise ValueError(f"shaft_ratio must be positive, got {_text(self.shaft_ratio)}")
-            if np.any(np.asarray(shaft) < -_ROUNDING * np.asarray(mass)):
-                raise ValueError(
-                    f"{name}.mass = {_text(mass)} kg is below the {_text(solid.mass)} kg of "
-                    f"the solid blank alone with bore_radius {_text(np.asarray(bore) * 1e3)} "
-                    "mm: no shaft is left (WebbedBody lightens the blank with a web)"
-                )
+        fixed = self._fixed(teeth, bore)
+        r_s, rho = fixed.shaft_radius, self.density
+        r_c = self.coupling_ratio * r_s
+        width = (mass - fixed.mass) / (rho * jnp.pi * (r_c**2 - r_s**2))
+        out = GearBlank(
+            teeth, bore, bore, bore, teeth.face_width, r_s, self.shaft_length, r_c, width, rho
+        )
+        if _is_concrete(mass, bore, rho, self.shaft_ratio, self.shaft_length, width):
+            self._check(out, fixed.mass, mass, name)
         return out
 
-    def shaft_length(self, blank: GearBlank) -> Array:
-        """Length (m) of the shaft of `blank`: its mass over `density pi r_s^2`."""
-        return blank.shaft_mass / (self.density * jnp.pi * blank.shaft_radius**2)
+    def _check(self, out: GearBlank, fixed: Array, mass: Array, name: str) -> None:
+        self._check_density()
+        for field, low in (("shaft_ratio", 0.0), ("coupling_ratio", 1.0)):
+            value = np.asarray(getattr(self, field))
+            if not np.all(value > low):
+                raise ValueError(f"{field} must be above {low:g}, got {_text(value)}")
+        mm = 1e3
+        b = np.asarray(out.teeth.face_width)
+        length = np.asarray(self.shaft_length)
+        if not np.all(length > b):
+            raise ValueError(
+                f"{name}: shaft_length {_text(length * mm)} mm must exceed the face width "
+                f"{_text(b * mm)} mm (the gear seat is part of the shaft)"
+            )
+        width, journals = np.asarray(out.coupling_width), length - b
+        if np.any(width < -_ROUNDING * journals):
+            raise ValueError(
+                f"{name}.mass = {_text(mass)} kg is below the {_text(fixed)} kg of the blank "
+                f"and a shaft of {_text(length * mm)} mm (bore_radius "
+                f"{_text(np.asarray(out.bore_radius) * mm)} mm): shorten the shaft "
+                "(WebbedBody lightens a blank with a web)"
+            )
+        widest = np.minimum(journals, 2 * np.asarray(out.coupling_radius))
+        if np.any(width > widest * (1 + _ROUNDING)):
+            raise ValueError(
+                f"{name}.mass = {_text(mass)} kg needs a coupling {_text(width * mm)} mm wide, "
+                f"more than its diameter {_text(2 * np.asarray(out.coupling_radius) * mm)} mm "
+                f"or the journals' {_text(journals * mm)} mm (shaft_length "
+                f"{_text(length * mm)} mm less the face width): lengthen the shaft or raise "
+                "shaft_ratio or coupling_ratio"
+            )
 
     def extremes(self, teeth, mass, bore_radius, *, ranges, name="gear"):
-        # The shaft's inertia m_s r_s^2 / 2 grows with its radius at a fixed mass.
-        low, high = ranges["shaft_ratio"]
-        self.blank(teeth, mass, bore_radius, name=name)
-        return ShaftBody(low, self.density), ShaftBody(high, self.density)
+        # With the coupling's mass m_c = M - F - m_s (F the blank and its seat, m_s the
+        # journals, `line` = rho pi r_s^2 a metre over their length l = L - b), the inertia
+        # beyond the blank is r_s^2 [(1 + k^2)(M - F) - k^2 m_s] / 2 for a coupling ratio
+        # k: at a journal radius and k it falls as the journals lengthen. So the smallest
+        # inertia at (r_s, k) has the longest journals the mass allows, the largest the
+        # shortest journals that still carry a coupling no wider than they are long and
+        # than its diameter; (r_s, k) are searched on a grid (docs/model.md).
+        mass, bore = _as_array(mass), _as_array(bore_radius)
+        (s_lo, s_hi), (l_lo, l_hi), (k_lo, k_hi) = (
+            ranges[f] for f in ("shaft_ratio", "shaft_length", "coupling_ratio")
+        )
+        rho, b = self.density, teeth.face_width
+        ratio, k = jnp.meshgrid(
+            jnp.linspace(s_lo, s_hi, _N_GRID[0]), jnp.linspace(k_lo, k_hi, _N_GRID[1])
+        )
+        r_s = ratio * bore
+        solid = _solid_blank(teeth, bore, rho).mass + rho * jnp.pi * bore**2 * b
+        free = mass - solid  # the journals' and the coupling's mass
+        line = rho * jnp.pi * r_s**2
+        per_width = line * (k**2 - 1)  # coupling mass a metre of its width
+
+        def extra(journals):
+            return r_s**2 * ((1 + k**2) * free - k**2 * line * journals) / 2
+
+        def fits(journals):  # a coupling no wider than the journals and than its diameter
+            widest = jnp.minimum(journals, 2 * k * r_s)
+            return free - line * journals <= per_width * widest * (1 + _ROUNDING)
+
+        longest = jnp.minimum(l_hi - b, free / line)
+        shortest = jnp.maximum(
+            l_lo - b,
+            jnp.maximum(free / (line * k**2), free / line - 2 * k * r_s * (k**2 - 1)),
+        )
+        low = jnp.where(fits(longest) & (longest >= l_lo - b), extra(longest), jnp.inf)
+        high = jnp.where((shortest <= longest) & fits(shortest), extra(shortest), -jnp.inf)
+        if not (np.isfinite(np.min(np.asarray(low))) and np.isfinite(np.max(np.asarray(high)))):
+            raise ValueError(
+                f"{name}.mass = {_text(mass)} kg: no shaft of {_text(np.asarray(l_lo) * 1e3)}-"
+                f"{_text(np.asarray(l_hi) * 1e3)} mm with journals of {_text(s_lo)}-"
+                f"{_text(s_hi)} bore radii and a coupling of {_text(k_lo)}-{_text(k_hi)} "
+                "journal radii makes this mass"
+            )
+        i, j = jnp.argmin(low), jnp.argmax(high)
+        lightest = ShaftBody(ratio.ravel()[i], longest.ravel()[i] + b, k.ravel()[i], rho)
+        heaviest = ShaftBody(ratio.ravel()[j], shortest.ravel()[j] + b, k.ravel()[j], rho)
+        return lightest, heaviest
 
 
 BODIES: dict[str, type[AbstractGearBody]] = {"webbed": WebbedBody, "shaft": ShaftBody}
