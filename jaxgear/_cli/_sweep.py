@@ -61,13 +61,50 @@ def _value(name: str, text: str) -> float:
     return out
 
 
+def _scenario(cfg, parameter, start, stop, points, direction):
+    """The sweep the command line gives, else the one of the configuration's `[sweep]`
+    table (a scenario file): `(parameter, start, stop, points, direction)`.
+
+    **Raises:** `ValueError` when neither gives a parameter and its range."""
+    table = cfg.get("sweep", {})
+    given = [a is not None for a in (parameter, start, stop)]
+    if any(given) and not all(given):
+        raise ValueError("PARAMETER START STOP: give all three, or none to use the scenario's")
+    if not any(given):
+        if not table:
+            raise ValueError(
+                "give PARAMETER START STOP, or a --config scenario with a [sweep] table"
+            )
+        parameter, start, stop = table["parameter"], repr(table["start"]), repr(table["stop"])
+        if direction is None and "direction" in table:
+            direction = DirectionChoice(table["direction"])
+    if points is None:
+        points = int(table.get("points", 100)) if not any(given) else 100
+    return parameter, start, stop, points, direction
+
+
 def sweep(
-    parameter: Annotated[str, typer.Argument(help="Swept model parameter (speed, backlash, ...).")],
+    parameter: Annotated[
+        str | None,
+        typer.Argument(
+            help="Swept model parameter (speed, backlash, ...); default the [sweep] table of "
+            "--config (a scenario).",
+            show_default=False,
+        ),
+    ] = None,
     start: Annotated[
-        str, typer.Argument(help="First value (SI; speed in rpm; angles may end in deg).")
-    ],
-    stop: Annotated[str, typer.Argument(help="Last value.")],
-    points: Annotated[int, typer.Option("--points", "-n", min=1, help="Number of values.")] = 100,
+        str | None,
+        typer.Argument(
+            help="First value (SI; speed in rpm; angles may end in deg).", show_default=False
+        ),
+    ] = None,
+    stop: Annotated[str | None, typer.Argument(help="Last value.", show_default=False)] = None,
+    points: Annotated[
+        int | None,
+        typer.Option(
+            "--points", "-n", min=1, help="Number of values (default the scenario's, or 100)."
+        ),
+    ] = None,
     preset: PresetOption = None,
     config: ConfigOption = None,
     overrides: SetOption = None,
@@ -225,6 +262,9 @@ def sweep(
     ):
         if value is not None:
             options[key] = value
+    parameter, start, stop, points, direction = _scenario(
+        cfg, parameter, start, stop, points, direction
+    )
     values = np.linspace(_value("START", start), _value("STOP", stop), points)
     grid_arg = None
     if grid is not None:

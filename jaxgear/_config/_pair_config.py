@@ -140,12 +140,54 @@ def _set(cfg: dict, section: str | None, key: str, value: Any, source: str) -> N
     target[name] = value
 
 
+SWEEP_KEYS: dict[str, type] = {
+    "parameter": str,
+    "start": float,
+    "stop": float,
+    "points": int,
+    "direction": str,
+}
+"""Keys of a scenario's `[sweep]` table: what `jaxgear sweep --config FILE` sweeps when it is
+given no parameter and range of its own (`direction`: up, down or both)."""
+
+
+def _sweep_table(table: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """A `[sweep]` table, checked: its keys, their types, a whole number of points."""
+    out = {}
+    for key, value in table.items():
+        kind = SWEEP_KEYS.get(key)
+        if kind is None:
+            raise ValueError(
+                f"unknown key 'sweep.{key}' in {source}; known keys of [sweep]: "
+                f"{', '.join(SWEEP_KEYS)}"
+            )
+        if kind is str:
+            if not isinstance(value, str):
+                raise ValueError(f"sweep.{key} ({source}): expected a string, got {value!r}")
+        elif kind is int:
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"sweep.{key} ({source}): expected a whole number >= 1")
+        else:
+            value = _parse_float(f"sweep.{key} ({source})", value)
+        out[key] = value
+    missing = [k for k in ("parameter", "start", "stop") if k not in out]
+    if missing:
+        raise ValueError(f"[sweep] in {source}: missing key(s) {', '.join(missing)}")
+    if out.get("direction", "up") not in ("up", "down", "both"):
+        raise ValueError(f"sweep.direction ({source}): expected up, down or both")
+    return out
+
+
 def _merge(cfg: dict, table: Mapping[str, Any], source: str) -> None:
     for key, value in table.items():
+        if key == "sweep" and isinstance(value, Mapping):
+            cfg["sweep"] = _sweep_table(value, source)
+            continue
         if isinstance(value, Mapping):
             if key not in TABLES:
                 raise ValueError(
-                    f"unknown table [{key}] in {source}; known tables: {', '.join(TABLES)}"
+                    f"unknown table [{key}] in {source}; known tables: "
+                    f"{', '.join((*TABLES, 'sweep'))}"
                 )
             if "inertia" in value and any(k in GEAR_BODY_KEYS for k in value):
                 raise ValueError(
@@ -182,7 +224,9 @@ def load_config(
     **Arguments:**
 
     - `preset`: name of a shipped preset (`preset_names()`), or `None`.
-    - `path`: a TOML file, read after the preset (so it may override it).
+    - `path`: a TOML file, read after the preset (so it may override it). A file may name
+      the preset it is based on (`preset = "zhang2025"`, a scenario) and carry a `[sweep]`
+      table (`SWEEP_KEYS`), kept as `cfg["sweep"]`.
     - `overrides`: strings `key=value` or `pinion.key=value`, applied last.
 
     **Returns:** a dict of top-level keys plus `pinion` and `gear` dicts, angles in rad.
@@ -190,19 +234,31 @@ def load_config(
     **Raises:** `ValueError` naming an unknown key or a bad value.
     """
     cfg: dict[str, Any] = {}
+    file_table = None
+    if path is not None:
+        try:
+            with open(path, "rb") as f:
+                file_table = tomllib.load(f)
+        except tomllib.TOMLDecodeError as error:
+            raise ValueError(f"{path}: not valid TOML ({error})") from None
+        base = file_table.pop("preset", None)
+        if base is not None:
+            if not isinstance(base, str):
+                raise ValueError(f"preset ({path}): expected a preset's name, got {base!r}")
+            if preset is not None and preset != base:
+                raise ValueError(
+                    f"{path} is based on preset '{base}': drop --preset {preset} (or give the "
+                    "file without its preset key)"
+                )
+            preset = base
     if preset is not None:
         with preset_path(preset).open("rb") as f:
             table = tomllib.load(f)
         if "meshes" in table:
             raise ValueError(f"preset '{preset}' is a gear train: load it with load_train_config")
         _merge(cfg, table, f"preset '{preset}'")
-    if path is not None:
-        try:
-            with open(path, "rb") as f:
-                table = tomllib.load(f)
-        except tomllib.TOMLDecodeError as error:
-            raise ValueError(f"{path}: not valid TOML ({error})") from None
-        _merge(cfg, table, str(path))
+    if file_table is not None:
+        _merge(cfg, file_table, str(path))
     for item in overrides:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
