@@ -1,0 +1,92 @@
+"""Scenario files (`examples/zhang2025/*.toml`): a configuration based on a named preset,
+with a `[sweep]` table that `jaxgear sweep --config FILE` runs without other arguments. The
+figures' scenarios share every input but their held values."""
+
+from pathlib import Path
+
+import pytest
+
+import jaxgear as jg
+from jaxgear._cli._sweep import DirectionChoice, _scenario
+
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "examples" / "zhang2025").glob("*.toml"))
+HELD = {"speed", "backlash", "error_amplitude", "mesh_damping_ratio", "sweep"}
+"""What a figure's scenario may set: the paper's held values (and its swept one)."""
+
+
+def test_a_scenario_is_its_preset_with_its_own_values(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'preset = "zhang2025_v0"\nbacklash = 2e-5\n'
+        '[sweep]\nparameter = "speed"\nstart = 3000\nstop = "5000"\npoints = 3\n'
+    )
+    cfg = jg.load_config(path=path)
+    assert cfg["sweep"] == {"parameter": "speed", "start": 3000.0, "stop": 5000.0, "points": 3}
+    base = jg.load_config("zhang2025_v0", overrides=["backlash=2e-5"])
+    assert {k: v for k, v in cfg.items() if k != "sweep"} == base
+    # the command line's sweep wins over the scenario's, its --points too
+    assert _scenario(cfg, None, None, None, None, None) == ("speed", "3000.0", "5000.0", 3, None)
+    assert _scenario(cfg, "backlash", "0", "1e-5", None, None) == (
+        "backlash",
+        "0",
+        "1e-5",
+        100,
+        None,
+    )
+    assert _scenario(cfg, None, None, None, 7, None)[3] == 7
+    down = dict(cfg, sweep={**cfg["sweep"], "direction": "down"})
+    assert _scenario(down, None, None, None, None, None)[4] is DirectionChoice.down
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('[sweep]\nparameter = "speed"\nstart = 1\n', r"\[sweep\] in .*: missing key\(s\) stop"),
+        (
+            '[sweep]\nparameter = "speed"\nstart = 1\nstop = 2\nlanes = 3\n',
+            r"unknown key 'sweep\.lanes'",
+        ),
+        (
+            '[sweep]\nparameter = "speed"\nstart = 1\nstop = 2\npoints = 0\n',
+            r"sweep\.points .*: expected a whole number >= 1",
+        ),
+        (
+            '[sweep]\nparameter = "speed"\nstart = 1\nstop = 2\ndirection = "left"\n',
+            r"sweep\.direction .*: expected up, down or both",
+        ),
+        ("preset = 3\n", r"preset .*: expected a preset's name"),
+        ('preset = "nope"\n', r"unknown preset 'nope'"),
+        ("[bearing]\nk = 1\n", r"unknown table \[bearing\] .*known tables: pinion, gear, sweep"),
+    ],
+)
+def test_bad_scenarios_are_refused(tmp_path, text, message):
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        jg.load_config("zhang2025_v0" if "preset" not in text else None, path)
+
+
+def test_the_sweep_command_needs_a_range_or_a_scenario(tmp_path):
+    from typer.testing import CliRunner
+
+    from jaxgear._cli._app import app
+
+    out = tmp_path / "s.nc"
+    runner = CliRunner()
+    for args, message in (
+        ([], "give PARAMETER START STOP, or a --config scenario with a [sweep] table"),
+        (["speed", "3000"], "PARAMETER START STOP: give all three"),
+    ):
+        done = runner.invoke(app, ["sweep", *args, "--preset", "zhang2025_v0", "--out", str(out)])
+        assert done.exit_code == 2
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0]
+    path = tmp_path / "s.toml"
+    path.write_text('preset = "zhang2025_v0"\n')
+    done = runner.invoke(
+        app, ["sweep", "--preset", "zhang2025", "--config", str(path), "--out", str(out)]
+    )
+    assert done.exit_code == 2 and "is based on preset 'zhang2025_v0'" in done.stderr
+    assert not out.exists()
