@@ -53,6 +53,7 @@ if TYPE_CHECKING:
     )
     from ._config import (
         dynamics_from_config as dynamics_from_config,
+        gear_bodies as gear_bodies,
         gear_pair_from_config as gear_pair_from_config,
         load_config as load_config,
         load_train_config as load_train_config,
@@ -69,6 +70,7 @@ if TYPE_CHECKING:
         BandResponse as BandResponse,
         BasinWeighted as BasinWeighted,
         Calibration as Calibration,
+        GearBodies as GearBodies,
         CalibrationProblem as CalibrationProblem,
         CalibrationSearch as CalibrationSearch,
         DesignPoints as DesignPoints,

@@ -13,6 +13,7 @@ if TYPE_CHECKING:
         simulate_options as simulate_options,
     )
     from ._pair_config import (
+        gear_bodies as gear_bodies,
         gear_pair_from_config as gear_pair_from_config,
         load_config as load_config,
         preset_names as preset_names,

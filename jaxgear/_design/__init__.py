@@ -8,6 +8,7 @@ from .._lazy import lazy_exports
 
 
 if TYPE_CHECKING:
+    from ._bodies import GearBodies as GearBodies
     from ._calibration import (
         CALIBRATION_HORIZON as CALIBRATION_HORIZON,
         Calibration as Calibration,
