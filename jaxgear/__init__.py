@@ -14,6 +14,7 @@ from ._lazy import lazy_exports
 
 if TYPE_CHECKING:
     from ._analysis import (
+        ContactFractions as ContactFractions,
         Indicators as Indicators,
         Motion as Motion,
         ResponseSummary as ResponseSummary,
@@ -23,6 +24,7 @@ if TYPE_CHECKING:
         angle_resample as angle_resample,
         bearing_forces as bearing_forces,
         classify_motion as classify_motion,
+        contact_fractions as contact_fractions,
         crest_factor as crest_factor,
         difference_signal as difference_signal,
         fm0 as fm0,
@@ -70,7 +72,6 @@ if TYPE_CHECKING:
         BandResponse as BandResponse,
         BasinWeighted as BasinWeighted,
         Calibration as Calibration,
-        GearBodies as GearBodies,
         CalibrationProblem as CalibrationProblem,
         CalibrationSearch as CalibrationSearch,
         DesignPoints as DesignPoints,
@@ -78,6 +79,7 @@ if TYPE_CHECKING:
         DesignSpace as DesignSpace,
         Evaluation as Evaluation,
         FromRest as FromRest,
+        GearBodies as GearBodies,
         History as History,
         Horizon as Horizon,
         IrregularMotionError as IrregularMotionError,

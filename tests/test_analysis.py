@@ -68,7 +68,18 @@ def test_period_one_at_3000_rpm(response_3000):
         "mesh_force_rms",
         "mesh_force_peak_to_peak",
         "mesh_force_max_abs",
+        "drive_flank_fraction",
+        "apart_fraction",
+        "back_flank_fraction",
     }
+    # the shares of time on each flank, counted by hand from the mesh deflection
+    b = float(response_3000.model.backlash)
+    delta = np.asarray(mesh_deflection_and_force(response_3000)[0])
+    assert record["back_flank_fraction"] == np.mean(delta < -b)
+    assert record["apart_fraction"] == pytest.approx(np.mean(np.abs(delta) <= b), abs=1e-15)
+    assert record["drive_flank_fraction"] + record["apart_fraction"] + record[
+        "back_flank_fraction"
+    ] == pytest.approx(1.0, abs=1e-15)
     # the vibration figures are of the fluctuation; the largest absolute value carries the
     # backlash and static offsets
     delta, force = (np.asarray(x) for x in mesh_deflection_and_force(response_3000))

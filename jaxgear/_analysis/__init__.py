@@ -33,6 +33,7 @@ if TYPE_CHECKING:
         tracked_orders as tracked_orders,
     )
     from ._response import (
+        ContactFractions as ContactFractions,
         Motion as Motion,
         ResponseSummary as ResponseSummary,
         SignalStats as SignalStats,
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
         amplitude_spectrum as amplitude_spectrum,
         bearing_forces as bearing_forces,
         classify_motion as classify_motion,
+        contact_fractions as contact_fractions,
         housing_acceleration as housing_acceleration,
         largest_lyapunov_exponent as largest_lyapunov_exponent,
         lyapunov_exponent as lyapunov_exponent,

@@ -11,6 +11,7 @@ import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float, PyTree
 
 from .._custom_types import Scalar
@@ -359,13 +360,39 @@ def classify_motion(
     return Motion(kind, None, lyapunov)
 
 
+class ContactFractions(NamedTuple):
+    """Shares of the kept samples in which the teeth are in contact on the drive flank
+    (`delta > b`), apart inside the backlash (`|delta| <= b`), and on the back flank
+    (`delta < -b`), `b` the half backlash: the three states of the dead zone. Back-flank
+    impacts are what lets the backlash change the motion."""
+
+    drive: float
+    apart: float
+    back: float
+
+
+def contact_fractions(
+    response: Response, delta: Float[Array, " time"] | None = None
+) -> ContactFractions:
+    """The `ContactFractions` of an unbatched `Response` of a pair (`delta`, its mesh
+    deflection, when already computed)."""
+    if delta is None:
+        delta = mesh_deflection_and_force(response)[0]
+    delta = np.asarray(delta)
+    b = float(response.model.backlash)
+    back, drive = float(np.mean(delta < -b)), float(np.mean(delta > b))
+    return ContactFractions(drive, 1.0 - drive - back, back)
+
+
 class ResponseSummary(NamedTuple):
     """What `jaxgear simulate` reports: the motion, the largest Lyapunov exponent (1/s),
-    and the statistics of the dynamic transmission error (m) and mesh force (N)."""
+    the statistics of the dynamic transmission error (m) and mesh force (N), and the
+    shares of time on each flank (`ContactFractions`)."""
 
     motion: Motion
     dte: SignalStats
     mesh_force: SignalStats
+    contact: ContactFractions
 
     def as_dict(self) -> dict:
         return {
@@ -378,6 +405,9 @@ class ResponseSummary(NamedTuple):
             "mesh_force_rms": float(self.mesh_force.rms),
             "mesh_force_peak_to_peak": float(self.mesh_force.peak_to_peak),
             "mesh_force_max_abs": float(self.mesh_force.max_abs),
+            "drive_flank_fraction": self.contact.drive,
+            "apart_fraction": self.contact.apart,
+            "back_flank_fraction": self.contact.back,
         }
 
 
@@ -387,4 +417,6 @@ def summarise(response: Response, *, lyapunov: bool = True) -> ResponseSummary:
     exponent = largest_lyapunov_exponent(response)[0] if lyapunov else None
     motion = classify_motion(response, exponent)
     delta, force = mesh_deflection_and_force(response)
-    return ResponseSummary(motion, signal_stats(delta), signal_stats(force))
+    return ResponseSummary(
+        motion, signal_stats(delta), signal_stats(force), contact_fractions(response, delta)
+    )

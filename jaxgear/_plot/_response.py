@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 from .._analysis._response import (
     Motion,
     amplitude_spectrum,
+    mesh_deflection_and_force,
     phase_portrait,
     poincare_section,
     time_history,
@@ -40,8 +41,18 @@ def response_figure(
     fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
     n = min(len(t), history_periods * response.samples_per_period + 1)
     ax = axes[0, 0]
-    ax.plot((t[-n:] - t[-n]) * 1e3, y[-n:] * 1e6, lw=0.8)
+    window = (t[-n:] - t[-n]) * 1e3
+    ax.plot(window, y[-n:] * 1e6, lw=0.8)
     ax.set(xlabel="time in window (ms)", ylabel=f"{state} (um)", title="time history")
+    # the mesh deflection against the backlash: below -b the teeth strike the back flank
+    delta = np.asarray(mesh_deflection_and_force(response)[0])[-n:] * 1e6
+    b = float(response.model.backlash) * 1e6
+    twin = ax.twinx()
+    twin.plot(window, delta, color="0.55", lw=0.6)
+    for level in (-b, b):
+        twin.axhline(level, color="0.3", lw=0.6, ls="--")
+    twin.fill_between(window, delta, -b, where=delta < -b, color="tab:red", alpha=0.5, lw=0)
+    twin.set_ylabel("mesh deflection (um; dashed: +-b, red: back flank)", color="0.4")
     ax = axes[0, 1]
     keep = order <= max_order
     ax.plot(order[keep], amplitude[keep] * 1e6, lw=0.8)
