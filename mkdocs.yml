@@ -32,6 +32,7 @@ nav:
   - Command line: cli.md
   - Architecture: architecture.md
   - Reliability: reliability.md
+  - Benchmarks: benchmarks.md
   - Notebooks:
       - About the notebooks: notebooks/index.md
       - 01 Mesh stiffness: notebooks/01_mesh_stiffness.ipynb

@@ -177,7 +177,7 @@ def sweep(
             min=1,
             help="Also move the progress bar within each chunk, every N steps of the queue's "
             "lanes (independent sweeps on the queue engine; the same results; on the README "
-            "job 37 updates instead of 2, and 3-9 % longer: docs/sweeps.md, Progress).",
+            "job 37 updates instead of 2, and 3-9 % longer: docs/benchmarks.md).",
             show_default=False,
         ),
     ] = None,
