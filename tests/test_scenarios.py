@@ -90,3 +90,48 @@ def test_the_sweep_command_needs_a_range_or_a_scenario(tmp_path):
     )
     assert done.exit_code == 2 and "is based on preset 'zhang2025_v0'" in done.stderr
     assert not out.exists()
+
+
+FIGURES = {  # figure -> (its sweep or panel's group: the bifurcation figure it belongs to)
+    "fig05": "fig05",
+    "fig06": "fig06",
+    **{f"fig{n:02d}": "fig07" for n in range(7, 12)},
+    **{f"fig{n:02d}": "fig12" for n in range(12, 15)},
+    **{f"fig{n:02d}": "fig15" for n in range(15, 20)},
+}
+"""The paper's Section 4 figures: Figs. 8-11 are the panels of Fig. 7's backlash route,
+13-14 of Fig. 12's error route, 16-19 of Fig. 15's damping route."""
+
+
+def _scenario_config(name):
+    return jg.load_config(path=ROOT / "examples" / "zhang2025" / f"{name}.toml")
+
+
+def test_every_figure_has_a_scenario_that_differs_from_the_preset_in_held_values_only():
+    """One scenario per figure of Section 4; each is the zhang2025 preset with the paper's
+    held values (speed, backlash, error amplitude, mesh damping ratio) and nothing else
+    changed, so the shared inputs (bodies, torque, bearing damping, error phase and
+    harmonics) are the same in every scenario."""
+    assert [p.stem for p in SCENARIOS] == sorted(FIGURES)
+    preset = jg.load_config("zhang2025")
+    for name in FIGURES:
+        cfg = _scenario_config(name)
+        changed = {k for k in cfg.keys() | preset.keys() if cfg.get(k) != preset.get(k)}
+        assert changed <= HELD, (name, changed - HELD)
+
+
+def test_a_routes_panels_hold_what_its_diagram_holds():
+    """Figs. 8-11 are points of Fig. 7's backlash sweep, 13-14 of Fig. 12's error sweep,
+    16-19 of Fig. 15's damping sweep: each panel's scenario holds its diagram's values
+    and sets the swept one within the diagram's range; a diagram has a [sweep] table, a
+    panel none."""
+    for name, group in FIGURES.items():
+        cfg, diagram = _scenario_config(name), _scenario_config(group)
+        sweep = diagram["sweep"]
+        if name == group:
+            continue
+        assert "sweep" not in cfg, name
+        swept = sweep["parameter"]
+        assert sweep["start"] <= cfg[swept] <= sweep["stop"], name
+        for key in HELD - {"sweep", swept}:
+            assert cfg.get(key) == diagram.get(key), (name, key)
