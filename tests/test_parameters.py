@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -114,3 +115,15 @@ def test_sweep_units_come_from_the_registry():
     assert parse_train_parameter(train, "shafts[0].torsional_stiffness").unit == "N m/rad"
     assert parse_train_parameter(train, "meshes[0].phase").unit == "cycles"
     assert parse_train_parameter(train, "meshes[1].damping_ratio").unit == ""
+
+
+def test_a_field_set_to_a_python_number_is_checked_under_jit():
+    """`eqx.tree_at(..., 4.5e-5)` leaves a Python float in the model: `simulate` checks it
+    as it checks an array (it once raised for every such value, valid or not)."""
+    model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
+    short = dict(transient_periods=4, kept_periods=2, samples_per_period=8)
+    plain = jg.simulate(eqx.tree_at(lambda m: m.backlash, model, 4.5e-5), **short)
+    array = jg.simulate(eqx.tree_at(lambda m: m.backlash, model, jnp.asarray(4.5e-5)), **short)
+    np.testing.assert_array_equal(plain.ys, array.ys)
+    with pytest.raises(Exception, match="backlash must be >= 0"):
+        jg.simulate(eqx.tree_at(lambda m: m.backlash, model, -1e-6), **short)

@@ -135,3 +135,33 @@ def test_a_routes_panels_hold_what_its_diagram_holds():
         assert sweep["start"] <= cfg[swept] <= sweep["stop"], name
         for key in HELD - {"sweep", swept}:
             assert cfg.get(key) == diagram.get(key), (name, key)
+
+
+def _labels(ds):
+    from jaxgear._sweep._sweeps import MOTION_NAMES
+
+    return [
+        f"period-{int(p)}" if MOTION_NAMES[int(m)] == "periodic" else MOTION_NAMES[int(m)]
+        for m, p in zip(ds.motion.values, ds.period.values, strict=True)
+    ]
+
+
+def test_the_backlash_route_of_fig07_comes_with_back_flank_impacts():
+    """Fig. 7's scenario at the paper's landmark backlashes, by a sweep at the horizon of its
+    calibration (300 + 64 mesh periods, 50 for the Lyapunov exponent): period-1 at 10 um,
+    chaos at 18 um, period-2 at 30 um and chaos again at 45 um, as the paper has. The chaos
+    at 45 um strikes the back flank (`contact_fractions`, counted from the mesh deflection),
+    which the preset's own 10 um of error never does: there the backlash cannot act."""
+    horizon = dict(transient_periods=300, kept_periods=64, samples_per_period=16)
+    model = jg.dynamics_from_config(_scenario_config("fig07"))
+    ds = jg.sweep(model, "backlash", [1e-5, 1.8e-5, 3e-5, 4.5e-5], lyapunov_periods=50, **horizon)
+    assert _labels(ds) == ["period-1", "chaotic", "period-2", "chaotic"]
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    def back(m):
+        m = eqx.tree_at(lambda m: m.backlash, m, jnp.asarray(4.5e-5))
+        return jg.contact_fractions(jg.simulate(m, **horizon)).back
+
+    assert back(model) > 0.01
+    assert back(jg.dynamics_from_config(jg.load_config("zhang2025"))) == 0.0

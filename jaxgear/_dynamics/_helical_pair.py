@@ -463,8 +463,12 @@ class HelicalPairDynamics(eqx.Module):
         values = []
         for name, valid, requirement in _VALUE_CHECKS:
             if name in names:
-                value = getattr(self, name)
-                values.append(eqx.error_if(value, ~valid(value), f"{name} must be {requirement}"))
+                value = jnp.asarray(getattr(self, name))  # a leaf set to a Python number
+                values.append(
+                    eqx.error_if(
+                        value, jnp.logical_not(valid(value)), f"{name} must be {requirement}"
+                    )
+                )
         km = self.stiffness.mean
         stiffness = eqx.tree_at(
             lambda s: s.mean, self.stiffness, eqx.error_if(km, km <= 0, "mean mesh stiffness <= 0")
