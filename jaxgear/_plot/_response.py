@@ -52,7 +52,8 @@ def response_figure(
     for level in (-b, b):
         twin.axhline(level, color="0.3", lw=0.6, ls="--")
     twin.fill_between(window, delta, -b, where=delta < -b, color="tab:red", alpha=0.5, lw=0)
-    twin.set_ylabel("mesh deflection (um; dashed: +-b, red: back flank)", color="0.4")
+    twin.set_ylabel("mesh deflection (um)", color="0.4")
+    ax.set_title("time history (grey: mesh deflection; dashed: +-b; red: back flank)", fontsize=9)
     ax = axes[0, 1]
     keep = order <= max_order
     ax.plot(order[keep], amplitude[keep] * 1e6, lw=0.8)
