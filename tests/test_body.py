@@ -262,7 +262,7 @@ def _shaft_grid(pair, n=(11, 39, 11)):
 
 def test_inertia_range_of_the_shaft_pinion(pair):
     """The extremes over the rules' bounds against a brute-force grid of feasible bodies;
-    the calibrated inertia of the zhang2025 preset (5.29e-5) lies below every buildable
+    the calibrated inertia of the zhang2025_v1 preset (5.29e-5) lies below every buildable
     0.92 kg pinion."""
     seated = _with_bore(pair, "pinion", SEAT)
     r = jg.inertia_range(seated, "pinion", body=jg.ShaftBody())
