@@ -6,7 +6,7 @@ from helpers import assert_refused
 from typer.testing import CliRunner
 
 from jaxgear._analysis import _response as _analysis
-from jaxgear._analysis._response import Motion, ResponseSummary, SignalStats
+from jaxgear._analysis._response import ContactFractions, Motion, ResponseSummary, SignalStats
 from jaxgear._cli._app import app
 from jaxgear._solve import _simulate as _solve
 
@@ -71,7 +71,10 @@ def test_simulate_prints_the_class_where_there_is_no_period(monkeypatch, motion,
     """The printing alone, with the solve and the analysis replaced (no integration)."""
     stats = SignalStats(*(jnp.asarray(x) for x in (3.1e-5, 1.4e-6, 4.6e-5, 5.5e-6)))
     monkeypatch.setattr(_solve, "simulate", lambda model, kept_periods=200, **options: None)
-    monkeypatch.setattr(_analysis, "summarise", lambda r: ResponseSummary(motion, stats, stats))
+    contact = ContactFractions(1.0, 0.0, 0.0)
+    monkeypatch.setattr(
+        _analysis, "summarise", lambda r: ResponseSummary(motion, stats, stats, contact)
+    )
     result = CliRunner().invoke(app, ["simulate", "--preset", "zhang2025_v0"])
     assert result.exit_code == 0, result.output
     lines = result.stdout.splitlines()

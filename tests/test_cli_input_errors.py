@@ -108,7 +108,7 @@ def test_smoothing_width_warning_is_one_line(tmp_path):
     "args, message",
     [
         (["simulate", "--bogus"], "jaxgear simulate: No such option: --bogus"),
-        (["sweep"], "jaxgear sweep: Missing argument 'parameter'"),
+        (["sweep", "speed", "3000", "4000", "5000"], "Got unexpected extra argument(s) (5000)"),
         (["sweep", "speed", "3000", "4000", "--points", "x"], "Invalid value for '--points'"),
     ],
 )
