@@ -243,21 +243,31 @@ def test_inertia_range_bounds_a_grid_of_the_rules(pair, mass):
     assert 1.5152e-3 < float(r.minimum)
 
 
-def _shaft_grid(pair, n=(11, 39, 11)):
+def _shaft_grid(pair, n=(21, 77, 21)):
     """Inertias of the shaft pinion (0.92 kg, 10.5 mm seat) over a grid of its three rules,
-    NaN where the rules cannot make the mass: each point by `ShaftBody.blank`, whose
-    refusal marks it infeasible."""
+    NaN where the rules cannot make the mass: the blanks by `ShaftBody.blank` under `vmap`
+    (which skips its checks), the rules' limits checked here by hand (a coupling at least 0
+    and at most as wide as its diameter and the journals' length)."""
     teeth = jg.gear_teeth(pair, "pinion")
-    out = []
-    for ratio in np.linspace(0.5, 1.0, n[0]):
-        for length in np.linspace(0.06, 0.25, n[1]):
-            for k in np.linspace(1.5, 2.0, n[2]):
-                try:
-                    blank = jg.ShaftBody(ratio, length, k).blank(teeth, 0.92, SEAT)
-                    out.append(float(blank.inertia))
-                except ValueError:
-                    out.append(np.nan)
-    return np.asarray(out)
+    grid = [
+        g.ravel()
+        for g in np.meshgrid(
+            *(
+                np.linspace(*r, k)
+                for r, k in zip(((0.5, 1.0), (0.06, 0.25), (1.5, 2.0)), n, strict=True)
+            ),
+            indexing="ij",
+        )
+    ]
+
+    def blank(ratio, length, k):
+        return jg.ShaftBody(ratio, length, k).blank(teeth, 0.92, SEAT)
+
+    blanks = jax.jit(jax.vmap(blank))(*(jnp.asarray(g) for g in grid))
+    width, r_c = np.asarray(blanks.coupling_width), np.asarray(blanks.coupling_radius)
+    journals = grid[1] - float(teeth.face_width)
+    ok = (width >= 0) & (width <= np.minimum(journals, 2 * r_c))
+    return np.where(ok, np.asarray(blanks.inertia), np.nan)
 
 
 def test_inertia_range_of_the_shaft_pinion(pair):
