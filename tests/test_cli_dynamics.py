@@ -71,7 +71,7 @@ def test_simulate_prints_the_class_where_there_is_no_period(monkeypatch, motion,
     """The printing alone, with the solve and the analysis replaced (no integration)."""
     stats = SignalStats(*(jnp.asarray(x) for x in (3.1e-5, 1.4e-6, 4.6e-5, 5.5e-6)))
     monkeypatch.setattr(_solve, "simulate", lambda model, kept_periods=200, **options: None)
-    contact = ContactFractions(1.0, 0.0, 0.0)
+    contact = ContactFractions(0.75, 0.2, 0.05)
     monkeypatch.setattr(
         _analysis, "summarise", lambda r: ResponseSummary(motion, stats, stats, contact)
     )
@@ -83,4 +83,7 @@ def test_simulate_prints_the_class_where_there_is_no_period(monkeypatch, motion,
     assert lines[4] == (
         "dynamic transmission error: RMS 1.4e-06 m, peak-to-peak 5.5e-06 m "
         "(largest absolute value 4.6e-05 m)"
+    )
+    assert lines[6] == (
+        "teeth: on the drive flank 75.0 % of the time, apart 20.0 %, on the back flank 5.0 %"
     )

@@ -118,6 +118,11 @@ def simulate(
         f"peak-to-peak {record['mesh_force_peak_to_peak']:.6g} N "
         f"(largest {record['mesh_force_max_abs']:.6g} N)"
     )
+    typer.echo(
+        f"teeth: on the drive flank {100 * record['drive_flank_fraction']:.1f} % of the time, "
+        f"apart {100 * record['apart_fraction']:.1f} %, "
+        f"on the back flank {100 * record['back_flank_fraction']:.1f} %"
+    )
     if out is not None:
         typer.echo(f"wrote {out}")
 
