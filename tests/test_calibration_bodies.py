@@ -19,10 +19,10 @@ from jaxgear._design._calibration import (  # noqa: E402
     Landmark,
     Scores,
     UnknownInput,
+    _model_inputs,
     _worst_where_infeasible,
     assess,
     evaluate_candidates,
-    feasible,
 )
 from jaxgear._design._screening import Horizon  # noqa: E402
 
@@ -80,7 +80,7 @@ def test_a_body_that_cannot_be_built_scores_worst(bodies):
     its landmarks."""
     problem = _problem(UnknownInput("pinion.body_shaft_length", 0.06, 0.25))
     values = np.asarray([[0.1], [0.22]])
-    ok = feasible(problem, values, bodies)
+    ok = _model_inputs(problem, values, bodies)[2]
     np.testing.assert_array_equal(ok, [False, True])
     with pytest.raises(ValueError, match="needs a coupling"):
         bodies.blank(["pinion.body_shaft_length"], [0.1], "pinion")

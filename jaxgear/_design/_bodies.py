@@ -119,7 +119,8 @@ class GearBodies:
     ) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """`({"<gear>.inertia": (candidate,)}, feasible (candidate,))`: each candidate's
         body inertias, and whether every body can be built; an infeasible candidate keeps
-        the configuration's inertia (it is not integrated for its score)."""
+        the configuration's inertia (a calibration still integrates it, and scores it
+        worst)."""
         n = candidates.shape[0]
         feasible = np.ones(n, bool)
         out = {}

@@ -557,10 +557,10 @@ def _base_values(model, names: Sequence[str]) -> np.ndarray:
 
 
 def candidate_table(model, problem: CalibrationProblem, candidates: np.ndarray) -> np.ndarray:
-    """The evaluation table of `candidates (candidate, unknown)`: one row per candidate
-    and target point, candidate-major, columns `problem.columns()` (with, for model
-    inputs derived from the unknowns, those inputs in the unknowns' place, `_model_inputs`);
-    a column a point does not set keeps the model's value."""
+    """The evaluation table of `candidates (candidate, input)`: one row per candidate
+    and target point, candidate-major, the candidates' model inputs (the unknowns, or what
+    `_model_inputs` derives from them) and then the held columns of `problem.columns()`;
+    a held column a point does not set keeps the model's value."""
     held = held_values(problem)
     base = _base_values(model, problem.columns()[len(problem.unknowns) :])
     held = np.where(np.isnan(held), base[None], held)
@@ -589,11 +589,17 @@ def evaluate_candidates(
 ) -> DesignPoints:
     """Point results of `candidates (candidate, unknown)` at every target point, shape
     `(candidate, point)`, from one batched evaluation. With `bodies`, unknown body rules
-    set the gears' inertias (`jaxgear._design._bodies`); use `feasible` for which
-    candidates' bodies can be built."""
+    set the gears' inertias (`jaxgear._design._bodies`)."""
+    return _evaluate(model, problem, candidates, store, progress, bodies)[0]
+
+
+def _evaluate(
+    model, problem, candidates, store, progress, bodies
+) -> tuple[DesignPoints, np.ndarray]:
+    """`evaluate_candidates`, and whether each candidate's bodies can be built."""
     candidates = np.atleast_2d(np.asarray(candidates, np.float64))
     n_c = candidates.shape[0]
-    names, candidates = _model_inputs(problem, candidates, bodies)
+    names, candidates, buildable = _model_inputs(problem, candidates, bodies)
     held = problem.columns()[len(problem.unknowns) :]
     search = problem.search
     # Pad with copies of the last row to whole chunks of `chunk` rows, so that every stage
@@ -617,34 +623,25 @@ def evaluate_candidates(
         kind="calibration",
     )
     points = jax.tree_util.tree_map(lambda a: np.asarray(a)[: n_c * n_p], points)
-    return _reshape(points, n_c)
+    return _reshape(points, n_c), buildable
 
 
 def _model_inputs(
     problem: CalibrationProblem, candidates: np.ndarray, bodies: GearBodies | None
-) -> tuple[tuple[str, ...], np.ndarray]:
-    """The model inputs that `candidates (candidate, unknown)` set, and their values: the
-    unknowns themselves, with body rules replaced by the inertias of the bodies they
-    make."""
+) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+    """The model inputs that `candidates (candidate, unknown)` set, their values, and
+    whether each candidate's bodies can be built: the unknowns themselves, with body rules
+    replaced by the inertias of the bodies they make (all buildable without bodies)."""
     names = tuple(u.name for u in problem.unknowns)
     if bodies is None or not bodies.derives(names):
-        return names, candidates
-    inertias, _ = bodies.inertias(names, candidates)
+        return names, candidates, np.ones(candidates.shape[0], bool)
+    inertias, buildable = bodies.inertias(names, candidates)
     keep = [k for k, n in enumerate(names) if bodies.field(n) is None]
     return (
         (*(names[k] for k in keep), *inertias),
         np.concatenate([candidates[:, keep], np.stack(list(inertias.values()), 1)], 1),
+        buildable,
     )
-
-
-def feasible(
-    problem: CalibrationProblem, candidates: np.ndarray, bodies: GearBodies | None
-) -> np.ndarray:
-    """Whether each candidate's bodies can be built (all `True` without body models)."""
-    names = tuple(u.name for u in problem.unknowns)
-    if bodies is None or not bodies.derives(names):
-        return np.ones(candidates.shape[0], bool)
-    return bodies.inertias(names, candidates)[1]
 
 
 def _worst_where_infeasible(scores: Scores, ok: np.ndarray) -> Scores:
@@ -996,12 +993,10 @@ def calibrate(
     def run(name: str, values: np.ndarray, number: int) -> Scores:
         sub = None if root is None else root / f"stage_{number:02d}_{name}"
         callback = None if progress is None else (lambda done, total: progress(name, done, total))
-        pts = evaluate_candidates(
-            model, problem, values, store=sub, progress=callback or False, bodies=bodies
-        )
+        pts, ok = _evaluate(model, problem, values, sub, callback or False, bodies)
         parts.append(pts)
         candidates.append(values)
-        buildable.append(feasible(problem, values, bodies))
+        buildable.append(ok)
         stages.append(np.full(values.shape[0], Calibration.STAGES.index(name)))
         scores = score_points(problem, _concat(parts))
         return _worst_where_infeasible(scores, np.concatenate(buildable))
@@ -1094,13 +1089,13 @@ def assess(
     t0 = time.perf_counter()
     _check_unknowns(model, problem, bodies)
     values = _base_inputs(model, problem, bodies)[None]
-    points = evaluate_candidates(model, problem, values, store=store, bodies=bodies)
+    points, buildable = _evaluate(model, problem, values, store, False, bodies)
     return Calibration(
         problem,
         values,
         np.zeros(1, np.int64),
         points,
-        _worst_where_infeasible(score_points(problem, points), feasible(problem, values, bodies)),
+        _worst_where_infeasible(score_points(problem, points), buildable),
         time.perf_counter() - t0,
         "",
         bodies,
