@@ -97,3 +97,58 @@ def hysteresis_sweeps(preset_v0):
     top = up["final_state"].values[-1]
     down = jg.sweep(preset_v0, "speed", speeds[::-1], y0=top, **options).isel(direction=0)
     return speeds, up, down
+
+
+# --- where a test's seconds go, when JAXGEAR_TEST_PROFILE names a folder ---
+
+PROFILE_VARIABLE = "JAXGEAR_TEST_PROFILE"
+_COMPILE_EVENTS = {
+    "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+    "/jax/core/compile/backend_compile_duration": "compile_s",
+}
+
+
+@pytest.fixture(autouse=True)
+def _compile_profile(request):
+    """With `JAXGEAR_TEST_PROFILE=FOLDER`, each test's tracing, lowering and XLA
+    compilation seconds, the programs it compiled in over 0.5 s (name, seconds) and its
+    compilation-cache hits are appended to `FOLDER/<pid>.jsonl` (summarised by
+    `scripts/test_profile.py`). Off by default: it only listens."""
+    folder = os.environ.get(PROFILE_VARIABLE)
+    if not folder:
+        yield
+        return
+    import json
+    import time
+
+    import jax.monitoring
+
+    totals = dict.fromkeys([*_COMPILE_EVENTS.values(), "programs", "cache_hits"], 0.0)
+    compiled = []
+
+    def on_duration(event, seconds, fun_name=None, **kwargs):
+        key = _COMPILE_EVENTS.get(event)
+        if key is not None:
+            totals[key] += seconds
+            if key == "compile_s" and seconds > 0.5:
+                totals["programs"] += 1
+                compiled.append((fun_name, round(seconds, 2)))
+
+    def on_event(event, **kwargs):
+        if event == "/jax/compilation_cache/cache_hits":
+            totals["cache_hits"] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(on_duration)
+    jax.monitoring.register_event_listener(on_event)
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        totals["wall_s"] = time.perf_counter() - start
+        jax.monitoring.unregister_event_duration_listener(on_duration)
+        jax.monitoring.unregister_event_listener(on_event)
+        os.makedirs(folder, exist_ok=True)
+        with open(os.path.join(folder, f"{os.getpid()}.jsonl"), "a") as f:
+            row = {"test": request.node.nodeid, **totals, "compiled": compiled}
+            f.write(json.dumps(row) + "\n")

@@ -37,7 +37,13 @@ from .._elementary import cos_sin_turns
 from .._geometry._involute import GearPair
 from ._fourier import FourierSeries, harmonic_sum
 from ._iso6336 import iso_mesh_stiffness
-from ._tvms import kink_phases, mean_mesh_stiffness, mesh_stiffness, mesh_stiffness_series
+from ._tvms import (
+    clenshaw,
+    kink_phases,
+    mean_mesh_stiffness,
+    mesh_stiffness,
+    mesh_stiffness_series,
+)
 
 
 class AbstractMeshStiffness(eqx.Module):
@@ -211,7 +217,7 @@ class SliceMeshStiffness(AbstractMeshStiffness):
             a, b = _lead(breaks, j), _lead(breaks, j + 1)
             span = jnp.maximum(b - a, 1e-300)
             x = jnp.clip((2 * r - a - b) / span, -1.0, 1.0)
-            value = _clenshaw_rows(self.coefficients[j], x)
+            value = clenshaw(self.coefficients[j], x)
             inside = (r >= a) & (r < b) if j < 3 else r >= a
             out = jnp.where(inside, value, out)
         return out
@@ -231,15 +237,6 @@ class SliceMeshStiffness(AbstractMeshStiffness):
 def _lead(array: Array, index: int) -> Array:
     """`array[index]` along the leading axis (trailing lane axes kept)."""
     return array[index]
-
-
-def _clenshaw_rows(c: Array, x: Array) -> Array:
-    """`sum_k c_k T_k(x)`, coefficients along the leading axis (trailing axes broadcast)."""
-    b1 = jnp.zeros_like(x)
-    b2 = jnp.zeros_like(x)
-    for k in range(c.shape[0] - 1, 0, -1):
-        b1, b2 = 2 * x * b1 - b2 + c[k], b1
-    return x * b1 - b2 + c[0]
 
 
 @eqx.filter_jit

@@ -60,11 +60,11 @@ class PathStiffness(eqx.Module):
 
     def __call__(self, roll: ArrayLike) -> Array:
         """Slice-pair stiffness per unit width (N/m^2) at `roll` (m), clamped to the path."""
-        return _clenshaw(self.coefficients, self._x(jnp.asarray(roll)))
+        return clenshaw(self.coefficients, self._x(jnp.asarray(roll)))
 
     def integral(self, roll: ArrayLike) -> Array:
         """`integral of k from start to clip(roll)` (N/m), any shape of `roll` (m)."""
-        return _clenshaw(self.integral_coefficients, self._x(jnp.asarray(roll)))
+        return clenshaw(self.integral_coefficients, self._x(jnp.asarray(roll)))
 
     @property
     def total(self) -> Array:
@@ -72,12 +72,19 @@ class PathStiffness(eqx.Module):
         return jnp.sum(self.integral_coefficients)
 
 
-def _clenshaw(c: Array, x: Array) -> Array:
-    """Evaluate `sum_k c_k T_k(x)`."""
+@jax.jit
+def clenshaw(c: Array, x: Array) -> Array:
+    """`sum_k c_k T_k(x)`, the coefficients along the leading axis of `c` (its trailing
+    axes broadcast against `x`).
+
+    Compiled on its own: a contact model evaluates dozens of these series in its vector
+    field, and the recurrence is a loop unrolled over the coefficients, so each call site
+    would otherwise trace that loop again; as a `jit` it is traced once per shape and
+    inlined by XLA."""
     b1 = jnp.zeros_like(x)
     b2 = jnp.zeros_like(x)
-    for ck in c[:0:-1]:
-        b1, b2 = 2 * x * b1 - b2 + ck, b1
+    for k in range(c.shape[0] - 1, 0, -1):
+        b1, b2 = 2 * x * b1 - b2 + c[k], b1
     return x * b1 - b2 + c[0]
 
 

@@ -1,0 +1,76 @@
+"""Where the default test run's seconds go: tracing, lowering, XLA compilation and the rest.
+
+Run the tests with `JAXGEAR_TEST_PROFILE=FOLDER` (tests/conftest.py then records each
+test's compile events), then `python scripts/test_profile.py FOLDER [--top N]`. It prints
+the totals over every test, then the files and the tests with the most seconds, each with
+its seconds tracing, lowering and compiling and the count of programs it compiled (those
+over 0.5 s) and loaded from the run's compilation cache; then the programs that cost the
+most compiling, over the whole run."""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+from pathlib import Path
+
+
+FIELDS = ("wall_s", "trace_s", "lower_s", "compile_s", "programs", "cache_hits")
+
+
+def read(folder: Path) -> list[dict]:
+    rows = []
+    for path in sorted(folder.glob("*.jsonl")):
+        rows.extend(json.loads(line) for line in path.read_text().splitlines() if line)
+    return rows
+
+
+def _line(name: str, row: dict) -> str:
+    rest = row["wall_s"] - row["trace_s"] - row["lower_s"] - row["compile_s"]
+    return (
+        f"{row['wall_s']:8.1f} s  trace {row['trace_s']:6.1f}  lower {row['lower_s']:5.1f}  "
+        f"compile {row['compile_s']:6.1f}  rest {rest:6.1f}  programs {int(row['programs']):3d}"
+        f"  hits {int(row['cache_hits']):3d}  {name}"
+    )
+
+
+def _sum(rows) -> dict:
+    total = dict.fromkeys(FIELDS, 0.0)
+    for row in rows:
+        for field in FIELDS:
+            total[field] += row[field]
+    return total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path)
+    parser.add_argument("--top", type=int, default=30)
+    args = parser.parse_args()
+    rows = read(args.folder)
+    print(_line(f"all {len(rows)} tests", _sum(rows)))
+    files = collections.defaultdict(list)
+    for row in rows:
+        files[row["test"].split("::")[0]].append(row)
+    print("\nfiles:")
+    by_file = sorted(((_sum(r), f) for f, r in files.items()), key=lambda x: -x[0]["wall_s"])
+    for total, name in by_file[: args.top]:
+        print(_line(name, total))
+    print("\ntests:")
+    for row in sorted(rows, key=lambda r: -r["wall_s"])[: args.top]:
+        print(_line(row["test"], row))
+    programs = collections.defaultdict(lambda: [0, 0.0])
+    for row in rows:
+        for name, seconds in row.get("compiled", ()):
+            programs[name][0] += 1
+            programs[name][1] += seconds
+    if programs:
+        print("\nprograms compiled in over 0.5 s, by total seconds:")
+        for name, (count, seconds) in sorted(programs.items(), key=lambda x: -x[1][1])[
+            : args.top
+        ]:
+            print(f"{seconds:8.1f} s  {count:4d} x  {name}")
+
+
+if __name__ == "__main__":
+    main()
