@@ -33,7 +33,7 @@ def pytest_configure(config):
     folder = os.environ[CACHE_VARIABLE]
     os.environ["JAXGEAR_CACHE"] = folder
     jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def pytest_unconfigure(config):
