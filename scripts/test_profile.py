@@ -66,9 +66,7 @@ def main() -> None:
             programs[name][1] += seconds
     if programs:
         print("\nprograms compiled in over 0.5 s, by total seconds:")
-        for name, (count, seconds) in sorted(programs.items(), key=lambda x: -x[1][1])[
-            : args.top
-        ]:
+        for name, (count, seconds) in sorted(programs.items(), key=lambda x: -x[1][1])[: args.top]:
             print(f"{seconds:8.1f} s  {count:4d} x  {name}")
 
 
