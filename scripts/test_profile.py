@@ -16,6 +16,7 @@ from pathlib import Path
 
 
 FIELDS = ("wall_s", "trace_s", "lower_s", "compile_s", "programs", "cache_hits")
+"""What a row of the profile holds or gives (`programs` counts its `compiled` list)."""
 
 
 def read(folder: Path) -> list[dict]:
@@ -42,12 +43,17 @@ def _sum(rows) -> dict:
     return total
 
 
+def _with_programs(row: dict) -> dict:
+    """The row with `programs`, the count of the programs it compiled in over 0.5 s."""
+    return dict(row, programs=len(row["compiled"]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path)
     parser.add_argument("--top", type=int, default=30)
     args = parser.parse_args()
-    rows = read(args.folder)
+    rows = [_with_programs(row) for row in read(args.folder)]
     print(_line(f"all {len(rows)} tests", _sum(rows)))
     files = collections.defaultdict(list)
     for row in rows:

@@ -112,9 +112,10 @@ _COMPILE_EVENTS = {
 @pytest.fixture(autouse=True)
 def _compile_profile(request):
     """With `JAXGEAR_TEST_PROFILE=FOLDER`, each test's tracing, lowering and XLA
-    compilation seconds, the programs it compiled in over 0.5 s (name, seconds) and its
-    compilation-cache hits are appended to `FOLDER/<pid>.jsonl` (summarised by
-    `scripts/test_profile.py`). Off by default: it only listens."""
+    compilation seconds (a load from the compilation cache counts as compiling), the
+    programs it compiled in over 0.5 s (name, seconds) and its compilation-cache hits are
+    appended to `FOLDER/<pid>.jsonl` (summarised by `scripts/test_profile.py`). Off by
+    default: it only listens."""
     folder = os.environ.get(PROFILE_VARIABLE)
     if not folder:
         yield
@@ -124,7 +125,7 @@ def _compile_profile(request):
 
     import jax.monitoring
 
-    totals = dict.fromkeys([*_COMPILE_EVENTS.values(), "programs", "cache_hits"], 0.0)
+    totals = dict.fromkeys([*_COMPILE_EVENTS.values(), "cache_hits"], 0.0)
     compiled = []
 
     def on_duration(event, seconds, fun_name=None, **kwargs):
@@ -132,7 +133,6 @@ def _compile_profile(request):
         if key is not None:
             totals[key] += seconds
             if key == "compile_s" and seconds > 0.5:
-                totals["programs"] += 1
                 compiled.append((fun_name, round(seconds, 2)))
 
     def on_event(event, **kwargs):
