@@ -117,6 +117,23 @@ def test_second_sweep_does_not_recompile(speed_sweep, model):
     assert not np.allclose(other["poincare_y1"].values, speed_sweep["poincare_y1"].values)
 
 
+def test_numbers_that_size_nothing_share_the_compiled_chunk(speed_sweep, model):
+    """On the queue engine the transient periods, step limit, period tolerance and chaos
+    threshold are traced: a sweep that changes them runs the compiled chunk again (no
+    retrace), and each takes effect (a longer transient moves the Poincare samples; a
+    step limit below what a point needs fails it)."""
+    before = _sweep.TRACE_COUNT[0]
+    speeds = np.linspace(3000.0, 16000.0, 5)
+    changed = dict(QUICK, transient_periods=14, period_tolerance=2e-3, chaos_threshold=0.02)
+    longer = sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), **changed)
+    starved = sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), max_steps=50, **QUICK)
+    assert _sweep.TRACE_COUNT[0] == before
+    assert longer.attrs["transient_periods"] == 14
+    assert np.all(longer["motion"].values != _sweep.MOTION_FAILED)
+    assert not np.allclose(longer["poincare_y1"].values, speed_sweep["poincare_y1"].values)
+    assert np.all(starved["motion"].values == _sweep.MOTION_FAILED)  # the step limit binds
+
+
 def test_progress_counts_every_point_once(speed_sweep, model):
     """The callback sees the points done rise to the total, once a chunk; the bar (rich)
     ends on the same count."""

@@ -112,7 +112,7 @@ def solve_queue(
     tau0: Float[Array, " point"],
     period: Float[Array, " point"],
     *,
-    transient: int,
+    transient: int | Array,
     kept: int,
     samples_per_period: int,
     observe: Observe | None = None,
@@ -121,7 +121,7 @@ def solve_queue(
     rtol: float,
     atol: float,
     lanes: int,
-    max_steps: int,
+    max_steps: int | Array,
     next_jump: Callable[[PyTree, Array], Array] | None = None,
 ) -> QueueResult:
     """Integrate every point of a batch through a pool of `lanes` lanes.
@@ -134,12 +134,14 @@ def solve_queue(
     - `y0 (point, n)`, `tau0 (point,)`, `period (point,)`: initial state, initial time and
       mesh period of each point (nondimensional time).
     - `transient`, `kept`, `samples_per_period`: mesh periods before the kept window, in
-      it, and samples a period in it.
+      it, and samples a period in it. `transient` sizes no array and may be a traced
+      integer, so one compiled program serves every transient length.
     - `observe(params, tau, y) -> (signals (k, lane), values (m, lane))`: what is
       accumulated at every sample and stored on the stroboscopic ones.
     - `tangent`: the state is `(u, v)` with `v` a tangent vector (see the module).
     - `tableau`, `rtol`, `atol`: the Runge-Kutta pair and tolerances.
-    - `lanes`: the pool size; `max_steps`: steps a point may take before it fails.
+    - `lanes`: the pool size; `max_steps`: steps a point may take before it fails (may
+      be traced, as `transient`).
     - `next_jump(params, tau) -> tau_jump (lane,)`: where the vector field next jumps or
       kinks, strictly after `tau` (a lane sitting on a jump gets the one after it). Steps
       end there as they end on sample times, and the first stage of the following step is
@@ -188,14 +190,14 @@ class QueueLoop:
     values, since each step does the same operations on the same carried values."""
 
     field: Field
-    transient: int
+    transient: int | Array
     kept: int
     samples_per_period: int
     tableau: Tableau
     rtol: float
     atol: float
     lanes: int
-    max_steps: int
+    max_steps: int | Array
     observe: Observe | None = None
     tangent: bool = False
     next_jump: Callable[[PyTree, Array], Array] | None = None
@@ -213,7 +215,7 @@ class QueueLoop:
         dtype = y0.dtype
         lanes = max(1, min(self.lanes, n_points))
         table = _lane_major(params)
-        duration = (self.transient + self.kept) * period
+        duration = jnp.asarray(self.transient + self.kept, dtype) * period
         const = dict(
             table=table,
             y0t=y0.T,

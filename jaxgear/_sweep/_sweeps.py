@@ -246,25 +246,42 @@ def parse_parameter(model: HelicalPairDynamics | GearTrain, name: str):
 # ----------------------------------------------------------------------------------------
 
 
-@dataclasses.dataclass(frozen=True)
-class _Numerics:
-    """Static options of the per-point computation (hashable; part of the jit key)."""
+class _Numerics(eqx.Module):
+    """Options of the per-point computation. The static ones are part of the jit key; the
+    other four (transient periods, step limit, period tolerance, chaos threshold) are too
+    while they are Python numbers (as the vmap engine needs them), and are traced once
+    `traced` has made them arrays (the queue engine)."""
 
-    transient_periods: int
-    kept_periods: int
-    samples_per_period: int
-    outputs: tuple[str, ...]
-    lyapunov_periods: int
-    lyapunov_transient: int
-    max_period: int
-    period_tolerance: float
-    chaos_threshold: float
-    max_steps: int
-    solver: Any
-    stepsize_controller: Any
-    engine: str = "queue"
-    lanes: int = 32
-    dte_orders: bool = False  # also the DTE amplitudes at the mesh orders `DTE_ORDERS`
+    transient_periods: int | Array
+    kept_periods: int = eqx.field(static=True)
+    samples_per_period: int = eqx.field(static=True)
+    outputs: tuple[str, ...] = eqx.field(static=True)
+    lyapunov_periods: int = eqx.field(static=True)
+    lyapunov_transient: int = eqx.field(static=True)
+    max_period: int = eqx.field(static=True)
+    period_tolerance: float | Array
+    chaos_threshold: float | Array
+    max_steps: int | Array
+    solver: Any = eqx.field(static=True)
+    stepsize_controller: Any = eqx.field(static=True)
+    engine: str = eqx.field(static=True, default="queue")
+    lanes: int = eqx.field(static=True, default=32)
+    # also the DTE amplitudes at the mesh orders `DTE_ORDERS`
+    dte_orders: bool = eqx.field(static=True, default=False)
+
+    def traced(self) -> _Numerics:
+        """The numerics as the compiled chunk takes them: on the queue engine, the numbers
+        that size no array are arrays, so that sweeps differing only in them share one
+        compiled program (the vmap engine's `simulate` needs them static)."""
+        if self.engine != "queue":
+            return self
+        return dataclasses.replace(
+            self,
+            transient_periods=jnp.asarray(self.transient_periods, jnp.int32),
+            max_steps=jnp.asarray(self.max_steps, jnp.int32),
+            period_tolerance=jnp.asarray(self.period_tolerance, jnp.float64),
+            chaos_threshold=jnp.asarray(self.chaos_threshold, jnp.float64),
+        )
 
 
 TRACE_COUNT = [0]
@@ -535,7 +552,7 @@ class _QueueStages:
             # the queue samples the kept window with both ends; the Fourier sums leave out
             # the end (the start's phase again), so they cover whole periods exactly
             sample = jnp.round(tau * rate[0] * S / section)
-            inside = sample < (T + K) * S - 0.5
+            inside = sample < jnp.asarray((T + K) * S, sample.dtype) - 0.5
             products = jnp.where(inside, _order_products(delta, rate * tau[None]), 0.0)
             return jnp.concatenate([values, products.reshape(rows)]), values
 
@@ -616,7 +633,10 @@ class _QueueStages:
         T, K = self.numerics.transient_periods, self.numerics.kept_periods
         v0 = jnp.full_like(final, 1 / math.sqrt(n))
         out["stage"] = self._tangent(systems).start(
-            systems, jnp.concatenate([final, v0], 1), (T + K) * tau_period, tau_period
+            systems,
+            jnp.concatenate([final, v0], 1),
+            jnp.asarray(T + K, tau_period.dtype) * tau_period,
+            tau_period,
         )
         return out
 
@@ -786,7 +806,11 @@ def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has
 @eqx.filter_jit
 def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
     TRACE_COUNT[0] += 1
-    body = lambda b, v, r, c, ck, y, h: _block(b, parameters, numerics, v, r, c, ck, y, h)
+    # the traced numbers enter `shard_map` as arguments, the static ones stay Python values
+    traced, static = eqx.partition(numerics, eqx.is_array)
+    body = lambda b, n, v, r, c, ck, y, h: _block(
+        b, parameters, eqx.combine(n, static), v, r, c, ck, y, h
+    )
     if n_devices > 1:
         from jax.sharding import Mesh, PartitionSpec as P
 
@@ -794,11 +818,11 @@ def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, ca
         body = jax.shard_map(
             body,
             mesh=mesh,
-            in_specs=(P(), P(None, "x"), P(None, "x"), P("x"), P("x"), P(), P()),
+            in_specs=(P(), P(), P(None, "x"), P(None, "x"), P("x"), P("x"), P(), P()),
             out_specs=(P(None, "x"), P("x"), P("x")),
             check_vma=False,
         )
-    return body(base, values, restart, carry, carry_ok, y0, has_y0)
+    return body(base, traced, values, restart, carry, carry_ok, y0, has_y0)
 
 
 @eqx.filter_jit
@@ -809,8 +833,11 @@ def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
     (state). The state between stages has a leading device axis; the outputs are per lane.
     """
 
-    def body(b, *a):
-        stages = _QueueStages(b, parameters, numerics, *(a[4:] if stage == "start" else (0, 0)))
+    traced, static = eqx.partition(numerics, eqx.is_array)  # as in `_run_chunk`
+
+    def body(b, n, *a):
+        n = eqx.combine(n, static)
+        stages = _QueueStages(b, parameters, n, *(a[4:] if stage == "start" else (0, 0)))
         local = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
         shared = lambda state: jax.tree_util.tree_map(
             lambda x: x[None], {k: v for k, v in state.items() if k != "setup"}
@@ -828,9 +855,9 @@ def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
         from jax.sharding import Mesh, PartitionSpec as P
 
         in_specs = {
-            "start": (P(), P("x"), P("x"), P("x"), P("x"), P(), P()),
-            "advance": (P(), P("x"), P()),
-        }.get(stage, (P(), P("x")))
+            "start": (P(), P(), P("x"), P("x"), P("x"), P("x"), P(), P()),
+            "advance": (P(), P(), P("x"), P()),
+        }.get(stage, (P(), P(), P("x")))
         body = jax.shard_map(
             body,
             mesh=Mesh(np.asarray(jax.local_devices()[:n_devices]), ("x",)),
@@ -838,7 +865,7 @@ def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
             out_specs=P("x"),
             check_vma=False,
         )
-    return body(base, *args)
+    return body(base, traced, *args)
 
 
 def _run_chunk_in_segments(
@@ -867,7 +894,7 @@ def _run_chunk_in_segments(
     lanes = values.shape[1]
     n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
     main = numerics.transient_periods + numerics.kept_periods
-    share = main / (main + 2 * n_lyap) if numerics.lyapunov_periods > 0 else 1.0
+    share = float(main / (main + 2 * n_lyap)) if numerics.lyapunov_periods > 0 else 1.0
     budget = jnp.asarray(budget, jnp.int32)
     for phase, (weight, offset) in enumerate(((share, 0.0), (1.0 - share, share))):
         if phase == 1:
@@ -1419,6 +1446,7 @@ def _compute(
     carry_ok = np.zeros(lanes, dtype=bool)
     base = jax.tree_util.tree_map(jnp.asarray, model)
     params = tuple(parameters)
+    compiled = numerics.traced()
     try:
         for k in mine:
             if k in have:
@@ -1435,7 +1463,7 @@ def _compute(
                 carry = np.where(carry_ok[:, None], rows, 0.0)
                 restart = restart & ~carry_ok[None]
             restart = jnp.asarray(restart)
-            args = (base, params, numerics, n_devices, values, restart, jnp.asarray(carry))
+            args = (base, params, compiled, n_devices, values, restart, jnp.asarray(carry))
             args += (jnp.asarray(carry_ok), jnp.asarray(y0), jnp.asarray(has_y0))
             if segmented:
 
