@@ -5,7 +5,9 @@ test's compile events), then `python scripts/test_profile.py FOLDER [--top N]`. 
 the totals over every test, then the files and the tests with the most seconds, each with
 its seconds tracing, lowering and compiling and the count of programs it compiled (those
 over 0.5 s) and loaded from the run's compilation cache; then the programs that cost the
-most compiling, over the whole run."""
+most compiling, over the whole run. With `--write-file-seconds PATH` it also writes each
+file's seconds, set-up and tear-down included, as JSON (tests/file_seconds.json, from
+which tests/conftest.py starts the heaviest files first)."""
 
 from __future__ import annotations
 
@@ -24,6 +26,17 @@ def read(folder: Path) -> list[dict]:
     for path in sorted(folder.glob("*.jsonl")):
         rows.extend(json.loads(line) for line in path.read_text().splitlines() if line)
     return rows
+
+
+def file_seconds(folder: Path) -> dict[str, float]:
+    """Seconds of each test file over every phase of its tests (`<pid>.phases` rows)."""
+    seconds = collections.defaultdict(float)
+    for path in sorted(folder.glob("*.phases")):
+        for line in path.read_text().splitlines():
+            if line:
+                row = json.loads(line)
+                seconds[row["test"].split("::")[0]] += row["seconds"]
+    return dict(sorted(seconds.items(), key=lambda x: -x[1]))
 
 
 def _line(name: str, row: dict) -> str:
@@ -52,6 +65,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path)
     parser.add_argument("--top", type=int, default=30)
+    parser.add_argument("--write-file-seconds", type=Path, metavar="PATH")
     args = parser.parse_args()
     rows = [_with_programs(row) for row in read(args.folder)]
     print(_line(f"all {len(rows)} tests", _sum(rows)))
@@ -62,6 +76,14 @@ def main() -> None:
     by_file = sorted(((_sum(r), f) for f, r in files.items()), key=lambda x: -x[0]["wall_s"])
     for total, name in by_file[: args.top]:
         print(_line(name, total))
+    per_file = file_seconds(args.folder)
+    if per_file:
+        print("\nfiles, set-up and tear-down included:")
+        for name, seconds in list(per_file.items())[: args.top]:
+            print(f"{seconds:8.1f} s  {name}")
+        if args.write_file_seconds is not None:
+            rounded = {name: round(seconds, 1) for name, seconds in per_file.items()}
+            args.write_file_seconds.write_text(json.dumps(rounded, indent=1) + "\n")
     print("\ntests:")
     for row in sorted(rows, key=lambda r: -r["wall_s"])[: args.top]:
         print(_line(row["test"], row))

@@ -99,6 +99,32 @@ def hysteresis_sweeps(preset_v0):
     return speeds, up, down
 
 
+# --- the heaviest files first, so that the two workers of `--dist loadfile` end together ---
+
+FILE_SECONDS = os.path.join(os.path.dirname(__file__), "file_seconds.json")
+"""Seconds each test file took in a profiled run (set-up included), written by
+`scripts/test_profile.py FOLDER --write-file-seconds`. Only the order of the files depends
+on it: a stale or missing table changes how long the run takes, never what it checks."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Files in decreasing order of their seconds in `FILE_SECONDS` (a file it does not
+    list first, as if the heaviest), tests in their order within a file. xdist hands the
+    files to the workers in this order (the README's command has
+    `--no-loadscope-reorder`), so the longest files start first and the workers finish
+    within about the shortest file of each other."""
+    import json
+
+    try:
+        with open(FILE_SECONDS) as f:
+            seconds = json.load(f)
+    except FileNotFoundError:
+        return
+    heaviest = max(seconds.values(), default=0.0) + 1.0
+    weight = lambda item: -seconds.get(item.nodeid.split("::")[0], heaviest)
+    items.sort(key=weight)  # stable: a file's tests keep their order
+
+
 # --- where a test's seconds go, when JAXGEAR_TEST_PROFILE names a folder ---
 
 PROFILE_VARIABLE = "JAXGEAR_TEST_PROFILE"
@@ -107,6 +133,20 @@ _COMPILE_EVENTS = {
     "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
     "/jax/core/compile/backend_compile_duration": "compile_s",
 }
+
+
+def pytest_runtest_logreport(report):
+    """With `JAXGEAR_TEST_PROFILE=FOLDER`, each phase of a test (set-up, call, tear-down)
+    and its seconds, appended to `FOLDER/<pid>.phases`: the set-up counts the module and
+    session fixtures that `_compile_profile` (itself a set-up step) does not see."""
+    folder = os.environ.get(PROFILE_VARIABLE)
+    if folder and not hasattr(report, "node"):  # not the xdist controller's copy
+        import json
+
+        os.makedirs(folder, exist_ok=True)
+        with open(os.path.join(folder, f"{os.getpid()}.phases"), "a") as f:
+            row = {"test": report.nodeid, "phase": report.when, "seconds": report.duration}
+            f.write(json.dumps(row) + "\n")
 
 
 @pytest.fixture(autouse=True)
