@@ -4,7 +4,8 @@ numba Dormand-Prince loop, jaxgear), with agreement of their Poincare samples.
     python benchmarks/bench_sweep.py            # 200 speeds, 300 + 200 mesh periods
     python benchmarks/bench_sweep.py --quick    # a smaller version, about a minute
 
-numba is a benchmark-only dependency (`pip install numba`); without it that row is skipped.
+Install its one extra dependency, numba, with the project: `pip install -e ".[bench]"`
+(without numba the numba rows are skipped).
 All three use rtol 1e-8, atol 1e-10 on the nondimensional state and 8th-order
 Dormand-Prince: SciPy DOP853, and diffrax's Dopri8 tableau with diffrax's step control in both
 jaxgear (the work-queue engine) and numba (the same tableau and controller, and the same
@@ -194,7 +195,7 @@ def main(argv=None):
     numba_s = numba1_s = float("nan")
     y_numba = y_tight = None
     if ref.numba is None:
-        print("numba is not installed (pip install numba): skipping the compiled reference")
+        print("numba is not installed (pip install -e '.[bench]'): skipping the compiled reference")
     else:
         dopri8 = tableau_of(diffrax.Dopri8())
         t = time.perf_counter()

@@ -1,6 +1,6 @@
 """A numba-compiled explicit Runge-Kutta loop over sweep points: the compiled-CPU reference of
 `bench_sweep.py`. Benchmark-only: numba is not a dependency of jaxgear
-(`pip install numba` to run it).
+(`pip install -e ".[bench]"` to run it).
 
 The right-hand side is the nondimensional vector field of
 `jaxgear._dynamics._helical_pair.NondimensionalSystem` (same coefficients, exported to NumPy
@@ -314,7 +314,7 @@ def poincare_samples(
     b, e, order)` of a first-same-as-last Runge-Kutta pair (default Dormand-Prince 5(4))."""
     if numba is None:
         raise ImportError(
-            "numba is not installed (pip install numba): the compiled reference is skipped"
+            "numba is not installed (pip install -e '.[bench]'): the compiled reference is skipped"
         )
     if threads is not None:
         numba.set_num_threads(threads)
