@@ -10,7 +10,7 @@ import scipy.linalg
 from _dynamics_reference import preset_model
 
 from jaxgear import sweep
-from jaxgear._solve._queue import STATUS_MAX_STEPS, solve_queue, tableau_of
+from jaxgear._solve._queue import STATUS_MAX_STEPS, QueueLoop, solve_queue, tableau_of
 
 
 OMEGA = np.array([0.6, 0.9, 1.3, 2.0, 3.1])  # forcing frequencies (natural frequency 1)
@@ -85,6 +85,31 @@ def test_lane_count_does_not_change_the_result():
     one, many = _solve(lanes=1), _solve(lanes=OMEGA.size)
     np.testing.assert_allclose(one.samples, many.samples, rtol=0, atol=1e-13)
     np.testing.assert_array_equal(one.steps, many.steps)
+
+
+@pytest.mark.parametrize("lanes", [2, 5])
+def test_inactive_points_are_not_integrated_and_leave_the_others_unchanged(lanes):
+    """A chunk's padding: points not `active` take no step and leave their rows zero;
+    the active points' results equal those of a queue of all five (fewer active points
+    than lanes, and more)."""
+    active = np.array([True, False, True, False, True])
+    options = dict(transient=3, kept=5, samples_per_period=4, observe=_observe, tableau=TABLEAU)
+    loop = QueueLoop(_oscillator, rtol=1e-11, atol=1e-13, lanes=lanes, max_steps=100_000, **options)
+    params = (jnp.asarray(ZETA), jnp.asarray(OMEGA))
+    state = loop.start(
+        params,
+        jnp.asarray(_on_orbit()),
+        jnp.zeros(OMEGA.size),
+        jnp.asarray(2 * np.pi / OMEGA),
+        jnp.asarray(active),
+    )
+    r = loop.result(loop.advance(state))
+    assert int(QueueLoop.finished(loop.advance(state))) == active.sum()
+    all_points = _solve(lanes=lanes)
+    np.testing.assert_array_equal(np.asarray(r.steps)[~active], 0)
+    np.testing.assert_array_equal(np.asarray(r.samples)[~active], 0.0)
+    np.testing.assert_array_equal(np.asarray(r.steps)[active], np.asarray(all_points.steps)[active])
+    np.testing.assert_allclose(r.samples[active], all_points.samples[active], rtol=0, atol=1e-13)
 
 
 def test_tangent_growth_matches_the_monodromy_matrix():

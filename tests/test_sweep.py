@@ -134,6 +134,20 @@ def test_numbers_that_size_nothing_share_the_compiled_chunk(speed_sweep, model):
     assert np.all(starved["motion"].values == _sweep.MOTION_FAILED)  # the step limit binds
 
 
+def test_a_sweep_of_another_size_runs_the_same_compiled_chunk(speed_sweep, model):
+    """Three points and five (in chunks of at most four) both make chunks of four points
+    on the queue engine, the padding left out: no retrace, and the same values at the
+    points they share."""
+    before = _sweep.TRACE_COUNT[0]
+    speeds = np.linspace(3000.0, 16000.0, 5)[:3]
+    three = sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), **QUICK)
+    assert _sweep.TRACE_COUNT[0] == before
+    for name in ("poincare_y1", "dte_rms", "motion", "lyapunov"):
+        np.testing.assert_allclose(
+            three[name].values, speed_sweep[name].values[:3], rtol=1e-12, atol=0
+        )
+
+
 def test_progress_counts_every_point_once(speed_sweep, model):
     """The callback sees the points done rise to the total, once a chunk; the bar (rich)
     ends on the same count."""

@@ -247,7 +247,7 @@ def evaluate_points(
     if not 1 <= n_devices <= n_local:
         raise ValueError(f"devices must lie in [1, {n_local}], got {devices}")
     chunk = min(n_points, 512) if chunk_size is None else int(chunk_size)
-    plan = _independent_plan(n_points, chunk, n_devices)
+    plan = _independent_plan(n_points, chunk, n_devices, rounded=True)
     controller = diffrax.PIDController(rtol=horizon.rtol, atol=horizon.atol)
     total = horizon.transient + horizon.kept
     numerics = _Numerics(

@@ -208,26 +208,32 @@ class QueueLoop:
         y0: Float[Array, "point n"],
         tau0: Float[Array, " point"],
         period: Float[Array, " point"],
+        active: Array | None = None,
     ) -> dict:
         """The state before the first step: the first `lanes` points (longest first) in
-        the lanes, the queue of the others."""
+        the lanes, the queue of the others. `active (point,)`: the points to integrate
+        (default all); the others are never started, and their results are zeros."""
         n_points, n = y0.shape
         dtype = y0.dtype
         lanes = max(1, min(self.lanes, n_points))
         table = _lane_major(params)
         duration = jnp.asarray(self.transient + self.kept, dtype) * period
+        if active is None:
+            active = jnp.ones(n_points, bool)
+        duration = jnp.where(active, duration, -jnp.inf)  # inactive points last
         const = dict(
             table=table,
             y0t=y0.T,
             tau0=tau0,
             period=period,
             order=jnp.argsort(-duration).astype(jnp.int32),  # longest first
+            n_active=jnp.sum(active, dtype=jnp.int32),
         )
         parts = self._parts(const, n_points, n, dtype, lanes)
         first = const["order"][:lanes]
         lane_p = _take(table, first)
         carry = dict(
-            point=first,
+            point=jnp.where(jnp.arange(lanes, dtype=jnp.int32) < const["n_active"], first, -1),
             next=jnp.asarray(lanes, jnp.int32),
             p=lane_p,
             lane=parts.start(first, lane_p),
@@ -435,7 +441,7 @@ class QueueLoop:
             stats = jnp.concatenate([acc[:2] / (n_samples + 1), acc[2:]])  # (5, k, lane)
             rank = jnp.cumsum(done, dtype=jnp.int32) - 1
             slot = carry["next"] + rank
-            refill = done & (slot < n_points)
+            refill = done & (slot < const["n_active"])
             new_point = order[jnp.minimum(slot, n_points - 1)]
             point1 = jnp.where(refill, new_point, jnp.where(done, -1, point))
             p_new = _take(table, jnp.where(refill, new_point, 0))

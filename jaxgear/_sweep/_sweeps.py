@@ -490,12 +490,14 @@ def _point_outputs(
     return out
 
 
-def _solve_points_queue(base, parameters, numerics, values, y_start, restart, y0, has_y0):
+def _solve_points_queue(base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
     """`_solve_point` for a batch of points (`values (point, p)`, `y_start (point, 10)`,
     `restart (point,)`) through the work-queue engine (`jaxgear._solve._queue`): the same
-    integration, samples and analysis. Returns `(outputs, final_states, ok)`."""
+    integration, samples and analysis; points not `active (point,)` (a chunk's padding)
+    are not integrated and their outputs are meaningless. Returns `(outputs,
+    final_states, ok)`."""
     stages = _QueueStages(base, parameters, numerics, y0, has_y0)
-    state = stages.advance(stages.start(values, y_start, restart))
+    state = stages.advance(stages.start(values, y_start, restart, active))
     return stages.outputs(stages.advance(stages.switch(state)))
 
 
@@ -584,11 +586,14 @@ class _QueueStages:
     def _has_tangent(self) -> bool:
         return self.numerics.lyapunov_periods > 0
 
-    def start(self, values, y_start, restart) -> dict:
-        """The state of the batch before its integration."""
-        state = dict(inputs=(values, y_start, restart))
+    def start(self, values, y_start, restart, active) -> dict:
+        """The state of the batch before its integration (`active`: the points that
+        are integrated)."""
+        state = dict(inputs=(values, y_start, restart), active=active)
         systems, u0, tau_period, _ = setup = self._setup(state)
-        main = self._main(systems).start(systems, u0, jnp.zeros_like(tau_period), tau_period)
+        main = self._main(systems).start(
+            systems, u0, jnp.zeros_like(tau_period), tau_period, active
+        )
         return dict(state, setup=setup, stage=main)
 
     def _setup(self, state: dict):
@@ -637,6 +642,7 @@ class _QueueStages:
             jnp.concatenate([final, v0], 1),
             jnp.asarray(T + K, tau_period.dtype) * tau_period,
             tau_period,
+            state["active"],
         )
         return out
 
@@ -779,37 +785,40 @@ def set_parameters(model, parameters, values):
     return model
 
 
-def _block(base, parameters, numerics, values, restart, carry, carry_ok, y0, has_y0):
+def _block(base, parameters, numerics, values, restart, active, carry, carry_ok, y0, has_y0):
     """`steps` sweep steps over `lanes` lanes: `values (steps, lanes, p)`, `restart (steps,
     lanes)`, carried state `(lanes, 10)`. A lane restarts where told to and after a failed
-    point (its state is not worth carrying)."""
+    point (its state is not worth carrying). The queue engine leaves out the points that
+    are not `active (steps, lanes)`; the vmap engine integrates every lane."""
 
     if numerics.engine == "queue":
-        solve = lambda v, ys, rs: _solve_points_queue(
-            base, parameters, numerics, v, ys, rs, y0, has_y0
+        solve = lambda v, ys, rs, act: _solve_points_queue(
+            base, parameters, numerics, v, ys, rs, act, y0, has_y0
         )
     else:
-        solve = jax.vmap(
-            lambda vv, ys, rr: _solve_point(base, parameters, numerics, vv, ys, rr, y0, has_y0)
-        )
+        point = lambda vv, ys, rr: _solve_point(base, parameters, numerics, vv, ys, rr, y0, has_y0)
+        solve = lambda v, ys, rs, act: jax.vmap(point)(v, ys, rs)
 
     def step(state, xs):
         y, ok = state
-        v, rs = xs
-        out, final, good = solve(v, y, rs | ~ok)
+        v, rs, act = xs
+        out, final, good = solve(v, y, rs | ~ok, act)
         return (final, good), out
 
-    (carry, carry_ok), outs = jax.lax.scan(step, (carry, carry_ok), (values, restart))
+    xs = (values, restart, active)
+    (carry, carry_ok), outs = jax.lax.scan(step, (carry, carry_ok), xs)
     return outs, carry, carry_ok
 
 
 @eqx.filter_jit
-def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, carry_ok, y0, has_y0):
+def _run_chunk(
+    base, parameters, numerics, n_devices, values, restart, active, carry, carry_ok, y0, has_y0
+):
     TRACE_COUNT[0] += 1
     # the traced numbers enter `shard_map` as arguments, the static ones stay Python values
     traced, static = eqx.partition(numerics, eqx.is_array)
-    body = lambda b, n, v, r, c, ck, y, h: _block(
-        b, parameters, eqx.combine(n, static), v, r, c, ck, y, h
+    body = lambda b, n, v, r, a, c, ck, y, h: _block(
+        b, parameters, eqx.combine(n, static), v, r, a, c, ck, y, h
     )
     if n_devices > 1:
         from jax.sharding import Mesh, PartitionSpec as P
@@ -818,18 +827,18 @@ def _run_chunk(base, parameters, numerics, n_devices, values, restart, carry, ca
         body = jax.shard_map(
             body,
             mesh=mesh,
-            in_specs=(P(), P(), P(None, "x"), P(None, "x"), P("x"), P("x"), P(), P()),
+            in_specs=(P(), P(), *[P(None, "x")] * 3, P("x"), P("x"), P(), P()),
             out_specs=(P(None, "x"), P("x"), P("x")),
             check_vma=False,
         )
-    return body(base, traced, values, restart, carry, carry_ok, y0, has_y0)
+    return body(base, traced, values, restart, active, carry, carry_ok, y0, has_y0)
 
 
 @eqx.filter_jit
 def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
     """One stage of `_QueueStages` over the lanes of an independent chunk, sharded over the
-    devices as `_run_chunk` is: `"start"` (`args`: values `(lanes, p)`, restart, carry,
-    carry_ok, y0, has_y0), `"advance"` (state, budget), `"switch"` (state) or `"outputs"`
+    devices as `_run_chunk` is: `"start"` (`args`: values `(lanes, p)`, restart, active,
+    carry, carry_ok, y0, has_y0), `"advance"` (state, budget), `"switch"` (state) or `"outputs"`
     (state). The state between stages has a leading device axis; the outputs are per lane.
     """
 
@@ -837,14 +846,14 @@ def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
 
     def body(b, n, *a):
         n = eqx.combine(n, static)
-        stages = _QueueStages(b, parameters, n, *(a[4:] if stage == "start" else (0, 0)))
+        stages = _QueueStages(b, parameters, n, *(a[5:] if stage == "start" else (0, 0)))
         local = lambda tree: jax.tree_util.tree_map(lambda x: x[0], tree)
         shared = lambda state: jax.tree_util.tree_map(
             lambda x: x[None], {k: v for k, v in state.items() if k != "setup"}
         )
         if stage == "start":
-            values, restart, carry, carry_ok = a[:4]
-            return shared(stages.start(values, carry, restart | ~carry_ok))
+            values, restart, active, carry, carry_ok = a[:5]
+            return shared(stages.start(values, carry, restart | ~carry_ok, active))
         if stage == "advance":
             return shared(stages.advance(local(a[0]), a[1]))
         if stage == "switch":
@@ -855,7 +864,7 @@ def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
         from jax.sharding import Mesh, PartitionSpec as P
 
         in_specs = {
-            "start": (P(), P(), P("x"), P("x"), P("x"), P("x"), P(), P()),
+            "start": (P(), P(), *[P("x")] * 5, P(), P()),
             "advance": (P(), P(), P("x"), P()),
         }.get(stage, (P(), P(), P("x")))
         body = jax.shard_map(
@@ -875,6 +884,7 @@ def _run_chunk_in_segments(
     n_devices,
     values,
     restart,
+    active,
     carry,
     carry_ok,
     y0,
@@ -890,8 +900,10 @@ def _run_chunk_in_segments(
     rest). The same values as `_run_chunk`: each stage does what `_solve_points_queue`
     does in one program, and a step budget only decides where the loop pauses."""
     head = (base, parameters, numerics, n_devices)
-    state = _run_stage("start", *head, (values[0], restart[0], carry, carry_ok, y0, has_y0))
-    lanes = values.shape[1]
+    state = _run_stage(
+        "start", *head, (values[0], restart[0], active[0], carry, carry_ok, y0, has_y0)
+    )
+    n_active = int(np.sum(np.asarray(active[0])))
     n_lyap = numerics.lyapunov_transient + numerics.lyapunov_periods
     main = numerics.transient_periods + numerics.kept_periods
     share = float(main / (main + 2 * n_lyap)) if numerics.lyapunov_periods > 0 else 1.0
@@ -905,8 +917,8 @@ def _run_chunk_in_segments(
             state = _run_stage("advance", *head, (state, budget))
             stage = state["stage"]["carry"]
             done = int(np.sum(np.asarray(stage["next"]) - stage["point"].shape[1]))
-            report(offset + weight * min(done, lanes) / lanes)
-            if done >= lanes:
+            report(offset + weight * min(done, n_active) / n_active)
+            if done >= n_active:
                 break
     outs, carry, carry_ok = _run_stage("outputs", *head, (state,))
     return jax.tree_util.tree_map(lambda x: x[None], outs), carry, carry_ok
@@ -939,12 +951,20 @@ def _round_up(n: int, m: int) -> int:
     return -(-n // m) * m
 
 
-def _independent_plan(n_points: int, chunk_size: int, n_devices: int) -> _Plan:
+def _independent_plan(
+    n_points: int, chunk_size: int, n_devices: int, *, rounded: bool = False
+) -> _Plan:
     """Chunks of equal size; within a chunk, device `d` (a contiguous block of lanes under
     `shard_map`) takes points `d, d + n_devices, ...`, so each device gets a like share of
-    slow and fast points."""
+    slow and fast points. `rounded` (for the queue engine, which leaves the padding out):
+    the points of a chunk rounded up to a power of two, but not past `chunk_size`, so that
+    sweeps of other sizes share one compiled chunk."""
     n_chunks = -(-n_points // max(1, min(chunk_size, n_points)))
-    lanes = _round_up(-(-n_points // n_chunks), n_devices)
+    lanes = -(-n_points // n_chunks)
+    if rounded:
+        lanes = min(1 << (lanes - 1).bit_length(), max(chunk_size, lanes))
+        n_chunks = -(-n_points // lanes)
+    lanes = _round_up(lanes, n_devices)
     flat = np.arange(n_chunks * lanes).reshape(n_chunks, lanes // n_devices, n_devices)
     flat = np.swapaxes(flat, 1, 2).reshape(n_chunks, 1, lanes)
     keep = flat < n_points
@@ -1184,7 +1204,10 @@ def sweep(
     - `chaos_threshold`: exponent per mesh period above which aperiodic is chaotic.
     - `chunk_size`: points per compiled chunk in independent mode (default 256 with the
       queue engine, 32 with diffrax; chunks are balanced and rounded up to a multiple of
-      the devices). A chunk is the unit of progress and of resuming. `chains`, `overlap`,
+      the devices). On the queue engine a chunk's points are rounded up to a power of two
+      (but not past `chunk_size`) and the padding is not integrated, so that sweeps of
+      other sizes run the same compiled chunk. A chunk is the unit of progress and of
+      resuming. `chains`, `overlap`,
       `chunk_steps`: continuation chains per
       direction and row (default: about one per 8 points, at most 32), warm-up points
       before each chain's segment, and steps per chunk.
@@ -1324,7 +1347,7 @@ def sweep(
         {"up": [0], "down": [1], "both": [0, 1]}[direction] if mode == "continuation" else [0]
     )
     if mode == "independent":
-        plan = _independent_plan(n1 * n2, chunk_size, n_devices)
+        plan = _independent_plan(n1 * n2, chunk_size, n_devices, rounded=engine == "queue")
     else:
         if chains is None:
             chains = max(1, min(32, n1 // 8))
@@ -1463,7 +1486,10 @@ def _compute(
                 carry = np.where(carry_ok[:, None], rows, 0.0)
                 restart = restart & ~carry_ok[None]
             restart = jnp.asarray(restart)
-            args = (base, params, compiled, n_devices, values, restart, jnp.asarray(carry))
+            # the padding of an independent chunk is not integrated (queue engine)
+            active = jnp.asarray(plan.keep[k] | plan.continued)
+            args = (base, params, compiled, n_devices, values, restart, active)
+            args += (jnp.asarray(carry),)
             args += (jnp.asarray(carry_ok), jnp.asarray(y0), jnp.asarray(has_y0))
             if segmented:
 
