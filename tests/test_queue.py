@@ -103,8 +103,9 @@ def test_inactive_points_are_not_integrated_and_leave_the_others_unchanged(lanes
         jnp.asarray(2 * np.pi / OMEGA),
         jnp.asarray(active),
     )
-    r = loop.result(loop.advance(state))
-    assert int(QueueLoop.finished(loop.advance(state))) == active.sum()
+    end = loop.advance(state)
+    r = loop.result(end)
+    assert int(QueueLoop.finished(end)) == active.sum()
     all_points = _solve(lanes=lanes)
     np.testing.assert_array_equal(np.asarray(r.steps)[~active], 0)
     np.testing.assert_array_equal(np.asarray(r.samples)[~active], 0.0)

@@ -120,14 +120,18 @@ def test_second_sweep_does_not_recompile(speed_sweep, model):
 def test_numbers_that_size_nothing_share_the_compiled_chunk(speed_sweep, model):
     """On the queue engine the transient periods, step limit, period tolerance and chaos
     threshold are traced: a sweep that changes them runs the compiled chunk again (no
-    retrace), and each takes effect (a longer transient moves the Poincare samples; a
-    step limit below what a point needs fails it)."""
+    retrace), and they take effect: a longer transient moves the Poincare samples, a step
+    limit below what a point needs fails it, a tolerance as large as the motion makes
+    every point period-1."""
     before = _sweep.TRACE_COUNT[0]
     speeds = np.linspace(3000.0, 16000.0, 5)
-    changed = dict(QUICK, transient_periods=14, period_tolerance=2e-3, chaos_threshold=0.02)
-    longer = sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), **changed)
-    starved = sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), max_steps=50, **QUICK)
+    run = lambda **kw: sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), **kw)
+    longer = run(**dict(QUICK, transient_periods=14, chaos_threshold=0.02))
+    starved = run(max_steps=50, **QUICK)
+    loose = run(period_tolerance=10.0, **QUICK)
     assert _sweep.TRACE_COUNT[0] == before
+    assert np.all(loose["motion"].values == _sweep.MOTION_PERIODIC)
+    assert np.all(loose["period"].values == 1)
     assert longer.attrs["transient_periods"] == 14
     assert np.all(longer["motion"].values != _sweep.MOTION_FAILED)
     assert not np.allclose(longer["poincare_y1"].values, speed_sweep["poincare_y1"].values)
@@ -460,8 +464,21 @@ def test_cli_sweep_and_plot(tmp_path):
     assert result.output.strip() == f"wrote {tmp_path / 'c.png'}"
     d = str(tmp_path / "d.nc")
     for bad, message in (
-        (["sweep", "speed", "1", "2", "--preset", "zhang2025_v0", "--set", "torqe=1", "--out", d],
-         "unknown key 'torqe'"),
+        (
+            [
+                "sweep",
+                "speed",
+                "1",
+                "2",
+                "--preset",
+                "zhang2025_v0",
+                "--set",
+                "torqe=1",
+                "--out",
+                d,
+            ],
+            "unknown key 'torqe'",
+        ),
         (["sweep", "nothing", "1", "2", "--preset", "zhang2025_v0", "--out", d], "nothing"),
         (["sweep", "speed", "a", "2", "--preset", "zhang2025_v0", "--out", d], "START"),
         (["sweep", "speed", "1", "2", "--preset", "zhang2025_v0"], "--out is required"),
@@ -558,17 +575,27 @@ def test_sharded_sweep_in_a_subprocess_equals_simulate_at_every_point(model, tmp
     # The queue engine's clipped steps against simulate's interpolation, both at rtol 1e-8:
     # measured up to 6e-13 m at 16,000 rpm, 3e-8 of the motion's 1e-5 m.
     for i, speed in enumerate(speeds):
-        r = simulate(eqx_set(model, "speed", speed), transient_periods=10, kept_periods=12,
-                     samples_per_period=4)
+        r = simulate(
+            eqx_set(model, "speed", speed),
+            transient_periods=10,
+            kept_periods=12,
+            samples_per_period=4,
+        )
         expected = np.asarray(r.poincare_ys[:, 0])
         np.testing.assert_allclose(
-            ds["poincare_y1"].values[i], expected, rtol=1e-7,
-            atol=1e-7 * np.max(np.abs(expected)), err_msg=f"{speed} rpm",
+            ds["poincare_y1"].values[i],
+            expected,
+            rtol=1e-7,
+            atol=1e-7 * np.max(np.abs(expected)),
+            err_msg=f"{speed} rpm",
         )
         expected = np.asarray(r.final_state)
         np.testing.assert_allclose(
-            ds["final_state"].values[i], expected, rtol=1e-7,
-            atol=1e-7 * np.max(np.abs(expected)), err_msg=f"{speed} rpm",
+            ds["final_state"].values[i],
+            expected,
+            rtol=1e-7,
+            atol=1e-7 * np.max(np.abs(expected)),
+            err_msg=f"{speed} rpm",
         )
 
 

@@ -838,9 +838,9 @@ def _run_chunk(
 def _run_stage(stage: str, base, parameters, numerics, n_devices, args):
     """One stage of `_QueueStages` over the lanes of an independent chunk, sharded over the
     devices as `_run_chunk` is: `"start"` (`args`: values `(lanes, p)`, restart, active,
-    carry, carry_ok, y0, has_y0), `"advance"` (state, budget), `"switch"` (state) or `"outputs"`
-    (state). The state between stages has a leading device axis; the outputs are per lane.
-    """
+    carry, carry_ok, y0, has_y0), `"advance"` (state, budget), `"switch"` (state) or
+    `"outputs"` (state). The state between stages has a leading device axis; the outputs
+    are per lane."""
 
     traced, static = eqx.partition(numerics, eqx.is_array)  # as in `_run_chunk`
 
