@@ -21,9 +21,10 @@ FIELDS = ("wall_s", "trace_s", "lower_s", "compile_s", "programs", "cache_hits")
 """What a row of the profile holds or gives (`programs` counts its `compiled` list)."""
 
 
-def read(folder: Path) -> list[dict]:
+def read(folder: Path, pattern: str = "*.jsonl") -> list[dict]:
+    """The rows of every file of `folder` matching `pattern` (one JSON object a line)."""
     rows = []
-    for path in sorted(folder.glob("*.jsonl")):
+    for path in sorted(folder.glob(pattern)):
         rows.extend(json.loads(line) for line in path.read_text().splitlines() if line)
     return rows
 
@@ -31,11 +32,8 @@ def read(folder: Path) -> list[dict]:
 def file_seconds(folder: Path) -> dict[str, float]:
     """Seconds of each test file over every phase of its tests (`<pid>.phases` rows)."""
     seconds = collections.defaultdict(float)
-    for path in sorted(folder.glob("*.phases")):
-        for line in path.read_text().splitlines():
-            if line:
-                row = json.loads(line)
-                seconds[row["test"].split("::")[0]] += row["seconds"]
+    for row in read(folder, "*.phases"):
+        seconds[row["test"].split("::")[0]] += row["seconds"]
     return dict(sorted(seconds.items(), key=lambda x: -x[1]))
 
 

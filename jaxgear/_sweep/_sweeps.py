@@ -962,7 +962,7 @@ def _independent_plan(
     n_chunks = -(-n_points // max(1, min(chunk_size, n_points)))
     lanes = -(-n_points // n_chunks)
     if rounded:
-        lanes = min(1 << (lanes - 1).bit_length(), max(chunk_size, lanes))
+        lanes = min(1 << (lanes - 1).bit_length(), chunk_size)  # lanes <= chunk_size
         n_chunks = -(-n_points // lanes)
     lanes = _round_up(lanes, n_devices)
     flat = np.arange(n_chunks * lanes).reshape(n_chunks, lanes // n_devices, n_devices)
