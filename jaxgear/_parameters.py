@@ -308,6 +308,31 @@ SHAFT = _group(
     _p("damping_ratio", "float", "", _NONNEGATIVE, about="of the twist"),
 )
 
+# --- an epicyclic stage's members (sun, ring, carrier, planets) and the stage ---
+
+MEMBER = _group(
+    _p("mass", "float", "kg", _POSITIVE),
+    _p("inertia", "float", "kg m^2", _POSITIVE, about="polar moment of inertia"),
+    _p(
+        "radius",
+        "float",
+        "m",
+        _POSITIVE,
+        shown=("mm", 1e3),
+        about="base radius (a gear) or planet-centre radius (the carrier)",
+    ),
+    _p("bearing_stiffness", "float", "N/m", _NONNEGATIVE, about="in-plane, each direction"),
+    _p("torsional_stiffness", "float", "N m/rad", _NONNEGATIVE, about="to the housing"),
+)
+STAGE = _group(
+    _p("planets", "int", "", Bound(1), about="number of planets"),
+    _p("sun_mesh_stiffness", "float", "N/m", _POSITIVE, about="mean, each sun-planet mesh"),
+    _p("ring_mesh_stiffness", "float", "N/m", _POSITIVE, about="mean, each ring-planet mesh"),
+    _p("sun_pressure_angle", "angle", "rad", Bound(0.0, 45 * _DEG, True, True)),
+    _p("ring_pressure_angle", "angle", "rad", Bound(0.0, 45 * _DEG, True, True)),
+    _p("planet_angles", "angles", "rad", about="from the first planet, default equal spacing"),
+)
+
 GROUPS = {
     "gear": GEAR,
     "pair": PAIR,
@@ -317,6 +342,8 @@ GROUPS = {
     "body": BODY,
     "mesh": MESH,
     "shaft": SHAFT,
+    "member": MEMBER,
+    "stage": STAGE,
 }
 
 

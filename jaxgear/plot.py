@@ -14,6 +14,7 @@ from ._plot._multistability import (
     plot_attractor_diagram as plot_attractor_diagram,
     plot_basins as plot_basins,
 )
+from ._plot._planetary import plot_planetary_modes as plot_planetary_modes
 from ._plot._response import campbell_figure as campbell_figure, response_figure as response_figure
 from ._plot._runup import plot_runup as plot_runup
 from ._plot._ste import plot_transmission_error as plot_transmission_error

@@ -20,6 +20,7 @@ LAYERS = {
     "_stiffness": 2,
     "_dynamics": 3,
     "_config": 4,
+    "planetary": 4,
     "_solve": 4,
     "_analysis": 5,
     "_sweep": 6,
@@ -67,7 +68,14 @@ def _imports(path: Path, parts: tuple[str, ...]):
 
 def test_every_private_module_is_in_a_subpackage():
     flat = [parts[0] for _, parts in _modules() if len(parts) == 1]
-    assert set(flat) <= {"_parameters", "_custom_types", "_elementary", "_lazy", "plot"}
+    assert set(flat) <= {
+        "_parameters",
+        "_custom_types",
+        "_elementary",
+        "_lazy",
+        "plot",
+        "planetary",
+    }
     assert {parts[0] for _, parts in _modules()} <= set(LAYERS)
 
 

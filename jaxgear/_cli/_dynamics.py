@@ -23,6 +23,13 @@ def _is_train(preset, config) -> bool:
     return is_train_source(preset, config)
 
 
+def _is_planetary(preset, config) -> bool:
+    """Whether the source is an epicyclic stage (`[sun]` and `[ring]` tables)."""
+    from .._config._planetary_config import is_planetary_source
+
+    return is_planetary_source(preset, config)
+
+
 def _number(x) -> str:
     return "-" if x is None else f"{x:.6g}"
 
@@ -54,6 +61,10 @@ def simulate(
     from .._solve._simulate import SimulationError, simulate as run
 
     check_writable(out, "--out", figure=True)
+    if _is_planetary(preset, config):
+        from ._planetary import modes_planetary
+
+        return modes_planetary(preset, config, overrides, out, as_json)
     if _is_train(preset, config):
         from ._train import simulate_train
 
@@ -152,6 +163,10 @@ def modes(
     from .._dynamics._modal import campbell, modes as linear_modes
 
     check_writable(out, "--out", figure=True)
+    if _is_planetary(preset, config):
+        from ._planetary import modes_planetary
+
+        return modes_planetary(preset, config, overrides, out, as_json)
     if _is_train(preset, config):
         from ._train import modes_train
 
