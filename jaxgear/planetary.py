@@ -20,6 +20,10 @@ from ._dynamics._planetary import (
     planetary_stage as planetary_stage,
     torsional_constraint as torsional_constraint,
 )
+from ._dynamics._planetary_dynamics import (
+    PlanetaryDynamics as PlanetaryDynamics,
+    PlanetarySystem as PlanetarySystem,
+)
 from ._geometry._epicyclic import (
     EpicyclicGeometry as EpicyclicGeometry,
     equally_spaced as equally_spaced,

@@ -14,10 +14,20 @@ from .._custom_types import Scalar
 class AbstractDeadZone(eqx.Module):
     """How the mesh force depends on the deflection across the backlash."""
 
+    @property
+    def smoothing_width(self) -> Scalar | None:
+        """The width (m) over which the dead zone's corners are smoothed, `None` for the
+        exact dead zone (`jaxgear.dead_zone`)."""
+        raise NotImplementedError
+
 
 class ExactDeadZone(AbstractDeadZone):
     """`f(delta) = delta - b` above `b`, `0` inside, `delta + b` below `-b` (reference
     runs; the kink costs an adaptive solver steps)."""
+
+    @property
+    def smoothing_width(self) -> None:
+        return None
 
 
 class SmoothDeadZone(AbstractDeadZone):
@@ -26,6 +36,10 @@ class SmoothDeadZone(AbstractDeadZone):
     static deflection."""
 
     width: Scalar = eqx.field(converter=jnp.asarray, default=1e-7)
+
+    @property
+    def smoothing_width(self) -> Scalar:
+        return self.width
 
 
 class AbstractMeshDamping(eqx.Module):

@@ -127,6 +127,10 @@ class Support(eqx.Module):
         k = jnp.stack([m.bearing_stiffness, m.bearing_stiffness, m.rotational_stiffness()])
         return Springs(k, rows)
 
+    def masses(self, stage: PlanetaryStage) -> Array:
+        """The mass each spring carries (for its damping), kg: the member's."""
+        return stage.central(CENTRAL[self.member]).masses()
+
 
 class PlanetBearing(eqx.Module):
     """Planet `planet`'s pin bearing in the carrier: a radial and a tangential spring
@@ -143,6 +147,10 @@ class PlanetBearing(eqx.Module):
         rows = rows.at[1, n + 1].set(1.0).at[1, 0:2].set(-_e_t(psi)).at[1, 2].set(-1.0)
         k = jnp.broadcast_to(stage.planets.bearing_stiffness[self.planet], (2,))
         return Springs(k, rows)
+
+    def masses(self, stage: PlanetaryStage) -> Array:
+        """The mass each spring carries (for its damping), kg: the planet's."""
+        return jnp.broadcast_to(stage.planets.mass[self.planet], (2,))
 
 
 class GearMesh(eqx.Module):

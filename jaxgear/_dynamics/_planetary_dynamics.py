@@ -1,0 +1,319 @@
+"""The dynamics of an epicyclic stage: time-varying mesh stiffness, backlash and mesh phasing
+on the stage's elements, in the carrier's frame (`jaxgear._dynamics._planetary`).
+
+**Operating point.** The ring is held (its torsional support), the sun is driven at `speed`
+(rpm) by `torque` (N m) and the carrier is the output: its torsional support is the output
+shaft to the load, which reacts the torque statically. The carrier turns at
+`Omega = omega_s z_s / (z_s + z_r)` and every mesh at `f_m = z_s (n_s - n_c) / 60` (Hz).
+
+**Equations.** With each mesh's deflection `delta_m = a_m . q` (its row), force
+`F_m = k_m(t) f(delta_m) + c_m delta_m'` (`f` the dead zone across the half backlash `b`),
+
+    M q'' + (C_b + Omega G) q' + (K_b - Omega^2 K_Omega) q + sum_m a_m F_m = f,
+
+`f` the sun's torque `T / r_s` on `u_s`. `C_b` puts `2 zeta sqrt(k m)` on every bearing spring
+(`m` the mass it carries); `c_m = 2 xi sqrt(kbar_m m_e)`, `m_e` the mesh's two rotational
+masses `I / r^2` in series.
+
+**Phases.** Planet `n`'s sun mesh runs at phase `f_m t - gamma_s,n` (cycles) and its ring
+mesh at `f_m t - gamma_r,n - ring_phase`, with `gamma` from the tooth counts and angles
+(`EpicyclicGeometry.mesh_phases`); `ring_phase` is the lag of a planet's ring mesh behind its
+own sun mesh, set by the tooth geometry of the two meshes and given here as an input.
+
+**Nondimensional form** (`PlanetarySystem`): time `tau = omega_n t` with
+`omega_n^2 = kbar_s / m_p` (the sun mesh's mean stiffness on a planet's mass), lengths over
+`LENGTH_SCALE`.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array
+
+from .._custom_types import Scalar
+from .._elementary import cos_sin_turns
+from .._geometry._epicyclic import EpicyclicGeometry
+from .._geometry._involute import _is_concrete
+from .._parameters import DYNAMICS
+from .._stiffness._mesh_stiffness import AbstractMeshStiffness
+from ._contact import AbstractDeadZone, SmoothDeadZone
+from ._helical_pair import LENGTH_SCALE, contact_terms
+from ._planetary import CENTRAL, PlanetaryStage
+
+
+class PlanetaryDynamics(eqx.Module):
+    """An epicyclic stage at one operating point: ring held, sun driven, carrier output.
+
+    **Arguments:**
+
+    - `stage`: the `PlanetaryStage` (members, supports, planet angles, pressure angles); its
+      mean mesh stiffnesses are replaced by those of the stiffness models. The carrier's
+      `torsional_stiffness` (the output shaft) must be positive, so that the stage has no
+      rigid-body motion.
+    - `geometry`: the `EpicyclicGeometry` (tooth counts: speeds and mesh phases).
+    - `sun_stiffness`, `ring_stiffness`: the stiffness of one sun-planet and one ring-planet
+      mesh over its cycle (`AbstractMeshStiffness`, N/m), shared by the planets and phased.
+    - `speed`: sun speed, rpm. `torque`: sun torque, N m.
+    - `backlash`: half backlash `b` of every mesh, m. `mesh_damping_ratio`: `xi`.
+    - `bearing_damping_ratio`: `zeta` of every bearing spring.
+    - `contact`: the dead zone (`SmoothDeadZone(width)` or `ExactDeadZone()`).
+    - `ring_phase`: the lag of each planet's ring mesh behind its sun mesh, cycles.
+    - `gyroscopic`: keep the carrier-frame terms `Omega G` and `Omega^2 K_Omega` (static).
+    """
+
+    stage: PlanetaryStage
+    geometry: EpicyclicGeometry
+    sun_stiffness: AbstractMeshStiffness
+    ring_stiffness: AbstractMeshStiffness
+    speed: Scalar = eqx.field(converter=jnp.asarray)
+    torque: Scalar = eqx.field(converter=jnp.asarray)
+    backlash: Scalar = eqx.field(converter=jnp.asarray, default=10e-6)
+    mesh_damping_ratio: Scalar = eqx.field(converter=jnp.asarray, default=0.05)
+    bearing_damping_ratio: Scalar = eqx.field(converter=jnp.asarray, default=0.03)
+    contact: AbstractDeadZone = SmoothDeadZone()
+    ring_phase: Scalar = eqx.field(converter=jnp.asarray, default=0.0)
+    gyroscopic: bool = eqx.field(static=True, default=True)
+
+    def __check_init__(self):
+        if self.stage.n_planets != self.geometry.planets:
+            raise ValueError(
+                f"geometry: it has {self.geometry.planets} planets, the stage "
+                f"{self.stage.n_planets}"
+            )
+        for name in ("speed", "torque", "backlash", "mesh_damping_ratio"):
+            if _is_concrete(getattr(self, name)):
+                DYNAMICS[name].check(getattr(self, name))
+        carrier = self.stage.carrier.torsional_stiffness
+        if _is_concrete(carrier) and not float(carrier) > 0:
+            raise ValueError(
+                "carrier.torsional_stiffness must be > 0 (the output shaft to the load) for "
+                "the dynamics: a free carrier leaves the stage a rigid-body motion"
+            )
+
+    # --- the interface that `simulate` and the analysis use ---
+
+    @property
+    def n_meshes(self) -> int:
+        return 2 * self.stage.n_planets
+
+    @property
+    def n_states(self) -> int:
+        return 2 * self.stage.n_dofs
+
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the states: the stage's coordinates, then their rates (`d`)."""
+        names = self.stage.dof_names()
+        return names + tuple("d" + n for n in names)
+
+    def mesh_names(self) -> tuple[str, ...]:
+        n = range(1, self.stage.n_planets + 1)
+        return tuple(f"sun-p{p}" for p in n) + tuple(f"ring-p{p}" for p in n)
+
+    def carrier_speed(self) -> Array:
+        """The carrier's speed, rad/s."""
+        z_s, z_r = self.geometry.sun_teeth, self.geometry.ring_teeth
+        return 2 * jnp.pi * self.speed / 60 * z_s / (z_s + z_r)
+
+    @property
+    def mesh_frequency(self) -> Array:
+        """Hz: `z_s (n_s - n_c) / 60`."""
+        z_s, z_r = self.geometry.sun_teeth, self.geometry.ring_teeth
+        return z_s * self.speed / 60 * z_r / (z_s + z_r)
+
+    @property
+    def mesh_period(self) -> Array:
+        """The mesh period, s: the forcing's period, the Poincare section."""
+        return 1 / self.mesh_frequency
+
+    def stiffness_jump_times(self, system, n_periods: int):
+        """No declared jumps: the stage's stiffness models are smooth (Fourier, constant)."""
+        return None
+
+    def describe(self) -> str:
+        return (
+            f"speed={np.asarray(self.speed)}, torque={np.asarray(self.torque)}, "
+            f"backlash={np.asarray(self.backlash)}, planets={self.stage.n_planets}"
+        )
+
+    def checked(self) -> PlanetaryDynamics:
+        """This model with its speed checked under `jit`."""
+        speed = eqx.error_if(self.speed, self.speed <= 0, "speed (rpm) must be positive")
+        return eqx.tree_at(lambda m: m.speed, self, speed)
+
+    def linear_stage(self) -> PlanetaryStage:
+        """The stage with the stiffness models' mean stiffnesses (for its modes)."""
+        n = self.stage.n_planets
+        means = [jnp.broadcast_to(m.mean, (n,)) for m in (self.sun_stiffness, self.ring_stiffness)]
+        return eqx.tree_at(
+            lambda s: (s.sun_mesh_stiffness, s.ring_mesh_stiffness), self.stage, tuple(means)
+        )
+
+    def _rows(self) -> Array:
+        stage = self.linear_stage()
+        return jnp.stack([mesh.row(stage) for mesh in stage.meshes()])
+
+    def _mean_stiffness(self) -> Array:
+        n = self.stage.n_planets
+        return jnp.concatenate(
+            [jnp.broadcast_to(m.mean, (n,)) for m in (self.sun_stiffness, self.ring_stiffness)]
+        )
+
+    def _structure(self):
+        """`(M, C, K)`, SI: the supports and pins with their damping, and the carrier-frame
+        terms; the meshes are apart (their forces are nonlinear)."""
+        stage = self.linear_stage()
+        mats = stage.matrices()
+        omega = self.carrier_speed() if self.gyroscopic else jnp.zeros_like(self.speed)
+        springs = [e.springs(stage) for e in stage.bearings()]
+        masses = jnp.concatenate([e.masses(stage) for e in stage.bearings()])
+        k = jnp.concatenate([s.k for s in springs])
+        rows = jnp.concatenate([s.rows for s in springs])
+        c = 2 * self.bearing_damping_ratio * jnp.sqrt(k * masses)
+        damping = (rows.T * c[None, :]) @ rows + omega * mats.gyroscopic
+        return mats.mass, damping, mats.bearing - omega**2 * mats.centripetal
+
+    def _load(self) -> Array:
+        f = jnp.zeros(self.stage.n_dofs, dtype=self.torque.dtype)
+        sun = 3 * CENTRAL.index("sun") + 2
+        return f.at[sun].set(self.torque / self.stage.sun.radius)
+
+    def mesh_damping(self) -> Array:
+        """`c_m`, N s/m, `(mesh,)`: `2 xi sqrt(kbar m_e)`, `m_e` the two rotational masses
+        in series."""
+        stage = self.stage
+        m_p = stage.planets.inertia / stage.planets.radius**2
+        out = []
+        for member in ("sun", "ring"):
+            central = stage.central(member)
+            m_c = central.inertia / central.radius**2
+            out.append(m_c * m_p / (m_c + m_p))
+        m_e = jnp.concatenate(out)
+        return 2 * self.mesh_damping_ratio * jnp.sqrt(self._mean_stiffness() * m_e)
+
+    def static_equilibrium(self) -> Array:
+        """The static state (SI) under the torque with the mean mesh stiffnesses, every mesh
+        on its loaded flank (`F = kbar (delta - b)`, the smooth dead zone's far field);
+        velocities zero."""
+        _, _, k = self._structure()
+        rows, kbar = self._rows(), self._mean_stiffness()
+        stiffness = k + (rows.T * kbar[None, :]) @ rows
+        offset = (rows.T * kbar[None, :]) @ jnp.broadcast_to(self.backlash, kbar.shape)
+        q = jnp.linalg.solve(stiffness, self._load() + offset)
+        return jnp.concatenate([q, jnp.zeros_like(q)])
+
+    def mesh_phases(self) -> Array:
+        """Each mesh's phase at `t = 0`, cycles, `(mesh,)`: `-gamma_s` for the sun meshes and
+        `-gamma_r - ring_phase` for the ring meshes."""
+        gamma_s, gamma_r = self.geometry.mesh_phases()
+        return jnp.concatenate([-gamma_s, -gamma_r - self.ring_phase])
+
+    def nondimensional(self) -> PlanetarySystem:
+        mass, damping, stiffness = self._structure()
+        m_p = self.stage.planets.mass[0]
+        omega_n = jnp.sqrt(self.sun_stiffness.mean / m_p)
+        minv = 1 / jnp.diag(mass)
+        return PlanetarySystem(
+            time_scale=omega_n,
+            length_scale=jnp.asarray(LENGTH_SCALE, dtype=omega_n.dtype),
+            sun_stiffness=self.sun_stiffness,
+            ring_stiffness=self.ring_stiffness,
+            rate=self.mesh_frequency / omega_n,
+            offset=self.mesh_phases(),
+            backlash=self.backlash / LENGTH_SCALE,
+            width=(
+                None
+                if self.contact.smoothing_width is None
+                else self.contact.smoothing_width / LENGTH_SCALE
+            ),
+            rows=self._rows(),
+            mesh_damping=self.mesh_damping() * omega_n,
+            structure_stiffness=minv[:, None] * stiffness / omega_n**2,
+            structure_damping=minv[:, None] * damping / omega_n,
+            inverse_mass=minv / omega_n**2,
+            load=minv * self._load() / (omega_n**2 * LENGTH_SCALE),
+        )
+
+
+class PlanetarySystem(eqx.Module):
+    """A `PlanetaryDynamics` in nondimensional time `tau = omega_n t` and length `q / L`:
+    the vector field `(tau, u, args) -> du/dtau` for diffrax. The mesh stiffness `k(phase)`
+    is in N/m, so each mesh force is `F_m / L` (N/m) and `inverse_mass` is `M^-1 / omega_n^2`
+    (the accelerations `q_hat''`); states may carry trailing lane axes."""
+
+    time_scale: Scalar
+    length_scale: Scalar
+    sun_stiffness: AbstractMeshStiffness
+    ring_stiffness: AbstractMeshStiffness
+    rate: Scalar  # mesh cycles per unit tau
+    offset: Array  # (mesh,) cycles at tau = 0
+    backlash: Scalar
+    width: Scalar | None
+    rows: Array  # (mesh, dof)
+    mesh_damping: Array  # (mesh,) c_m omega_n, N/m (the force over L per unit delta_hat')
+    structure_stiffness: Array  # M^-1 K / omega_n^2
+    structure_damping: Array  # M^-1 C / omega_n
+    inverse_mass: Array  # (dof,)
+    load: Array  # (dof,) M^-1 f / (omega_n^2 L)
+
+    @property
+    def n_dof(self) -> int:
+        return self.rows.shape[1]
+
+    @property
+    def n_meshes(self) -> int:
+        return self.rows.shape[0]
+
+    @property
+    def has_jumps(self) -> bool:
+        return False
+
+    def _phases(self, tau):
+        tau = jnp.asarray(tau)
+        cycles = self.rate * tau
+        shape = (-1,) + (1,) * jnp.ndim(tau)
+        return jnp.reshape(self.offset, shape) + cycles[None]
+
+    def _kappa(self, phase):
+        n = self.n_meshes // 2
+        parts = []
+        for model, p in ((self.sun_stiffness, phase[:n]), (self.ring_stiffness, phase[n:])):
+            parts.append(model.evaluate(p, cos_sin_turns(p)))
+        return jnp.concatenate(parts)
+
+    def mesh(self, tau, u):
+        """Nondimensional deflections `delta_m / L` and forces `F_m / L` (N/m) of every
+        mesh, each with a leading mesh axis."""
+        n = self.n_dof
+        delta = jnp.tensordot(self.rows, u[:n], axes=1)
+        rate = jnp.tensordot(self.rows, u[n:], axes=1)
+        f, _, _ = contact_terms(delta, self.backlash, self.width)
+        kappa = self._kappa(self._phases(tau))
+        damping = jnp.reshape(self.mesh_damping, (-1,) + (1,) * (delta.ndim - 1))
+        return delta, kappa * f + damping * rate
+
+    def __call__(self, tau, u, args=None):
+        n = self.n_dof
+        _, force = self.mesh(tau, u)
+        q, dq = u[:n], u[n:]
+        mesh = jnp.tensordot(self.rows.T, force, axes=1)
+        expand = (-1,) + (1,) * (q.ndim - 1)
+        acc = (
+            jnp.reshape(self.load, expand)
+            - jnp.tensordot(self.structure_stiffness, q, axes=1)
+            - jnp.tensordot(self.structure_damping, dq, axes=1)
+            - jnp.reshape(self.inverse_mass, expand) * mesh
+        )
+        return jnp.concatenate([dq, acc])
+
+    def to_nondimensional(self, y: Array) -> Array:
+        return y / self._state_scale(y)
+
+    def to_si(self, u: Array) -> Array:
+        return u * self._state_scale(u)
+
+    def _state_scale(self, y: Array) -> Array:
+        ones = jnp.ones(self.n_dof, y.dtype)
+        scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
+        return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (2 * self.n_dof,))

@@ -1,0 +1,198 @@
+"""The dynamics of an epicyclic stage: `simulate` against a SciPy float64 solution of the
+equations written here in NumPy, the static load against the torque, and the phasing rules
+measured on the periodic steady state (shooting): harmonic `l` of the ring's mesh forces gives
+a net torque only when `l z_s / N` is an integer and a net force only when `(l z_s +- 1) / N`
+is (Parker and Lin 2004, J. Mech. Des. 126, 365)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.integrate
+
+import jaxgear as jg
+from jaxgear._solve._periodic import periodic_response
+from jaxgear.planetary import (
+    EpicyclicGeometry,
+    PlanetaryDynamics,
+    StageMember,
+    equally_spaced,
+    planetary_stage,
+)
+
+
+def _member(mass, inertia_over_r2, bearing, torsional=0.0, radius=0.05):
+    return StageMember(
+        mass=mass,
+        inertia=inertia_over_r2 * radius**2,
+        radius=radius,
+        bearing_stiffness=bearing,
+        torsional_stiffness=torsional * radius**2,
+    )
+
+
+def _fourier(mean, c1, c2):
+    return jg.FourierMeshStiffness(
+        jg.FourierSeries(
+            jnp.asarray(mean), jnp.asarray([c1, c2]), jnp.asarray([0.0, 0.3 * c1]), jnp.asarray(0.0)
+        )
+    )
+
+
+def _model(z_s, z_p, z_r, planets, **options):
+    """A small stage: ring held and carrier on its output shaft (torsional supports 1e9 N/m
+    at 50 mm), stiffness with two harmonics (10 % and 2.5 %), 2000 rpm, 50 N m."""
+    geometry = EpicyclicGeometry(z_s, z_p, z_r, 1.5e-3, np.radians(20.0), equally_spaced(planets))
+    stage = planetary_stage(
+        carrier=_member(3.0, 2.0, 1e8, 1e9),
+        ring=_member(2.0, 2.5, 1e8, 1e9),
+        sun=_member(0.5, 0.3, 1e8),
+        planet=_member(0.3, 0.2, 1e8),
+        sun_mesh_stiffness=4e8,
+        ring_mesh_stiffness=5e8,
+        geometry=geometry,
+    )
+    return PlanetaryDynamics(
+        stage,
+        geometry,
+        _fourier(4e8, 4e7, 1e7),
+        _fourier(5e8, 5e7, 1e7),
+        **{"speed": 2000.0, "torque": 50.0, "backlash": 10e-6, "ring_phase": 0.3, **options},
+    )
+
+
+def _numpy_field(model):
+    """`y' = F(t, y)` in SI, written from the module docstring's equations with NumPy: the
+    stage's matrices, the mesh rows, the smoothed dead zone (softplus), phased Fourier
+    stiffness and the bearing damping `2 zeta sqrt(k m)` on every bearing spring."""
+    stage = model.linear_stage()
+    mats = stage.matrices()
+    m = np.diag(np.asarray(mats.mass))
+    rows = np.stack([np.asarray(mesh.row(stage)) for mesh in stage.meshes()])
+    omega = float(model.carrier_speed())
+    c_b = np.zeros_like(np.asarray(mats.bearing))
+    for element in stage.bearings():
+        k, a = (np.asarray(x) for x in element.springs(stage))
+        mass = np.asarray(element.masses(stage))
+        c_b += (a.T * (2 * 0.03 * np.sqrt(k * mass))) @ a
+    damping = c_b + omega * np.asarray(mats.gyroscopic)
+    stiffness = np.asarray(mats.bearing) - omega**2 * np.asarray(mats.centripetal)
+    n = stage.n_planets
+    gamma_s, gamma_r = (np.asarray(g) for g in model.geometry.mesh_phases())
+    offset = np.r_[-gamma_s, -gamma_r - 0.3]
+    f_mesh = float(model.mesh_frequency)
+    means = np.r_[np.full(n, 4e8), np.full(n, 5e8)]
+    amp1, amp2 = 0.1 * means, np.full(2 * n, 1e7)  # as `_model` builds them
+
+    def rotational_mass(member):  # I / r^2 at the base radius the geometry gives
+        return np.asarray(member.inertia / member.radius**2).ravel()[0]
+
+    m_p, m_s, m_r = (rotational_mass(x) for x in (stage.planets, stage.sun, stage.ring))
+    m_e = np.r_[np.full(n, m_s * m_p / (m_s + m_p)), np.full(n, m_r * m_p / (m_r + m_p))]
+    c_m = 2 * 0.05 * np.sqrt(means * m_e)
+    load = np.zeros(stage.n_dofs)
+    load[8] = 50.0 / float(stage.sun.radius)
+    b, eps = 10e-6, 1e-7
+
+    def softplus(x):
+        return np.maximum(x, 0) + np.log1p(np.exp(-np.abs(x)))
+
+    def field(t, y):
+        q, dq = y[: stage.n_dofs], y[stage.n_dofs :]
+        phase = 2 * np.pi * (f_mesh * t + offset)
+        k = means + amp1 * np.cos(phase) + amp2 * np.cos(2 * phase) + 0.3 * amp1 * np.sin(2 * phase)
+        delta = rows @ q
+        f = eps * (softplus((delta - b) / eps) - softplus((-delta - b) / eps))
+        force = k * f + c_m * (rows @ dq)
+        acc = (load - damping @ dq - stiffness @ q - rows.T @ force) / m
+        return np.r_[dq, acc]
+
+    return field
+
+
+def test_simulate_matches_a_scipy_float64_solution():
+    model = _model(31, 23, 77, 3)
+    y0 = np.array(model.static_equilibrium())
+    y0[18 + 9] += 1e-3  # the first planet's radial velocity, m/s: a free vibration
+    period = float(model.mesh_period)
+    ts = np.linspace(0.0, 6 * period, 13)
+    ours = np.asarray(jg.integrate(model, y0, ts))
+    ref = scipy.integrate.solve_ivp(
+        _numpy_field(model), (0, ts[-1]), y0, method="DOP853", t_eval=ts, rtol=1e-11, atol=1e-16
+    )
+    n = model.stage.n_dofs
+    scale = np.abs(ref.y[:n] - y0[:n, None]).max()
+    assert scale > 1e-8  # it moved
+    # measured 1.6e-8 of the motion
+    np.testing.assert_allclose(ours[:, :n], ref.y[:n].T, atol=1e-6 * scale, rtol=0)
+
+
+def test_static_load_is_the_torque_shared_by_the_planets():
+    model = _model(31, 23, 77, 3)
+    y0 = model.static_equilibrium()
+    system = model.nondimensional()
+    _, force = system.mesh(0.0, system.to_nondimensional(y0))
+    force = np.asarray(force) * float(system.length_scale)  # N
+    sun = float(model.stage.sun.radius)
+    # the mean stiffness: the static solve's forces, recomputed at the mean, are T / (N r_s)
+    stage = model.linear_stage()
+    rows = np.stack([np.asarray(m.row(stage)) for m in stage.meshes()])
+    delta = rows @ np.asarray(y0)[: stage.n_dofs]
+    mean_forces = np.r_[np.full(3, 4e8), np.full(3, 5e8)] * (delta - 10e-6)
+    np.testing.assert_allclose(mean_forces, 50.0 / (3 * sun), rtol=1e-6)
+    assert force.shape == (6,)
+
+
+def _ring_harmonics(model, samples=32):
+    """Net torque and net force of harmonic l = 1, ..., 4 of the ring's mesh forces over N
+    times the first planet's, on the periodic steady state."""
+    orbit = periodic_response(model, transient_periods=20, samples=samples)
+    assert bool(orbit.successful) and bool(orbit.orbit.stable)
+    system = model.nondimensional()
+    _, force = system.mesh(orbit.ts * system.time_scale, system.to_nondimensional(orbit.ys).T)
+    n = model.stage.n_planets
+    ring = np.asarray(force)[n:]
+    psi = np.asarray(model.stage.planet_angles)
+    line = np.exp(1j * (psi + float(model.stage.ring_pressure_angle) + np.pi / 2))
+    torque, net = ring.sum(0), (ring * line[:, None]).sum(0)
+    k = np.arange(ring.shape[1])
+    out = []
+    for harmonic in (1, 2, 3, 4):
+        e = np.exp(-2j * np.pi * harmonic * k / ring.shape[1])
+        single = abs((ring[0] * e).mean())
+        force_l = max(abs((net * e).mean()), abs((np.conj(net) * e).mean()))
+        out.append((abs((torque * e).mean()) / (n * single), force_l / (n * single)))
+    return out
+
+
+def test_phasing_rules_hold_on_the_simulated_steady_state():
+    """z_s = 29 with N = 4: harmonics 1 and 3 are sequential (29 +- 1 and 87 +- 1 divisible
+    by 4: a net force), harmonic 2 counter-phase (58: neither, planet modes only) and
+    harmonic 4 in phase (116: a net torque)."""
+    harmonics = _ring_harmonics(_model(29, 23, 75, 4))
+    for (torque, force), kind in zip(
+        harmonics, ("force", "planet", "force", "torque"), strict=True
+    ):
+        assert torque == pytest.approx(1.0 if kind == "torque" else 0.0, abs=1e-6)
+        assert force == pytest.approx(1.0 if kind == "force" else 0.0, abs=1e-6)
+
+
+def test_a_free_carrier_is_refused_for_the_dynamics():
+    model = _model(31, 23, 77, 3)
+    free = planetary_stage(
+        carrier=_member(3.0, 2.0, 1e8, 0.0),
+        ring=model.stage.ring,
+        sun=model.stage.sun,
+        planet=_member(0.3, 0.2, 1e8),
+        sun_mesh_stiffness=4e8,
+        ring_mesh_stiffness=5e8,
+        geometry=model.geometry,
+    )
+    with pytest.raises(ValueError, match="carrier.torsional_stiffness must be > 0"):
+        PlanetaryDynamics(
+            free,
+            model.geometry,
+            model.sun_stiffness,
+            model.ring_stiffness,
+            speed=2000.0,
+            torque=50.0,
+        )
