@@ -18,6 +18,7 @@ nav:
   - Transmission error: transmission_error.md
   - Dynamic model: model.md
   - Gear trains: gear_trains.md
+  - Planetary stages: planetary.md
   - Faulty teeth: faults.md
   - Fault diagnosis signals: diagnostics.md
   - Solving in time: solving.md
@@ -50,6 +51,7 @@ nav:
       - Transmission error: api/transmission_error.md
       - Dynamics: api/dynamics.md
       - Gear trains: api/trains.md
+      - Planetary stages: api/planetary.md
       - Faulty and modified teeth: api/faults.md
       - Fault diagnosis signals: api/diagnostics.md
       - Sweeps, periodic orbits and design: api/design.md

@@ -62,6 +62,11 @@ LIN_PARKER_TABLE = {
 }
 
 
+@pytest.mark.claim(
+    "a planetary stage's natural frequencies and mode kinds",
+    reference="Lin and Parker (1999), Table 2, for 3, 4 and 5 planets",
+    tolerance="1 %",
+)
 @pytest.mark.parametrize("planets", [3, 4, 5])
 def test_lin_parker_modes_match_the_published_table(planets):
     m = planetary_modes(lin_parker(planets))
@@ -194,6 +199,11 @@ COOLEY_PARKER_TABLE = {
 }
 
 
+@pytest.mark.claim(
+    "the gyroscopic planetary model at zero carrier speed",
+    reference="Cooley and Parker (2012), Table 2, for 3, 4 and 5 planets",
+    tolerance="1 %",
+)
 @pytest.mark.parametrize("planets", [3, 4, 5])
 def test_cooley_parker_gyroscopic_model_at_rest_matches_the_published_table(planets):
     stage = _cooley_parker(planets)

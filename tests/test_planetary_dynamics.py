@@ -109,6 +109,11 @@ def _numpy_field(model):
     return field
 
 
+@pytest.mark.claim(
+    "the response of a planetary stage",
+    reference="SciPy's DOP853 (rtol 1e-11) on the same equations written with NumPy",
+    tolerance="1e-6 of the motion",
+)
 def test_simulate_matches_a_scipy_float64_solution():
     model = _model(31, 23, 77, 3)
     y0 = np.array(model.static_equilibrium())
@@ -164,6 +169,11 @@ def _ring_harmonics(model, samples=32):
     return out
 
 
+@pytest.mark.claim(
+    "planet mesh phasing cancels or keeps each harmonic at the ring",
+    reference="the phasing rules of Parker and Lin (2004), on the shot steady state",
+    tolerance="1e-6 of N times one planet's harmonic",
+)
 def test_phasing_rules_hold_on_the_simulated_steady_state():
     """z_s = 29 with N = 4: harmonics 1 and 3 are sequential (29 +- 1 and 87 +- 1 divisible
     by 4: a net force), harmonic 2 counter-phase (58: neither, planet modes only) and
