@@ -45,6 +45,7 @@ nav:
       - 07 Run-up: notebooks/07_run_up.ipynb
       - 08 Continuation: notebooks/08_continuation.ipynb
       - 10 Harmonic balance: notebooks/10_harmonic_balance.ipynb
+      - 11 Planetary stage: notebooks/11_planetary_stage.ipynb
   - API reference:
       - Geometry: api/geometry.md
       - Mesh stiffness: api/stiffness.md

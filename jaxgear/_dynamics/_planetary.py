@@ -492,9 +492,10 @@ def planetary_modes(
 def gyroscopic_frequencies(stage: PlanetaryStage, carrier_speed: float) -> Array:
     """The natural frequencies (Hz, ascending, `(dof,)`) of `stage` with its carrier turning
     at `carrier_speed` (rad/s): the positive imaginary parts of the eigenvalues of
-    `M q'' + Omega G q' + (K - Omega^2 K_Omega) q = 0`, solved in first-order form. Below
-    the first divergence speed all eigenvalues are imaginary; a real part beyond 1e-6 of the
-    largest eigenvalue raises `ValueError` naming the speed."""
+    `M q'' + Omega G q' + (K - Omega^2 K_Omega) q = 0`, solved in first-order form (each
+    frequency once per conjugate pair; a rigid-body motion gives 0). Below the first
+    divergence speed all eigenvalues are imaginary; a real part beyond 1e-6 of the largest
+    eigenvalue raises `ValueError` naming the speed."""
     mats = stage.matrices()
     n = stage.n_dofs
     minv = 1 / jnp.diag(mats.mass)
@@ -508,13 +509,26 @@ def gyroscopic_frequencies(stage: PlanetaryStage, carrier_speed: float) -> Array
         ]
     )
     eig = np.linalg.eigvals(np.asarray(a))
-    if np.abs(eig.real).max() > 1e-6 * np.abs(eig).max():
+    # a rigid-body motion (a member free to turn) is a double zero eigenvalue, which the
+    # solver splits into a tiny pair: frequency 0, not an instability
+    rigid = np.abs(eig) < 1e-6 * np.abs(eig).max()
+    if np.abs(eig[~rigid].real).max(initial=0.0) > 1e-6 * np.abs(eig).max():
+        free = (
+            np.linalg.eigvalsh(np.asarray(mats.stiffness()))[0]
+            < 1e-9 * np.abs(np.diag(np.asarray(mats.stiffness()))).max()
+        )
+        hint = (
+            " (a rigid-body motion, a member free to turn, is softened by the centripetal "
+            "term at any speed: give the carrier or the sun a torsional support)"
+            if free
+            else ""
+        )
         raise ValueError(
             f"carrier_speed: the stage is unstable (divergence or flutter) at "
             f"{carrier_speed:.6g} rad/s; its eigenvalues have real parts up to "
-            f"{np.abs(eig.real).max():.6g} 1/s"
+            f"{np.abs(eig[~rigid].real).max():.6g} 1/s{hint}"
         )
-    imag = np.sort(eig.imag)
+    imag = np.sort(np.where(rigid, 0.0, eig.imag))
     return jnp.asarray(imag[n:] / (2 * np.pi))
 
 
