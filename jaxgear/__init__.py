@@ -137,6 +137,7 @@ if TYPE_CHECKING:
         faulty_train as faulty_train,
         linear_matrices as linear_matrices,
         modes as modes,
+        parameter_names as parameter_names,
         train_modes as train_modes,
         train_parameter_names as train_parameter_names,
     )
@@ -277,7 +278,6 @@ if TYPE_CHECKING:
         load_runup as load_runup,
         load_sweep as load_sweep,
         orbits_at as orbits_at,
-        parameter_names as parameter_names,
         runup as runup,
         runup_dataset as runup_dataset,
         save_runup as save_runup,

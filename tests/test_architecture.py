@@ -99,3 +99,77 @@ def test_core_subpackages_re_export_what_jaxgear_exports_from_them():
             sub = __import__(f"jaxgear.{node.module}", fromlist=["_"])
             for alias in node.names:
                 assert getattr(sub, alias.name) is getattr(jaxgear, alias.name)
+
+
+# --- dispatch on a model's class ---
+
+MODEL_NAMES = {"model", "base", "train", "pair", "system", "systems", "vector_field"}
+"""The names a model or its nondimensional system goes by above the model layer."""
+
+ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design")
+
+STILL_DISPATCHING = {
+    "_solve/_simulate.py": 2,
+    "_analysis/_response.py": 1,
+    "_sweep/_continuation.py": 3,
+    "_sweep/_hybrid.py": 2,
+    "_sweep/_runup.py": 3,
+    "_multistability/_attractors.py": 1,
+    "_design/_calibration.py": 1,
+    "_design/_objectives.py": 1,
+}
+"""The modules that still test a model's class, and how many times: the list may only
+shrink (the model interface of docs/architecture.md replaces each test)."""
+
+
+def _dispatches(path: Path) -> list[str]:
+    """`isinstance`, `type`, `hasattr` and `getattr(..., default)` applied to a model or its
+    system (a name in `MODEL_NAMES`, or `self.<name>`), as `line: call`."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id in ("isinstance", "type", "hasattr", "getattr")
+            and node.args
+        ):
+            continue
+        if node.func.id == "getattr" and len(node.args) < 3:
+            continue  # getattr(model, name) without a default reads a member every model has
+        target = node.args[0]
+        if isinstance(target, ast.Attribute) and isinstance(target.value, ast.Name):
+            name = target.attr if target.value.id == "self" else None
+        else:
+            name = target.id if isinstance(target, ast.Name) else None
+        if name in MODEL_NAMES:
+            found.append(f"{node.lineno}: {node.func.id}({name}, ...)")
+    return found
+
+
+def test_no_layer_above_the_models_dispatches_on_a_model_class():
+    found = {}
+    for sub in ABOVE_THE_MODELS:
+        for path in sorted((PACKAGE / sub).glob("*.py")):
+            calls = _dispatches(path)
+            if calls:
+                found[str(path.relative_to(PACKAGE))] = calls
+    new = {m: c for m, c in found.items() if len(c) > STILL_DISPATCHING.get(m, 0)}
+    assert not new, f"new tests of a model's class (use the model interface): {new}"
+    assert {m: len(c) for m, c in found.items()} == STILL_DISPATCHING, (
+        "a module stopped testing a model's class: take it off STILL_DISPATCHING"
+    )
+
+
+def test_the_dispatch_check_finds_a_test_of_a_model_class(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text(
+        "def f(model, self=None):\n"
+        "    if isinstance(model, GearTrain):\n"
+        "        return getattr(self.base, 'excitation', None)\n"
+        "    return getattr(model, 'speed'), hasattr(system, 'rate')\n"
+    )
+    assert _dispatches(path) == [
+        "2: isinstance(model, ...)",
+        "3: getattr(base, ...)",
+        "4: hasattr(system, ...)",
+    ]

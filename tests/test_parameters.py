@@ -13,8 +13,8 @@ import pytest
 import jaxgear as jg
 from jaxgear import _parameters as registry
 from jaxgear._cli._design import DEFAULT_BOUNDS, _unit_of
+from jaxgear._dynamics._pair_parameters import parameter_units
 from jaxgear._dynamics._train_parameters import parse_train_parameter
-from jaxgear._sweep._sweeps import parameter_units
 
 
 def _fields(cls) -> set[str]:

@@ -4,6 +4,7 @@ measured on the periodic steady state (shooting): harmonic `l` of the ring's mes
 a net torque only when `l z_s / N` is an integer and a net force only when `(l z_s +- 1) / N`
 is (Parker and Lin 2004, J. Mech. Des. 126, 365)."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -206,3 +207,42 @@ def test_a_free_carrier_is_refused_for_the_dynamics():
             speed=2000.0,
             torque=50.0,
         )
+
+
+@pytest.mark.claim(
+    "a planetary stage's speed sweep",
+    reference="simulate at each speed, on the same horizon",
+    tolerance="1e-6 of the largest sample",
+)
+def test_speed_sweep_equals_simulate_point_by_point():
+    """The sweep's queue engine on the stage (through the one model interface): each
+    point's Poincare samples of the sun's rotation and each mesh force equal `simulate` at
+    that speed; the dataset keeps one value a mesh and the motion class is periodic."""
+    model = _model(31, 23, 77, 3)
+    speeds = np.array([1500.0, 2000.0, 2600.0])
+    kw = dict(transient_periods=30, kept_periods=6, samples_per_period=16)
+    ds = jg.sweep(
+        model,
+        "speed",
+        speeds,
+        outputs=("s_u", "mesh_force"),
+        lyapunov_periods=4,
+        lyapunov_transient=1,
+        max_period=2,
+        **kw,
+    )
+    assert ds.poincare_mesh_force.dims == ("speed", "poincare_sample", "mesh")
+    assert ds.sizes["mesh"] == 6
+    for k, speed in enumerate(speeds):
+        point = eqx.tree_at(lambda m: m.speed, model, jnp.asarray(speed))
+        r = jg.simulate(point, **kw)
+        u_s = np.asarray(r.poincare_ys)[:, model.state_names().index("s_u")]
+        scale = np.abs(u_s).max()
+        np.testing.assert_allclose(ds.poincare_s_u.values[k], u_s, atol=1e-6 * scale, rtol=0)
+        system = point.nondimensional()
+        _, force = system.mesh(
+            r.poincare_ts * system.time_scale, system.to_nondimensional(r.poincare_ys).T
+        )
+        force = np.asarray(force).T * float(system.force_scale)
+        np.testing.assert_allclose(ds.poincare_mesh_force.values[k], force, rtol=1e-6)
+    assert np.isfinite(ds.lyapunov.values).all()

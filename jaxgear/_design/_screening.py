@@ -260,7 +260,7 @@ def evaluate_points(
         max_period=min(MAX_PERIOD, horizon.kept - 1),
         period_tolerance=1e-3,
         chaos_threshold=CHAOS_THRESHOLD,
-        max_steps=STEPS_PER_PERIOD_LIMIT * getattr(model, "section_mesh_periods", 1) * total,
+        max_steps=STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods * total,
         solver=DEFAULT_SOLVER,
         stepsize_controller=controller,
         engine="queue",

@@ -50,6 +50,7 @@ from ._contact import (
     dead_zone_option,
     mesh_damping_option,
 )
+from ._pair_parameters import PairParameter, parse_pair_parameter, with_pair_parameters
 
 
 LENGTH_SCALE = 1e-6
@@ -376,6 +377,45 @@ class HelicalPairDynamics(eqx.Module):
         """Names of the states, in order (`STATE_NAMES`)."""
         return STATE_NAMES
 
+    # --- the model interface of sweeps, design and calibration ---
+
+    reports_per_mesh = False
+    """Whether datasets keep a mesh axis: a pair's one mesh is dropped."""
+    forcing_periodic = True
+    """Whether the forcing is periodic at the Poincare section (the mesh period)."""
+    section_mesh_periods = 1
+    """Mesh periods in one section period (a step budget counts per section)."""
+    mesh_periods_per_section = 1.0
+
+    def parameter(self, name: str) -> PairParameter:
+        """The sweepable parameter `name` (see `jaxgear.parameter_names`).
+
+        **Raises:** `ValueError` naming an unknown parameter or a bad index."""
+        return parse_pair_parameter(self, name)
+
+    def with_parameters(self, parameters, values) -> HelicalPairDynamics:
+        """This model with `parameters` (from `parameter`) set to `values (p,)`, the
+        stiffness recomputed once if the geometry changed."""
+        return with_pair_parameters(self, parameters, values)
+
+    def stiffness_jump_times(self, system, n_periods: int) -> None:
+        """No declared jumps: the pair's Fourier stiffness is smooth."""
+        return None
+
+    @property
+    def mesh_frequencies(self) -> Array:
+        """The mesh frequency, Hz, shape `(1,)` (one a mesh, as for every model)."""
+        return jnp.reshape(self.mesh_frequency, (1,))
+
+    def dataset_attributes(self) -> dict:
+        """What a dataset records of the model besides its array leaves."""
+        return {
+            "model.dead_zone": self.dead_zone,
+            "model.mesh_damping": self.mesh_damping,
+            "model.pinion.teeth": int(self.pair.pinion.teeth),
+            "model.gear.teeth": int(self.pair.gear.teeth),
+        }
+
     # --- derived quantities (SI) ---
 
     @property
@@ -567,6 +607,14 @@ class NondimensionalSystem(eqx.Module):
     error_cos: Array
     error_sin: Array
     gated: bool = eqx.field(static=True)
+
+    has_jumps = False
+    """The Fourier stiffness is smooth: no declared jumps."""
+
+    @property
+    def mesh_rates(self) -> Array:
+        """Mesh cycles per unit tau, one a mesh, `(1, ...)`."""
+        return jnp.expand_dims(self.mesh_rate, 0)
 
     def _cos_sin(self, tau: ArrayLike) -> tuple[Array, Array]:
         """`cos(theta)`, `sin(theta)` of the mesh angle `theta = 2 pi f_m t` at `tau`."""

@@ -27,6 +27,8 @@ own sun mesh, set by the tooth geometry of the two meshes and given here as an i
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -41,6 +43,42 @@ from .._stiffness._mesh_stiffness import AbstractMeshStiffness
 from ._contact import AbstractDeadZone, SmoothDeadZone
 from ._helical_pair import LENGTH_SCALE, contact_terms
 from ._planetary import CENTRAL, PlanetaryStage
+
+
+PLANETARY_PARAMETERS = (
+    "speed",
+    "torque",
+    "backlash",
+    "mesh_damping_ratio",
+    "bearing_damping_ratio",
+    "ring_phase",
+)
+"""The parameters a sweep of a `PlanetaryDynamics` takes (scalar fields, SI; speed in
+rpm, `ring_phase` in cycles)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanetaryParameter:
+    """A scalar field of a `PlanetaryDynamics` by name (`PLANETARY_PARAMETERS`)."""
+
+    name: str
+
+    @property
+    def unit(self) -> str:
+        return "cycles" if self.name == "ring_phase" else DYNAMICS[self.name].unit
+
+    def value(self, model: PlanetaryDynamics) -> Array:
+        return getattr(model, self.name)
+
+    def set(self, model: PlanetaryDynamics, value) -> PlanetaryDynamics:
+        old = getattr(model, self.name)
+        new = jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
+        return eqx.tree_at(lambda m: getattr(m, self.name), model, new)
+
+    def check(self, model: PlanetaryDynamics, value: float) -> None:
+        """Refuse a value outside the registry's range with a `ValueError`."""
+        if self.name != "ring_phase":
+            DYNAMICS[self.name].check(value)
 
 
 class PlanetaryDynamics(eqx.Module):
@@ -92,7 +130,48 @@ class PlanetaryDynamics(eqx.Module):
                 "the dynamics: a free carrier leaves the stage a rigid-body motion"
             )
 
-    # --- the interface that `simulate` and the analysis use ---
+    # --- the model interface of simulate, sweeps and the analysis ---
+
+    reports_per_mesh = True
+    """Whether datasets keep a mesh axis (one value a mesh: sun meshes, then ring)."""
+    forcing_periodic = True
+    """The forcing repeats every mesh period: every mesh runs at one frequency."""
+    section_mesh_periods = 1
+    mesh_periods_per_section = 1.0
+
+    def parameter(self, name: str) -> PlanetaryParameter:
+        """The sweepable parameter `name`: one of `PLANETARY_PARAMETERS`.
+
+        **Raises:** `ValueError` naming an unknown parameter."""
+        key = name.strip()
+        if key not in PLANETARY_PARAMETERS:
+            raise ValueError(
+                f"unknown parameter {name!r}; parameters: {', '.join(PLANETARY_PARAMETERS)}"
+            )
+        return PlanetaryParameter(key)
+
+    def with_parameters(self, parameters, values) -> PlanetaryDynamics:
+        """This model with `parameters` (from `parameter`) set to `values (p,)`."""
+        model = self
+        for k, p in enumerate(parameters):
+            model = p.set(model, values[k])
+        return model
+
+    @property
+    def mesh_frequencies(self) -> Array:
+        """Hz, `(mesh,)`: every mesh at the one mesh frequency."""
+        return jnp.broadcast_to(self.mesh_frequency, (self.n_meshes,))
+
+    def dataset_attributes(self) -> dict:
+        """What a dataset records of the stage besides its array leaves."""
+        g = self.geometry
+        return {
+            "model.teeth": np.asarray([g.sun_teeth, g.planet_teeth, g.ring_teeth]),
+            "model.meshes": " ".join(self.mesh_names()),
+            "model.contact": type(self.contact).__name__,
+            "model.sun_stiffness_model": type(self.sun_stiffness).__name__,
+            "model.ring_stiffness_model": type(self.ring_stiffness).__name__,
+        }
 
     @property
     def n_meshes(self) -> int:
@@ -217,15 +296,16 @@ class PlanetaryDynamics(eqx.Module):
         return PlanetarySystem(
             time_scale=omega_n,
             length_scale=jnp.asarray(LENGTH_SCALE, dtype=omega_n.dtype),
+            force_scale=jnp.asarray(LENGTH_SCALE, dtype=omega_n.dtype),
             sun_stiffness=self.sun_stiffness,
             ring_stiffness=self.ring_stiffness,
             rate=self.mesh_frequency / omega_n,
             offset=self.mesh_phases(),
-            backlash=self.backlash / LENGTH_SCALE,
+            backlash=jnp.broadcast_to(self.backlash / LENGTH_SCALE, (self.n_meshes,)),
             width=(
                 None
                 if self.contact.smoothing_width is None
-                else self.contact.smoothing_width / LENGTH_SCALE
+                else jnp.broadcast_to(self.contact.smoothing_width / LENGTH_SCALE, (self.n_meshes,))
             ),
             rows=self._rows(),
             mesh_damping=self.mesh_damping() * omega_n,
@@ -236,26 +316,37 @@ class PlanetaryDynamics(eqx.Module):
         )
 
 
+def _trailing(x: Array, like: Array) -> Array:
+    """`x` with unit axes appended to broadcast against `like` (a time or lane axis that
+    the states have and the field has not)."""
+    return jnp.reshape(x, jnp.shape(x) + (1,) * (jnp.ndim(like) - jnp.ndim(x)))
+
+
 class PlanetarySystem(eqx.Module):
     """A `PlanetaryDynamics` in nondimensional time `tau = omega_n t` and length `q / L`:
     the vector field `(tau, u, args) -> du/dtau` for diffrax. The mesh stiffness `k(phase)`
-    is in N/m, so each mesh force is `F_m / L` (N/m) and `inverse_mass` is `M^-1 / omega_n^2`
-    (the accelerations `q_hat''`); states may carry trailing lane axes."""
+    is in N/m, so each mesh force is `F_m / L` (N/m, `force_scale = L` turns it to N) and
+    `inverse_mass` is `M^-1 / omega_n^2` (the accelerations `q_hat''`). Every array field
+    and the state may carry trailing lane axes (the queue engine's state-major batches)."""
 
     time_scale: Scalar
     length_scale: Scalar
+    force_scale: Scalar
     sun_stiffness: AbstractMeshStiffness
     ring_stiffness: AbstractMeshStiffness
     rate: Scalar  # mesh cycles per unit tau
     offset: Array  # (mesh,) cycles at tau = 0
-    backlash: Scalar
-    width: Scalar | None
+    backlash: Array  # (mesh,)
+    width: Array | None  # (mesh,)
     rows: Array  # (mesh, dof)
     mesh_damping: Array  # (mesh,) c_m omega_n, N/m (the force over L per unit delta_hat')
     structure_stiffness: Array  # M^-1 K / omega_n^2
     structure_damping: Array  # M^-1 C / omega_n
     inverse_mass: Array  # (dof,)
     load: Array  # (dof,) M^-1 f / (omega_n^2 L)
+
+    has_jumps = False
+    """The stage's stiffness models here are smooth: no declared jumps."""
 
     @property
     def n_dof(self) -> int:
@@ -266,46 +357,60 @@ class PlanetarySystem(eqx.Module):
         return self.rows.shape[0]
 
     @property
-    def has_jumps(self) -> bool:
-        return False
-
-    def _phases(self, tau):
-        tau = jnp.asarray(tau)
-        cycles = self.rate * tau
-        shape = (-1,) + (1,) * jnp.ndim(tau)
-        return jnp.reshape(self.offset, shape) + cycles[None]
+    def mesh_rates(self) -> Array:
+        """Mesh cycles per unit tau, one a mesh, `(mesh, ...)`."""
+        return jnp.broadcast_to(self.rate, (self.n_meshes, *jnp.shape(self.rate)))
 
     def _kappa(self, phase):
         n = self.n_meshes // 2
-        parts = []
-        for model, p in ((self.sun_stiffness, phase[:n]), (self.ring_stiffness, phase[n:])):
-            parts.append(model.evaluate(p, cos_sin_turns(p)))
-        return jnp.concatenate(parts)
+        rows = []
+        for k in range(self.n_meshes):
+            model = self.sun_stiffness if k < n else self.ring_stiffness
+            rows.append(model.evaluate(phase[k], cos_sin_turns(phase[k])))
+        return jnp.stack(rows)
+
+    def _forces(self, tau, u, v=None):
+        """`(delta, F, dF)` of every mesh, `(mesh, ...)`; `dF` along the tangent `v`."""
+        n = self.n_dof
+        delta = jnp.einsum("mj...,j...->m...", self.rows, u[:n])
+        rate = jnp.einsum("mj...,j...->m...", self.rows, u[n:])
+        width = None if self.width is None else _trailing(self.width, delta)
+        f, gate, _ = contact_terms(delta, _trailing(self.backlash, delta), width)
+        cycles = (self.rate * jnp.asarray(tau))[None]
+        kappa = self._kappa(_trailing(self.offset, cycles) + cycles)
+        damping = _trailing(self.mesh_damping, rate)
+        force = kappa * f + damping * rate
+        if v is None:
+            return delta, force, None
+        d_delta = jnp.einsum("mj...,j...->m...", self.rows, v[:n])
+        d_rate = jnp.einsum("mj...,j...->m...", self.rows, v[n:])
+        return delta, force, kappa * gate * d_delta + damping * d_rate
 
     def mesh(self, tau, u):
         """Nondimensional deflections `delta_m / L` and forces `F_m / L` (N/m) of every
         mesh, each with a leading mesh axis."""
+        delta, force, _ = self._forces(tau, u)
+        return delta, force
+
+    def _rates(self, u, force, loaded: bool):
         n = self.n_dof
-        delta = jnp.tensordot(self.rows, u[:n], axes=1)
-        rate = jnp.tensordot(self.rows, u[n:], axes=1)
-        f, _, _ = contact_terms(delta, self.backlash, self.width)
-        kappa = self._kappa(self._phases(tau))
-        damping = jnp.reshape(self.mesh_damping, (-1,) + (1,) * (delta.ndim - 1))
-        return delta, kappa * f + damping * rate
+        q, dq = u[:n], u[n:]
+        mesh = jnp.einsum("mj...,m...->j...", self.rows, force)
+        acc = (
+            -jnp.einsum("ij...,j...->i...", self.structure_stiffness, q)
+            - jnp.einsum("ij...,j...->i...", self.structure_damping, dq)
+            - _trailing(self.inverse_mass, mesh) * mesh
+        )
+        return jnp.concatenate([dq, acc + _trailing(self.load, acc) if loaded else acc])
 
     def __call__(self, tau, u, args=None):
-        n = self.n_dof
-        _, force = self.mesh(tau, u)
-        q, dq = u[:n], u[n:]
-        mesh = jnp.tensordot(self.rows.T, force, axes=1)
-        expand = (-1,) + (1,) * (q.ndim - 1)
-        acc = (
-            jnp.reshape(self.load, expand)
-            - jnp.tensordot(self.structure_stiffness, q, axes=1)
-            - jnp.tensordot(self.structure_damping, dq, axes=1)
-            - jnp.reshape(self.inverse_mass, expand) * mesh
-        )
-        return jnp.concatenate([dq, acc])
+        _, force, _ = self._forces(tau, u)
+        return self._rates(u, force, True)
+
+    def linearised(self, tau, u, v):
+        """`(du/dtau, J(u) v)`: the vector field and its Jacobian along the tangent `v`."""
+        _, force, d_force = self._forces(tau, u, v)
+        return self._rates(u, force, True), self._rates(v, d_force, False)
 
     def to_nondimensional(self, y: Array) -> Array:
         return y / self._state_scale(y)

@@ -51,6 +51,7 @@ section, and the classification says so.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from fractions import Fraction
 from typing import NamedTuple
@@ -378,6 +379,56 @@ class GearTrain(eqx.Module):
             q += [tag("x", f"{names[m.driver]}_{names[m.driven]}") for m in self.meshes]
             q += [tag("phi", f"{names[s.a]}_{names[s.b]}") for s in self.shafts]
         return tuple(q) + tuple("d" + n for n in q)
+
+    # --- the model interface of sweeps, design and calibration ---
+
+    reports_per_mesh = True
+    """Whether datasets keep a mesh axis (one value a mesh)."""
+
+    @property
+    def forcing_periodic(self) -> bool:
+        """Whether the forcing is periodic at the section (`Excitation.periodic`)."""
+        return self.excitation().periodic
+
+    @property
+    def mesh_periods_per_section(self) -> float:
+        """Input-mesh periods in one section period (`Excitation.input_mesh_periods`)."""
+        return float(self.excitation().input_mesh_periods)
+
+    def parameter(self, name: str):
+        """The sweepable parameter at path `name` (`jaxgear._dynamics._train_parameters`).
+
+        **Raises:** `ValueError` naming an unknown path or a bad index."""
+        from ._train_parameters import parse_train_parameter
+
+        return parse_train_parameter(self, name)
+
+    def with_parameters(self, parameters, values) -> GearTrain:
+        """This train with `parameters` (from `parameter`) set to `values (p,)`; a stiffness
+        that derives from the geometry is rebuilt once, after all of them are set, for every
+        mesh a pair or tooth field among them touches."""
+        train = self
+        for k, p in enumerate(parameters):
+            train = dataclasses.replace(p, rebuild=()).set(train, values[k])
+        for k in sorted({k for p in parameters for k in p.rebuild}):
+            mesh = train.meshes[k]
+            train = eqx.tree_at(
+                lambda t, k=k: t.meshes[k].stiffness, train, mesh.stiffness.rebuilt(mesh.pair)
+            )
+        return train
+
+    def dataset_attributes(self) -> dict:
+        """What a dataset records of the train besides its array leaves."""
+        attrs = {"model.bodies": " ".join(self.body_names())}
+        for k, m in enumerate(self.meshes):
+            attrs[f"model.meshes[{k}].teeth"] = np.asarray([m.pair.pinion.teeth, m.pair.gear.teeth])
+            attrs[f"model.meshes[{k}].stiffness_model"] = type(m.stiffness).__name__
+            attrs[f"model.meshes[{k}].contact"] = type(m.contact).__name__
+            attrs[f"model.meshes[{k}].damping"] = type(m.damping).__name__
+        section = self.excitation()
+        attrs["section_input_mesh_periods"] = float(section.input_mesh_periods)
+        attrs["forcing_periodic_at_section"] = int(section.periodic)
+        return attrs
 
     def speed_ratios(self) -> tuple[Fraction, ...]:
         """Each body's speed over the input body's, exact from the tooth counts."""
@@ -853,6 +904,11 @@ class TrainSystem(eqx.Module):
             gated = self.damping * (ddv * gate + ddelta * gate_slope * dv)
             d_damping = jnp.where(on, gated, d_damping)
         return delta, force, d_damping + stiffness * dv
+
+    @property
+    def mesh_rates(self) -> Array:
+        """Mesh cycles per unit tau, `(mesh, ...)`."""
+        return self.rate
 
     @property
     def has_jumps(self) -> bool:

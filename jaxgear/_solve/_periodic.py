@@ -340,8 +340,7 @@ def periodic_response(
     **Returns:** a `PeriodicResponse`; check `successful` and `orbit.stable` (an unstable
     orbit is a solution of the equations but not the motion a simulation shows).
     """
-    excitation = getattr(model, "excitation", None)
-    if excitation is not None and not excitation().periodic:
+    if not model.forcing_periodic:
         raise ValueError(
             "the forcing of this train is not periodic at its section (Excitation.periodic "
             "is false): raise max_section_periods to its common period to shoot for an orbit"

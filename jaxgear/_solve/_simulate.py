@@ -105,10 +105,9 @@ def landing_on_jumps(model, system, n_periods: int, controller):
     stiffness over `n_periods` periods (a train whose stiffness models declare any, such
     as the piecewise slice TVMS); unchanged otherwise. An adaptive step that straddles a
     jump is rejected again and again until it is tiny, and loses accuracy."""
-    jumps = getattr(model, "stiffness_jump_times", None)
-    if jumps is None or not isinstance(controller, diffrax.AbstractAdaptiveStepSizeController):
+    if not isinstance(controller, diffrax.AbstractAdaptiveStepSizeController):
         return controller
-    times = jumps(system, n_periods)
+    times = model.stiffness_jump_times(system, n_periods)
     if times is None or isinstance(controller, diffrax.ClipStepSizeController):
         return controller
     return diffrax.ClipStepSizeController(controller, jump_ts=times)
@@ -163,7 +162,7 @@ def simulate(
         )
     if max_steps is None:
         # per mesh period: a train's section period holds several (`section_mesh_periods`)
-        per_period = STEPS_PER_PERIOD_LIMIT * getattr(model, "section_mesh_periods", 1)
+        per_period = STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods
         max_steps = per_period * (transient_periods + kept_periods)
     response = _simulate(
         model,

@@ -65,7 +65,6 @@ if TYPE_CHECKING:
         Diffrax as Diffrax,
         Queue as Queue,
         load_sweep as load_sweep,
-        parameter_names as parameter_names,
         save_sweep as save_sweep,
         sweep as sweep,
     )

@@ -201,8 +201,7 @@ class ModelFamily(AbstractForcedFamily):
     parameter: Any = eqx.field(static=True)
 
     def __init__(self, model: HelicalPairDynamics | GearTrain, parameter: str):
-        excitation = getattr(model, "excitation", None)
-        if excitation is not None and not excitation().periodic:
+        if not model.forcing_periodic:
             raise ValueError(
                 "the forcing of this train is not periodic at its section (Excitation."
                 "periodic is false): raise max_section_periods to its common period"
@@ -284,12 +283,12 @@ class ModelFamily(AbstractForcedFamily):
         return system.to_si(center), system.to_si(half)
 
     def next_jump(self, vector_field: Any) -> Callable[[Any, Array], Array] | None:
-        if getattr(vector_field, "has_jumps", False):
+        if vector_field.has_jumps:
             return lambda p, tau: p.next_jump(tau)
         return None
 
     def mesh_periods_per_section(self) -> int:
-        return int(getattr(self.base, "section_mesh_periods", 1))
+        return int(self.base.section_mesh_periods)
 
 
 def _quasi_static_box(system, period, u_static, clearance, displacements: int):

@@ -25,7 +25,6 @@ import functools
 import hashlib
 import json
 import math
-import re
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -49,10 +48,6 @@ from .._analysis._response import (
     signal_stats,
 )
 from .._dynamics._helical_pair import HelicalPairDynamics
-from .._dynamics._train import GearTrain
-from .._dynamics._train_parameters import TrainParameter, parse_train_parameter
-from .._geometry._involute import PAIR_FIELDS
-from .._parameters import DYNAMICS, GEAR, unit
 from .._solve._queue import QueueLoop, tableau_of
 from .._solve._simulate import (
     DEFAULT_SOLVER,
@@ -128,117 +123,15 @@ def _order_amplitudes(means: Array) -> Array:
 the dynamic transmission error (mesh deflection along the normal in the plane of
 action) and the dynamic mesh force."""
 
-# The sweepable fields, from the parameter registry (`jaxgear._parameters`): the gears'
-# array fields, the model's scalar fields and its vector fields (swept by index).
-_GEAR_FIELDS = tuple(name for name, p in GEAR.items() if p.kind != "int")
-_MODEL_FIELDS = tuple(name for name, p in DYNAMICS.items() if p.kind == "float")
-_VECTOR_FIELDS = (
-    *(name for name, p in DYNAMICS.items() if p.kind in ("floats", "angles")),
-    "bearing_damping_ratio",  # scalar or one per bearing DOF
-)
 
-
-# ----------------------------------------------------------------------------------------
-# Parameters: names -> functions that set them on a model
-# ----------------------------------------------------------------------------------------
-
-
-def parameter_names() -> list[str]:
-    """The parameter names `sweep` accepts (vector fields take an index, e.g.
-    `bearing_stiffness[2]`; pinion and gear fields a prefix, e.g. `pinion.mass`)."""
-    names = list(_MODEL_FIELDS) + list(PAIR_FIELDS)
-    names += [f"{v}[i]" for v in _VECTOR_FIELDS]
-    names += [f"{g}.{f}" for g in ("pinion", "gear") for f in _GEAR_FIELDS]
-    return names
-
-
-def parameter_units(name: str) -> str:
-    """The SI unit of parameter `name` ("" if dimensionless)."""
-    return unit(re.sub(r"\[\d+\]$", "", name).rpartition(".")[2])
-
-
-@dataclasses.dataclass(frozen=True)
-class _Parameter:
-    """A parsed parameter name: which field, which index, whether the mesh stiffness
-    depends on it (pair geometry, so it is recomputed per point)."""
-
-    name: str
-    owner: str  # "model", "pair", "pinion" or "gear"
-    field: str
-    index: int | None
-    restiffen: bool
-
-    def _where(self, model: HelicalPairDynamics):
-        """The field of the parameter (the whole vector of an indexed one)."""
-        if self.owner == "model":
-            return getattr(model, self.field)
-        if self.owner == "pair":
-            return getattr(model.pair, self.field)
-        return getattr(getattr(model.pair, self.owner), self.field)
-
-    def value(self, model: HelicalPairDynamics) -> Array:
-        """The parameter's current value on `model`."""
-        old = self._where(model)
-        return old if self.index is None else jnp.asarray(old)[self.index]
-
-    def set(self, model: HelicalPairDynamics, value: Array) -> HelicalPairDynamics:
-        where = self._where
-        old = where(model)
-        if self.index is not None:
-            new = jnp.broadcast_to(old, jnp.shape(old)).at[self.index].set(value)
-        else:
-            new = jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
-        model = eqx.tree_at(where, model, new)
-        return model.restiffened() if self.restiffen else model
-
-
-def parse_parameter(model: HelicalPairDynamics | GearTrain, name: str):
-    """Check and parse a parameter name against `model` (a pair, or a `GearTrain`, whose
-    parameters are paths: see `jaxgear._dynamics._train_parameters`).
+def parse_parameter(model, name: str):
+    """Check and parse a parameter name against `model` (`model.parameter(name)`: a pair's
+    field names, a train's paths, a planetary stage's fields).
 
     **Raises:** `ValueError` naming an unknown parameter, a bad index, or a field that is
-    not set on `model` (an inertia of `None`).
+    not set on `model`.
     """
-    if isinstance(model, GearTrain):
-        return parse_train_parameter(model, name)
-    match = re.fullmatch(r"\s*([A-Za-z_][\w.]*)\s*(?:\[\s*(\d+)\s*\])?\s*", name)
-    if match is None:
-        raise ValueError(
-            f"parameter {name!r}: not a name; parameters: {', '.join(parameter_names())}"
-        )
-    path, index = match.group(1), match.group(2)
-    index = None if index is None else int(index)
-    owner, _, field = path.rpartition(".")
-    if owner in ("pinion", "gear"):
-        if field not in _GEAR_FIELDS:
-            raise ValueError(
-                f"parameter {name!r}: unknown field of [{owner}]; fields: {', '.join(_GEAR_FIELDS)}"
-            )
-        value = getattr(getattr(model.pair, owner), field)
-        if value is None:
-            raise ValueError(f"parameter {name!r} is not set on the model (None); give it a value")
-        restiffen = GEAR[field].stiffness
-        kind = owner
-    elif owner:
-        raise ValueError(f"parameter {name!r}: unknown prefix {owner!r} (use pinion. or gear.)")
-    elif field in PAIR_FIELDS:
-        value, restiffen, kind = getattr(model.pair, field), True, "pair"
-    elif field in _MODEL_FIELDS or field in _VECTOR_FIELDS:
-        value, restiffen, kind = getattr(model, field), False, "model"
-        if value is None:  # the smoothing width of the exact dead zone
-            raise ValueError(f"parameter {name!r}: the model has an exact dead zone")
-    else:
-        raise ValueError(f"unknown parameter {name!r}; parameters: {', '.join(parameter_names())}")
-    size = int(np.size(value))
-    if index is None and np.ndim(value) > 0 and field not in ("bearing_damping_ratio",):
-        raise ValueError(
-            f"parameter {name!r} has {size} entries; sweep one of them, e.g. {field}[0]"
-        )
-    if index is not None and not (np.ndim(value) == 1 and index < size):
-        raise ValueError(
-            f"parameter {name!r}: index out of range (the field has shape {np.shape(value)})"
-        )
-    return _Parameter(name.strip(), kind, field, index, restiffen)
+    return model.parameter(name)
 
 
 # ----------------------------------------------------------------------------------------
@@ -354,10 +247,7 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
     delta, force = (_mesh_first(model, x) for x in mesh_deflection_and_force(r))  # (mesh, time)
     dte_orders = None
     if numerics.dte_orders:
-        frequency = jnp.reshape(
-            model.mesh_frequencies if isinstance(model, GearTrain) else model.mesh_frequency,
-            (-1, 1),
-        )
+        frequency = jnp.reshape(model.mesh_frequencies, (-1, 1))
         window = slice(0, numerics.kept_periods * numerics.samples_per_period)  # end excluded
         products = _order_products(delta[:, window], frequency * r.ts[window][None])
         dte_orders = _per_mesh(model, _order_amplitudes(jnp.mean(products, -1)))
@@ -404,21 +294,22 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
 def _no_period_unless_periodic_forcing(model, period: Array) -> Array:
     """A train whose forcing is not periodic at its section (`Excitation.periodic` false)
     has no period-n motion there: its points are classified as aperiodic."""
-    if isinstance(model, GearTrain) and not model.excitation().periodic:
+    if not model.forcing_periodic:
         return jnp.zeros_like(period)
     return period
 
 
 def _mesh_first(model, x: Array) -> Array:
-    """A mesh signal with the mesh axis first: `(time,)` of a pair -> `(1, time)`; a
-    train's `(time, mesh)` -> `(mesh, time)`."""
-    return x.T if isinstance(model, GearTrain) else x[None]
+    """A mesh signal with the mesh axis first: `(time,)` of a pair (a model that does not
+    report per mesh) -> `(1, time)`; `(time, mesh)` -> `(mesh, time)`."""
+    return x.T if model.reports_per_mesh else x[None]
 
 
 def _per_mesh(model, x):
-    """Per-mesh values (mesh axis last) as the dataset holds them: a train keeps its mesh
-    axis; a pair's single mesh is dropped (its variables stay one value a point)."""
-    if isinstance(model, GearTrain):
+    """Per-mesh values (mesh axis last) as the dataset holds them: a model that reports per
+    mesh keeps its mesh axis; a pair's single mesh is dropped (its variables stay one value a
+    point)."""
+    if model.reports_per_mesh:
         return x
     return jax.tree_util.tree_map(lambda a: a[..., 0], x)
 
@@ -523,7 +414,6 @@ class _QueueStages:
     def __init__(self, base, parameters, numerics, y0, has_y0):
         self.base, self.parameters, self.numerics = base, parameters, numerics
         self.y0, self.has_y0 = y0, has_y0
-        self.train = isinstance(base, GearTrain)
 
     def _options(self, systems):
         controller = self.numerics.stepsize_controller
@@ -532,25 +422,22 @@ class _QueueStages:
             rtol=float(controller.rtol),
             atol=float(controller.atol),
             lanes=self.numerics.lanes,
-            next_jump=(lambda p, tau: p.next_jump(tau))
-            if getattr(systems, "has_jumps", False)
-            else None,
+            next_jump=(lambda p, tau: p.next_jump(tau)) if systems.has_jumps else None,
         )
 
     def _main(self, systems) -> QueueLoop:
-        numerics, train = self.numerics, self.train
+        numerics = self.numerics
         T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
-        # mesh periods in a section period
-        section = float(self.base.excitation().input_mesh_periods) if train else 1.0
+        section = self.base.mesh_periods_per_section  # (input) mesh periods a section
 
         def observe(p, tau, u):
-            delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) for a train
+            delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) otherwise
             rows = (-1, *tau.shape)
             delta = delta.reshape(rows)
             values = jnp.concatenate([u, delta, force.reshape(rows)])
             if not numerics.dte_orders:
                 return values, values
-            rate = p.rate if train else p.mesh_rate[None]  # mesh cycles per unit tau
+            rate = p.mesh_rates  # (mesh, lane) mesh cycles per unit tau
             # the queue samples the kept window with both ends; the Fourier sums leave out
             # the end (the start's phase again), so they cover whole periods exactly
             sample = jnp.round(tau * rate[0] * S / section)
@@ -576,9 +463,7 @@ class _QueueStages:
             kept=n_lyap,
             samples_per_period=1,
             tangent=True,
-            max_steps=STEPS_PER_PERIOD_LIMIT
-            * getattr(self.base, "section_mesh_periods", 1)
-            * n_lyap,
+            max_steps=STEPS_PER_PERIOD_LIMIT * self.base.section_mesh_periods * n_lyap,
             **self._options(systems),
         )
 
@@ -719,41 +604,21 @@ class _QueueStages:
 
 
 def _check_values(model, parameter, values) -> None:
-    """Refuse swept values the model does not admit, naming the parameter: the geometry
-    checks of a pair or gear field, then the model's (`HelicalPairDynamics.check_values`),
-    at the extremes of the range (the checks are bounds), after refusing values that are not
-    finite. Checked here, on the host, so that the compiled sweep holds no callbacks and
-    its compilation can be cached."""
-    from .._geometry._involute import Gear, GearPair
-
+    """Refuse swept values the model does not admit, naming the parameter
+    (`parameter.check`: for a pair, the geometry checks of a pair or gear field, then the
+    model's), at the extremes of the range (the checks are bounds), after refusing values
+    that are not finite. Checked here, on the host, so that the compiled sweep holds no
+    callbacks and its compilation can be cached."""
     bad = np.flatnonzero(~np.isfinite(values))
     if bad.size:
         raise ValueError(
             f"values of {parameter.name!r} must be finite, got {values[bad[0]]} at index {bad[0]}"
         )
     for value in sorted({float(np.min(values)), float(np.max(values))}):
-        if isinstance(parameter, TrainParameter):
-            try:
-                parameter.check(model, value)
-            except ValueError as error:
-                raise ValueError(f"{parameter.name} = {value:g}: {error}") from None
-            continue
         try:
-            if parameter.owner != "model":
-                pair = dataclasses.replace(parameter, restiffen=False).set(model, value).pair
-                # rebuilding the pair runs its checks (`GearPair.__check_init__`)
-                GearPair(
-                    Gear(**_init_fields(pair.pinion)),
-                    Gear(**_init_fields(pair.gear)),
-                    **{name: getattr(pair, name) for name in PAIR_FIELDS},
-                )
-            parameter.set(model, jnp.asarray(value)).check_values()
+            parameter.check(model, value)
         except ValueError as error:
             raise ValueError(f"{parameter.name} = {value:g}: {error}") from None
-
-
-def _init_fields(module) -> dict[str, Any]:
-    return {f.name: getattr(module, f.name) for f in dataclasses.fields(module) if f.init}
 
 
 def _start_state(model, y_start, restart, y0, has_y0):
@@ -764,25 +629,10 @@ def _start_state(model, y_start, restart, y0, has_y0):
 
 
 def set_parameters(model, parameters, values):
-    """`model` (a pair or a `GearTrain`) with the parsed `parameters` (`parse_parameter`)
-    set to `values (p,)`; a stiffness that derives from the geometry is rebuilt once, after
-    all of them are set, for every mesh a pair or tooth field among them touches."""
-    for k, p in enumerate(parameters):
-        bare = (
-            dataclasses.replace(p, rebuild=())
-            if isinstance(p, TrainParameter)
-            else dataclasses.replace(p, restiffen=False)
-        )
-        model = bare.set(model, values[k])
-    if isinstance(model, GearTrain):
-        for k in sorted({k for p in parameters for k in p.rebuild}):
-            mesh = model.meshes[k]
-            model = eqx.tree_at(
-                lambda t, k=k: t.meshes[k].stiffness, model, mesh.stiffness.rebuilt(mesh.pair)
-            )
-    elif any(p.restiffen for p in parameters):
-        model = model.restiffened()
-    return model
+    """`model` with the parsed `parameters` (`parse_parameter`) set to `values (p,)`
+    (`model.with_parameters`: a stiffness that derives from the geometry is rebuilt once,
+    after all of them are set)."""
+    return model.with_parameters(parameters, values)
 
 
 def _block(base, parameters, numerics, values, restart, active, carry, carry_ok, y0, has_y0):
@@ -1091,7 +941,7 @@ def model_fingerprint(model: HelicalPairDynamics) -> str:
     return h.hexdigest()
 
 
-def model_attributes(model: HelicalPairDynamics) -> dict[str, Any]:
+def model_attributes(model) -> dict[str, Any]:
     """Every parameter of `model` as netCDF-storable attributes (`model.<path>`, SI)."""
     attrs: dict[str, Any] = {}
     flat, _ = jax.tree_util.tree_flatten_with_path(model)
@@ -1101,21 +951,7 @@ def model_attributes(model: HelicalPairDynamics) -> dict[str, Any]:
         )
         a = np.asarray(leaf)
         attrs[key] = a.item() if a.ndim == 0 else a.reshape(-1)
-    if isinstance(model, GearTrain):
-        attrs["model.bodies"] = " ".join(model.body_names())
-        for k, m in enumerate(model.meshes):
-            attrs[f"model.meshes[{k}].teeth"] = np.asarray([m.pair.pinion.teeth, m.pair.gear.teeth])
-            attrs[f"model.meshes[{k}].stiffness_model"] = type(m.stiffness).__name__
-            attrs[f"model.meshes[{k}].contact"] = type(m.contact).__name__
-            attrs[f"model.meshes[{k}].damping"] = type(m.damping).__name__
-        section = model.excitation()
-        attrs["section_input_mesh_periods"] = float(section.input_mesh_periods)
-        attrs["forcing_periodic_at_section"] = int(section.periodic)
-        return attrs
-    attrs["model.dead_zone"] = model.dead_zone
-    attrs["model.mesh_damping"] = model.mesh_damping
-    attrs["model.pinion.teeth"] = int(model.pair.pinion.teeth)
-    attrs["model.gear.teeth"] = int(model.pair.gear.teeth)
+    attrs.update(model.dataset_attributes())
     return attrs
 
 
@@ -1325,7 +1161,7 @@ def sweep(
             f"kept_periods ({kept_periods})"
         )
     if max_steps is None:  # per mesh period; a train's section period holds several
-        per_period = STEPS_PER_PERIOD_LIMIT * getattr(model, "section_mesh_periods", 1)
+        per_period = STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods
         max_steps = per_period * (transient_periods + kept_periods)
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
@@ -1563,7 +1399,7 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
     coords["poincare_sample"] = ("poincare_sample", np.arange(numerics.kept_periods))
     names = model.state_names()
     coords["state"] = ("state", np.asarray(names))
-    train = isinstance(model, GearTrain)
+    train = model.reports_per_mesh  # a mesh axis (a train, a planetary stage)
     if train:
         coords["mesh"] = ("mesh", np.arange(1, model.n_meshes + 1))
     if lead:
@@ -1626,9 +1462,7 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
 
 
 def _unit(model, name: str) -> str:
-    if isinstance(model, GearTrain):
-        return parse_train_parameter(model, name).unit
-    return parameter_units(name)
+    return model.parameter(name).unit
 
 
 def save_sweep(dataset, path) -> None:
