@@ -111,8 +111,7 @@ ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design
 STILL_DISPATCHING = {
     "_solve/_simulate.py": 2,
     "_analysis/_response.py": 1,
-    "_sweep/_continuation.py": 3,
-    "_sweep/_hybrid.py": 2,
+    "_sweep/_hybrid.py": 1,
     "_sweep/_runup.py": 3,
     "_multistability/_attractors.py": 1,
     "_design/_calibration.py": 1,

@@ -12,6 +12,7 @@ import scipy.integrate
 
 import jaxgear as jg
 from jaxgear._solve._periodic import periodic_response
+from jaxgear._sweep._continuation import ContinuationOptions, continue_response
 from jaxgear.planetary import (
     EpicyclicGeometry,
     PlanetaryDynamics,
@@ -246,3 +247,55 @@ def test_speed_sweep_equals_simulate_point_by_point():
         force = np.asarray(force).T * float(system.force_scale)
         np.testing.assert_allclose(ds.poincare_mesh_force.values[k], force, rtol=1e-6)
     assert np.isfinite(ds.lyapunov.values).all()
+
+
+@pytest.mark.slow(
+    repeats="test_planetary_dynamics.py::test_speed_sweep_equals_simulate_point_by_point"
+)
+def test_speed_sweep_engines_agree_on_the_stage():
+    """The vmap (diffrax) engine gives the queue engine's sweep of the stage: samples to
+    1e-9 of their largest, the same Lyapunov exponents to 1e-6."""
+    model = _model(31, 23, 77, 3)
+    speeds = np.array([1500.0, 2000.0, 2600.0])
+    kw = dict(
+        transient_periods=30,
+        kept_periods=6,
+        samples_per_period=16,
+        outputs=("s_u",),
+        lyapunov_periods=4,
+        lyapunov_transient=1,
+        max_period=2,
+    )
+    a = jg.sweep(model, "speed", speeds, engine="diffrax", **kw)
+    b = jg.sweep(model, "speed", speeds, **kw)
+    scale = np.abs(b.poincare_s_u.values).max()
+    np.testing.assert_allclose(a.poincare_s_u.values, b.poincare_s_u.values, atol=1e-9 * scale)
+    np.testing.assert_allclose(a.lyapunov.values, b.lyapunov.values, rtol=1e-6)
+
+
+def test_continuation_branch_points_are_orbits_of_the_integrator():
+    """A shooting branch of the stage in speed (through the one model interface): each
+    point's state comes back to itself after one mesh period of `jaxgear.integrate` (the
+    time solver, not the branch's period map) to 1e-7 of the state, its stability code
+    agrees with its multipliers, and at its last speed `simulate` from the static
+    equilibrium settles onto it."""
+    model = _model(31, 23, 77, 3)
+    # steps of 0.3-0.4 of the range; Newton to 1e-10 (the default 1e-8 is the check's scale)
+    options = ContinuationOptions(
+        step=0.3, max_step=0.4, max_points=5, samples=0, rtol=1e-10, atol=1e-11
+    )
+    branch = continue_response(
+        model, "speed", 1800.0, 2300.0, transient_periods=20, options=options
+    )
+    speeds = np.asarray(branch.parameter)
+    assert speeds[0] == 1800.0 and len(speeds) >= 3
+    radius = np.abs(np.asarray(branch.multipliers)).max(axis=-1)
+    np.testing.assert_array_equal(np.asarray(branch.stability_code) == 0, radius < 1 - 1e-3)
+    for k in range(len(speeds)):
+        point = eqx.tree_at(lambda m: m.speed, model, jnp.asarray(speeds[k]))
+        state = np.asarray(branch.state[k])
+        after = np.asarray(jg.integrate(point, state, np.array([0.0, float(point.mesh_period)])))
+        np.testing.assert_allclose(after[-1], state, atol=1e-7 * np.abs(state).max(), rtol=0)
+    last = eqx.tree_at(lambda m: m.speed, model, jnp.asarray(speeds[-1]))
+    settled = np.asarray(jg.simulate(last, transient_periods=400, kept_periods=1).poincare_ys[0])
+    np.testing.assert_allclose(settled, branch.state[-1], atol=1e-4 * np.abs(settled).max(), rtol=0)

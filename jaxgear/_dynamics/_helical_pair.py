@@ -398,6 +398,16 @@ class HelicalPairDynamics(eqx.Module):
         stiffness recomputed once if the geometry changed."""
         return with_pair_parameters(self, parameters, values)
 
+    @property
+    def smooth_contact(self) -> bool:
+        """Whether the dead zone is smoothed (shooting and continuation need it)."""
+        return self.dead_zone == "smooth"
+
+    @property
+    def mesh_backlash(self) -> Array:
+        """The half backlash, m, `(1,)`."""
+        return jnp.reshape(self.backlash, (1,))
+
     def stiffness_jump_times(self, system, n_periods: int) -> None:
         """No declared jumps: the pair's Fourier stiffness is smooth."""
         return None

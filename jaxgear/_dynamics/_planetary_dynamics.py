@@ -139,6 +139,16 @@ class PlanetaryDynamics(eqx.Module):
     section_mesh_periods = 1
     mesh_periods_per_section = 1.0
 
+    @property
+    def smooth_contact(self) -> bool:
+        """Whether the dead zone is smoothed (shooting and continuation need it)."""
+        return self.contact.smoothing_width is not None
+
+    @property
+    def mesh_backlash(self) -> Array:
+        """Each mesh's half backlash, m, `(mesh,)`."""
+        return jnp.broadcast_to(self.backlash, (self.n_meshes,))
+
     def parameter(self, name: str) -> PlanetaryParameter:
         """The sweepable parameter `name`: one of `PLANETARY_PARAMETERS`.
 

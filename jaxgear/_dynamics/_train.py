@@ -395,6 +395,16 @@ class GearTrain(eqx.Module):
         """Input-mesh periods in one section period (`Excitation.input_mesh_periods`)."""
         return float(self.excitation().input_mesh_periods)
 
+    @property
+    def smooth_contact(self) -> bool:
+        """Whether every mesh's dead zone is smoothed (shooting and continuation need it)."""
+        return all(m.contact.smoothing_width is not None for m in self.meshes)
+
+    @property
+    def mesh_backlash(self) -> Array:
+        """Each mesh's half backlash, m, `(mesh,)`."""
+        return jnp.stack([jnp.asarray(m.backlash) for m in self.meshes])
+
     def parameter(self, name: str):
         """The sweepable parameter at path `name` (`jaxgear._dynamics._train_parameters`).
 

@@ -55,7 +55,6 @@ from jaxtyping import Array, ArrayLike, Complex, Float, Int
 from .._custom_types import Scalar
 from .._dynamics._helical_pair import HelicalPairDynamics
 from .._dynamics._train import GearTrain
-from .._dynamics._train_parameters import TrainParameter as _TrainParameter
 from .._solve._periodic import STABILITY_LABELS, stability_code
 from ._orbit_method import AbstractOrbitMethod, Shooting
 from ._sweeps import _check_values, _unit, _version, model_attributes, parse_parameter
@@ -262,10 +261,7 @@ class ModelFamily(AbstractForcedFamily):
         )
 
     def clearances(self, parameter: Scalar) -> Array:
-        model = self.at(parameter)
-        if isinstance(model, GearTrain):
-            return jnp.stack([jnp.asarray(m.backlash) for m in model.meshes])
-        return jnp.atleast_1d(jnp.asarray(model.backlash))
+        return self.at(parameter).mesh_backlash
 
     def default_box(self, parameter: Scalar):
         """Centred on the static equilibrium (`simulate`'s default start), each
@@ -963,14 +959,7 @@ def switch_period_doubling(
 
 def parameter_value(model: HelicalPairDynamics | GearTrain, name: str) -> float:
     """The value of sweep parameter `name` on `model` (its unit)."""
-    parsed = parse_parameter(model, name)
-    if isinstance(parsed, _TrainParameter):
-        value = parsed._where(model)(model)
-    else:
-        owner = {"model": model, "pair": getattr(model, "pair", None)}.get(parsed.owner)
-        owner = owner if owner is not None else getattr(model.pair, parsed.owner)
-        value = getattr(owner, parsed.field)
-    return float(np.asarray(value).reshape(-1)[parsed.index or 0])
+    return float(np.asarray(parse_parameter(model, name).value(model)).reshape(-1)[0])
 
 
 class ModelParameter(eqx.Module):
@@ -1508,7 +1497,7 @@ def continue_response(
     """
     from .._solve._simulate import simulate
 
-    if getattr(model, "dead_zone", "smooth") == "exact":
+    if not model.smooth_contact:
         raise ValueError(
             "continuation needs the smooth dead zone (dead_zone='smooth'): the exact one "
             "has no derivative at contact, so no monodromy matrix"

@@ -153,7 +153,7 @@ def hybrid_diagram(
 
     if isinstance(model, GearTrain):
         raise ValueError("hybrid diagrams take a HelicalPairDynamics (not a GearTrain) for now")
-    if getattr(model, "dead_zone", "smooth") == "exact":
+    if not model.smooth_contact:
         raise ValueError(
             "shooting needs the smooth dead zone (dead_zone='smooth'): the exact one has no "
             "monodromy matrix"
