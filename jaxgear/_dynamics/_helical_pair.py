@@ -403,6 +403,42 @@ class HelicalPairDynamics(eqx.Module):
         """Whether the dead zone is smoothed (shooting and continuation need it)."""
         return self.dead_zone == "smooth"
 
+    def describe(self) -> str:
+        """The operating point and the model's parameters as `name=value` text (SI)."""
+        items = {
+            "speed": self.speed,
+            "torque": self.torque,
+            "backlash": self.backlash,
+            "mesh_damping_ratio": self.mesh_damping_ratio,
+            "error_amplitude": self.error_amplitude,
+            "error_harmonics": self.error_harmonics,
+            "error_phases": self.error_phases,
+            "error_mean": self.error_mean,
+            "helix_angle": self.pair.helix_angle,
+            "bearing_stiffness": self.bearing_stiffness,
+            "bearing_damping_ratio": self.bearing_damping_ratio,
+            "smoothing_width": self.smoothing_width,
+            "mean_mesh_stiffness": self.stiffness.mean,
+        }
+        text = []
+        for name, value in items.items():
+            value = np.asarray(value)
+            if value.size:
+                text.append(f"{name}={np.array2string(value, precision=6, separator=',')}")
+        text.append(f"dead_zone={self.dead_zone!r}, mesh_damping={self.mesh_damping!r}")
+        return ", ".join(text)
+
+    def failure_fields(self) -> dict:
+        """The traced values a failed solve reports (`simulate` under `jit`)."""
+        return {
+            "speed": self.speed,
+            "torque": self.torque,
+            "backlash": self.backlash,
+            "mesh_damping_ratio": self.mesh_damping_ratio,
+            "error_amplitude": self.error_amplitude,
+            "helix_angle": self.pair.helix_angle,
+        }
+
     @property
     def mesh_backlash(self) -> Array:
         """The half backlash, m, `(1,)`."""

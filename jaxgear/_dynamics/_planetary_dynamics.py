@@ -139,6 +139,10 @@ class PlanetaryDynamics(eqx.Module):
     section_mesh_periods = 1
     mesh_periods_per_section = 1.0
 
+    def failure_fields(self) -> dict:
+        """The traced values a failed solve reports (`simulate` under `jit`)."""
+        return {"speed": self.speed, "torque": self.torque}
+
     @property
     def smooth_contact(self) -> bool:
         """Whether the dead zone is smoothed (shooting and continuation need it)."""

@@ -395,6 +395,10 @@ class GearTrain(eqx.Module):
         """Input-mesh periods in one section period (`Excitation.input_mesh_periods`)."""
         return float(self.excitation().input_mesh_periods)
 
+    def failure_fields(self) -> dict:
+        """The traced values a failed solve reports (`simulate` under `jit`)."""
+        return {"speed": self.speed, "torque": self.torque}
+
     @property
     def smooth_contact(self) -> bool:
         """Whether every mesh's dead zone is smoothed (shooting and continuation need it)."""

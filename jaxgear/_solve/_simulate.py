@@ -71,33 +71,9 @@ class SimulationError(RuntimeError):
     """The adaptive solver failed; the message names the parameters it failed at."""
 
 
-def describe_parameters(model: HelicalPairDynamics) -> str:
-    """The operating and model parameters of `model` (a pair or a `GearTrain`) as
-    `name=value` text (SI)."""
-    if not isinstance(model, HelicalPairDynamics):
-        return model.describe()
-    items = {
-        "speed": model.speed,
-        "torque": model.torque,
-        "backlash": model.backlash,
-        "mesh_damping_ratio": model.mesh_damping_ratio,
-        "error_amplitude": model.error_amplitude,
-        "error_harmonics": model.error_harmonics,
-        "error_phases": model.error_phases,
-        "error_mean": model.error_mean,
-        "helix_angle": model.pair.helix_angle,
-        "bearing_stiffness": model.bearing_stiffness,
-        "bearing_damping_ratio": model.bearing_damping_ratio,
-        "smoothing_width": model.smoothing_width,
-        "mean_mesh_stiffness": model.stiffness.mean,
-    }
-    text = []
-    for name, value in items.items():
-        value = np.asarray(value)
-        if value.size:
-            text.append(f"{name}={np.array2string(value, precision=6, separator=',')}")
-    text.append(f"dead_zone={model.dead_zone!r}, mesh_damping={model.mesh_damping!r}")
-    return ", ".join(text)
+def describe_parameters(model) -> str:
+    """The operating and model parameters of `model` as `name=value` text (SI)."""
+    return model.describe()
 
 
 def landing_on_jumps(model, system, n_periods: int, controller):
@@ -201,36 +177,14 @@ def _check_result(response: Response) -> Response:
             )
         return response
 
-    def report(failed, speed, torque, backlash, xi, error, helix):
+    def report(failed, fields):
         if np.any(failed):
-            print(
-                "jaxgear.simulate: solver failed at speed="
-                f"{speed}, torque={torque}, backlash={backlash}, mesh_damping_ratio={xi}, "
-                f"error_amplitude={error}, helix_angle={helix}"
-            )
+            text = ", ".join(f"{name}={value}" for name, value in fields.items())
+            print(f"jaxgear.simulate: solver failed at {text}")
 
     model = response.model
     failed = jnp.logical_not(response.successful)
-    if not isinstance(model, HelicalPairDynamics):
-        jax.debug.callback(
-            lambda failed, text: (
-                print(f"jaxgear.simulate: solver failed at {text}") if np.any(failed) else None
-            ),
-            failed,
-            model.speed,
-        )
-        ys = eqx.error_if(response.ys, failed, "jaxgear.simulate: the solver failed (see above)")
-        return eqx.tree_at(lambda r: r.ys, response, ys)
-    jax.debug.callback(
-        report,
-        failed,
-        model.speed,
-        model.torque,
-        model.backlash,
-        model.mesh_damping_ratio,
-        model.error_amplitude,
-        model.pair.helix_angle,
-    )
+    jax.debug.callback(report, failed, model.failure_fields())
     ys = eqx.error_if(response.ys, failed, "jaxgear.simulate: the solver failed (see above)")
     return eqx.tree_at(lambda r: r.ys, response, ys)
 
