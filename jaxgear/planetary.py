@@ -1,6 +1,7 @@
 """Epicyclic stages: a sun and a ring joined by planets on a carrier, as elements, with
 their geometry, kinematics, modes and load sharing. Imported as `jaxgear.planetary`."""
 
+from ._analysis._housing import housing_signal as housing_signal
 from ._config._planetary_config import (
     load_planetary_config as load_planetary_config,
     planetary_from_config as planetary_from_config,

@@ -194,3 +194,25 @@ ax.set(xlabel="mesh harmonic", ylabel="over N x one planet's", yscale="log", yli
 ax.legend()
 ax.set_title("what the ring passes on, harmonic by harmonic (z_s = 29, N = 4)")
 plt.show()
+
+# %% [markdown]
+# ## What a sensor on the housing sees
+#
+# A sensor fixed on the ring sees each planet's ring-mesh force as the carrier brings it
+# past. Over one carrier revolution (75 mesh periods of the periodic steady state), the
+# spectrum has its lines at multiples of 4 carrier orders only: the mesh frequency (order
+# 75) is missing and the strongest line of the first mesh harmonic is at 76, as McFadden
+# and Smith (1985) explained.
+
+# %%
+n = orbit.ts.shape[0]
+ts = np.arange(75 * n) * float(dynamics.mesh_period) / n
+signal = np.asarray(jp.housing_signal(dynamics, ts, np.tile(np.asarray(orbit.ys), (75, 1))))
+spectrum = np.abs(np.fft.rfft(signal)) / signal.size
+orders = np.arange(spectrum.size)
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.stem(orders[60:92], spectrum[60:92])
+ax.axvline(75, color="0.6", ls="--", lw=1)
+ax.set(xlabel="carrier orders", ylabel="line amplitude (N)", yscale="log")
+ax.set_title("a housing sensor's spectrum about the mesh frequency (dashed)")
+plt.show()

@@ -20,7 +20,7 @@ LAYERS = {
     "_stiffness": 2,
     "_dynamics": 3,
     "_config": 4,
-    "planetary": 4,
+    "planetary": 5,
     "_solve": 4,
     "_analysis": 5,
     "_sweep": 6,

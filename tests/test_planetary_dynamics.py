@@ -4,6 +4,8 @@ measured on the periodic steady state (shooting): harmonic `l` of the ring's mes
 a net torque only when `l z_s / N` is an integer and a net force only when `(l z_s +- 1) / N`
 is (Parker and Lin 2004, J. Mech. Des. 126, 365)."""
 
+import functools
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -18,6 +20,7 @@ from jaxgear.planetary import (
     PlanetaryDynamics,
     StageMember,
     equally_spaced,
+    housing_signal,
     planetary_stage,
 )
 
@@ -149,10 +152,16 @@ def test_static_load_is_the_torque_shared_by_the_planets():
     assert force.shape == (6,)
 
 
-def _ring_harmonics(model, samples=32):
+@functools.lru_cache(maxsize=1)
+def _sequential_orbit():
+    """The steady state of the z_s = 29, N = 4 stage (shared by two tests)."""
+    model = _model(29, 23, 75, 4)
+    return model, periodic_response(model, transient_periods=20, samples=32)
+
+
+def _ring_harmonics(model, orbit):
     """Net torque and net force of harmonic l = 1, ..., 4 of the ring's mesh forces over N
-    times the first planet's, on the periodic steady state."""
-    orbit = periodic_response(model, transient_periods=20, samples=samples)
+    times the first planet's, on the periodic steady state `orbit`."""
     assert bool(orbit.successful) and bool(orbit.orbit.stable)
     system = model.nondimensional()
     _, force = system.mesh(orbit.ts * system.time_scale, system.to_nondimensional(orbit.ys).T)
@@ -180,7 +189,7 @@ def test_phasing_rules_hold_on_the_simulated_steady_state():
     """z_s = 29 with N = 4: harmonics 1 and 3 are sequential (29 +- 1 and 87 +- 1 divisible
     by 4: a net force), harmonic 2 counter-phase (58: neither, planet modes only) and
     harmonic 4 in phase (116: a net torque)."""
-    harmonics = _ring_harmonics(_model(29, 23, 75, 4))
+    harmonics = _ring_harmonics(*_sequential_orbit())
     for (torque, force), kind in zip(
         harmonics, ("force", "planet", "force", "torque"), strict=True
     ):
@@ -299,3 +308,28 @@ def test_continuation_branch_points_are_orbits_of_the_integrator():
     last = eqx.tree_at(lambda m: m.speed, model, jnp.asarray(speeds[-1]))
     settled = np.asarray(jg.simulate(last, transient_periods=400, kept_periods=1).poincare_ys[0])
     np.testing.assert_allclose(settled, branch.state[-1], atol=1e-4 * np.abs(settled).max(), rtol=0)
+
+
+@pytest.mark.claim(
+    "the sidebands a housing sensor sees on a planetary stage",
+    reference="McFadden and Smith (1985): the lines of a mesh harmonic lie at multiples of N "
+    "carrier orders, the strongest the one the phasing allows nearest the mesh frequency",
+    tolerance="1e-6 of the strongest line",
+)
+def test_housing_sensor_sees_the_mcfadden_smith_sidebands():
+    """z_r = 75, N = 4: the mesh frequency (75 carrier orders) is missing; about it only
+    multiples of 4 carry power, and the strongest is 76 (planet n's harmonic 1 lags by
+    29 n / 4 cycles, which puts the lines at 75 + k with k = 1 mod 4)."""
+    model, orbit = _sequential_orbit()
+    n = orbit.ts.shape[0]  # samples over one mesh period
+    z_r = model.geometry.ring_teeth
+    ts = np.arange(z_r * n) * float(model.mesh_period) / n  # one carrier revolution
+    ys = np.tile(np.asarray(orbit.ys), (z_r, 1))
+    signal = np.asarray(housing_signal(model, ts, ys))
+    spectrum = np.abs(np.fft.rfft(signal)) / signal.size  # line c: c carrier orders
+    near = np.arange(z_r - 12, z_r + 13)
+    strongest = spectrum[near].max()
+    assert near[np.argmax(spectrum[near])] == 76
+    off = near[near % 4 != 0]
+    assert spectrum[off].max() < 1e-6 * strongest
+    assert spectrum[z_r] < 1e-6 * strongest
