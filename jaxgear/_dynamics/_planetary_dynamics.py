@@ -43,6 +43,7 @@ from .._stiffness._mesh_stiffness import AbstractMeshStiffness
 from ._contact import AbstractDeadZone, SmoothDeadZone
 from ._helical_pair import LENGTH_SCALE, contact_terms
 from ._planetary import CENTRAL, PlanetaryStage
+from ._system import AbstractMeshSystem
 
 
 PLANETARY_PARAMETERS = (
@@ -336,7 +337,7 @@ def _trailing(x: Array, like: Array) -> Array:
     return jnp.reshape(x, jnp.shape(x) + (1,) * (jnp.ndim(like) - jnp.ndim(x)))
 
 
-class PlanetarySystem(eqx.Module):
+class PlanetarySystem(AbstractMeshSystem):
     """A `PlanetaryDynamics` in nondimensional time `tau = omega_n t` and length `q / L`:
     the vector field `(tau, u, args) -> du/dtau` for diffrax. The mesh stiffness `k(phase)`
     is in N/m, so each mesh force is `F_m / L` (N/m, `force_scale = L` turns it to N) and
@@ -400,12 +401,6 @@ class PlanetarySystem(eqx.Module):
         d_rate = jnp.einsum("mj...,j...->m...", self.rows, v[n:])
         return delta, force, kappa * gate * d_delta + damping * d_rate
 
-    def mesh(self, tau, u):
-        """Nondimensional deflections `delta_m / L` and forces `F_m / L` (N/m) of every
-        mesh, each with a leading mesh axis."""
-        delta, force, _ = self._forces(tau, u)
-        return delta, force
-
     def _rates(self, u, force, loaded: bool):
         n = self.n_dof
         q, dq = u[:n], u[n:]
@@ -416,23 +411,3 @@ class PlanetarySystem(eqx.Module):
             - _trailing(self.inverse_mass, mesh) * mesh
         )
         return jnp.concatenate([dq, acc + _trailing(self.load, acc) if loaded else acc])
-
-    def __call__(self, tau, u, args=None):
-        _, force, _ = self._forces(tau, u)
-        return self._rates(u, force, True)
-
-    def linearised(self, tau, u, v):
-        """`(du/dtau, J(u) v)`: the vector field and its Jacobian along the tangent `v`."""
-        _, force, d_force = self._forces(tau, u, v)
-        return self._rates(u, force, True), self._rates(v, d_force, False)
-
-    def to_nondimensional(self, y: Array) -> Array:
-        return y / self._state_scale(y)
-
-    def to_si(self, u: Array) -> Array:
-        return u * self._state_scale(u)
-
-    def _state_scale(self, y: Array) -> Array:
-        ones = jnp.ones(self.n_dof, y.dtype)
-        scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
-        return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (2 * self.n_dof,))

@@ -78,6 +78,7 @@ from ._contact import (
     ViscousMeshDamping,
 )
 from ._helical_pair import LENGTH_SCALE, contact_terms
+from ._system import AbstractMeshSystem
 
 
 # --- parts ---
@@ -806,7 +807,7 @@ def _reach(n: int, links, start: int) -> set[int]:
     return seen
 
 
-class TrainSystem(eqx.Module):
+class TrainSystem(AbstractMeshSystem):
     """A `GearTrain` in nondimensional time `tau = omega_n t` and length `q / L`: the
     vector field `(tau, u, args) -> du/dtau` for diffrax, with its tangent (`linearised`).
 
@@ -942,21 +943,6 @@ class TrainSystem(eqx.Module):
             out = jnp.minimum(out, (ahead - offset) / rate)
         return out
 
-    def mesh(self, tau: ArrayLike, u: Array) -> tuple[Array, Array]:
-        """Nondimensional deflections `delta_m / L` and forces `F_m / (kbar_0 L)` of every
-        mesh, each with a leading mesh axis."""
-        delta, force, _ = self._forces(tau, u)
-        return delta, force
-
-    def __call__(self, tau, u, args=None):
-        _, force, _ = self._forces(tau, u)
-        return self._rates(u, force, True)
-
-    def linearised(self, tau, u, v):
-        """`(du/dtau, J(u) v)`: the vector field and its Jacobian along the tangent `v`."""
-        _, force, d_force = self._forces(tau, u, v)
-        return self._rates(u, force, True), self._rates(v, d_force, False)
-
     def _rates(self, u, forces, loaded):
         n, n_t, n_m = self.n_dof, len(self.trans_mesh), self.n_meshes
         q, dq = u[:n], u[n:]
@@ -972,20 +958,6 @@ class TrainSystem(eqx.Module):
         w = self.rot_load - w if loaded else -w
         acc_r = jnp.sum(self.rot_mass * w[None], 1)
         return jnp.concatenate([dq, acc_t, acc_r])
-
-    def to_nondimensional(self, y: Array) -> Array:
-        """SI state -> nondimensional state."""
-        return y / self._state_scale(y)
-
-    def to_si(self, u: Array) -> Array:
-        """Nondimensional state -> SI state."""
-        return u * self._state_scale(u)
-
-    def _state_scale(self, y: Array) -> Array:
-        n = self.n_dof
-        ones = jnp.ones(n, y.dtype)
-        scale = self.length_scale * jnp.concatenate([ones, ones * self.time_scale])
-        return jnp.reshape(scale, (1,) * (jnp.ndim(y) - 1) + (2 * n,))
 
 
 def train_modes(train: GearTrain):
