@@ -235,11 +235,14 @@ class PlanetaryStage(eqx.Module):
                 raise ValueError(
                     f"{name} must have shape {n}, got shape {jnp.shape(getattr(self, name))}"
                 )
-        for name in ("sun_mesh_stiffness", "ring_mesh_stiffness", "sun_pressure_angle"):
+        for name in (
+            "sun_mesh_stiffness",
+            "ring_mesh_stiffness",
+            "sun_pressure_angle",
+            "ring_pressure_angle",
+        ):
             if _is_concrete(getattr(self, name)):
                 STAGE[name].check(getattr(self, name))
-        if _is_concrete(self.ring_pressure_angle):
-            STAGE["ring_pressure_angle"].check(self.ring_pressure_angle)
         if _is_concrete(self.planet_angles):
             planet_gaps(self.planet_angles)
 
@@ -283,19 +286,8 @@ class PlanetaryStage(eqx.Module):
         return _assemble(self)
 
     def _assembled(self) -> PlanetaryMatrices:
-        masses = jnp.concatenate(
-            [self.central(c).masses() for c in CENTRAL]
-            + [
-                jnp.stack(
-                    [
-                        self.planets.mass,
-                        self.planets.mass,
-                        self.planets.inertia / self.planets.radius**2,
-                    ],
-                    axis=1,
-                ).reshape(-1)
-            ]
-        )
+        planets = self.planets.masses().T.reshape(-1)  # (m, m, I / r^2) planet by planet
+        masses = jnp.concatenate([*(self.central(c).masses() for c in CENTRAL), planets])
 
         def assembled(elements):
             springs = [e.springs(self) for e in elements]
