@@ -109,7 +109,6 @@ MODEL_NAMES = {"model", "base", "train", "pair", "system", "systems", "vector_fi
 ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design")
 
 STILL_DISPATCHING = {
-    "_analysis/_response.py": 1,
     "_sweep/_hybrid.py": 1,
     "_sweep/_runup.py": 3,
     "_multistability/_attractors.py": 1,

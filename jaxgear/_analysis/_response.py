@@ -78,13 +78,9 @@ def bearing_forces(response: Response) -> Array:
 
 def bearing_forces_at(model, y: Array) -> Array:
     """`bearing_forces` of the SI states `y` (`(..., state)`) of `model` (a pair or a
-    `GearTrain`), `(..., body, 2)`."""
-    if hasattr(model, "support_matrices"):  # a GearTrain
-        k, c = model.support_matrices()
-        n_t, n = 2 * model.n_bodies, model.n_dof
-    else:  # a HelicalPairDynamics
-        k, c = model.bearing_stiffness, model.bearing_damping()
-        n_t, n = 4, 5
+    `GearTrain`: `model.bearing_matrices()`), `(..., body, 2)`."""
+    k, c = model.bearing_matrices()
+    n_t, n = k.shape[0], model.n_states // 2
     lead = (1,) * (y.ndim - 1)
     force = y[..., :n_t] * k[:n_t].reshape(lead + (n_t,)) + y[..., n : n + n_t] * c[:n_t].reshape(
         lead + (n_t,)

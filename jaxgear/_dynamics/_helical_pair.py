@@ -502,6 +502,11 @@ class HelicalPairDynamics(eqx.Module):
         """Bearing damping `2 zeta sqrt(k m)` of `(y1, z1, y2, z2)`, N s/m."""
         return 2 * self.bearing_damping_ratio * jnp.sqrt(self.bearing_stiffness * self.masses()[:4])
 
+    def bearing_matrices(self) -> tuple[Array, Array]:
+        """The bearings' stiffness and damping on the bodies' translations `(y1, z1, y2,
+        z2)`, N/m and N s/m, each `(4,)` (the bearing forces' interface)."""
+        return self.bearing_stiffness, self.bearing_damping()
+
     def mesh_direction(self) -> Float[Array, 5]:
         """`d delta / d q` for the 5 coordinates: `(cb, sb, -cb, -sb, cb)`, `beta_b` the base
         helix angle."""

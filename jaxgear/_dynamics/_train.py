@@ -597,6 +597,13 @@ class GearTrain(eqx.Module):
         out = jnp.zeros((self.n_dof, self.n_dof), m.dtype)
         return out.at[:n_t, :n_t].set(jnp.diag(m)).at[n_t:, n_t:].set(mr)
 
+    def bearing_matrices(self) -> tuple[Array, Array]:
+        """The bearings' stiffness and damping on the bodies' translations, body by body,
+        N/m and N s/m, each `(2 bodies,)` (the bearing forces' interface)."""
+        k, c = self.support_matrices()
+        n_t = 2 * self.n_bodies
+        return k[:n_t], c[:n_t]
+
     def support_matrices(self) -> tuple[Array, Array]:
         """Diagonal `(K, C)` of the bearings and shafts (not the meshes), N/m and N s/m,
         each `(dof,)`."""
