@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
-from .._geometry._involute import PAIR_FIELDS, Gear, GearPair
+from .._geometry._involute import PAIR_FIELDS, check_rebuilt
 from .._parameters import DYNAMICS, GEAR, unit
 
 
@@ -82,12 +82,7 @@ class PairParameter:
         of a pair or gear field (the pair is rebuilt), then the model's
         (`HelicalPairDynamics.check_values`)."""
         if self.owner != "model":
-            pair = dataclasses.replace(self, restiffen=False).set(model, value).pair
-            GearPair(  # rebuilding the pair runs its checks (`GearPair.__check_init__`)
-                Gear(**_init_fields(pair.pinion)),
-                Gear(**_init_fields(pair.gear)),
-                **{name: getattr(pair, name) for name in PAIR_FIELDS},
-            )
+            check_rebuilt(dataclasses.replace(self, restiffen=False).set(model, value).pair)
         self.set(model, jnp.asarray(value)).check_values()
 
     def set(self, model: HelicalPairDynamics, value: Array) -> HelicalPairDynamics:
@@ -157,7 +152,3 @@ def with_pair_parameters(model: HelicalPairDynamics, parameters, values) -> Heli
     if any(p.restiffen for p in parameters):
         model = model.restiffened()
     return model
-
-
-def _init_fields(module) -> dict[str, Any]:
-    return {f.name: getattr(module, f.name) for f in dataclasses.fields(module) if f.init}

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array
 
-from .._geometry._involute import PAIR_FIELDS, Gear, GearPair
+from .._geometry._involute import check_rebuilt, init_fields
 from .._parameters import GEAR, GROUPS, PAIR
 from .._stiffness._modifications import MODIFICATION_KEYS, ToothModification
 from .._stiffness._modified_mesh import ModifiedMeshStiffness
@@ -140,23 +140,14 @@ class TrainParameter:
             t = dataclasses.replace(self, rebuild=()).set(train, jnp.asarray(value))
             side = t.meshes[self.number].stiffness.modification
             for part in (side.pinion, side.gear):
-                ToothModification(**_init_fields(part))
+                ToothModification(**init_fields(part))
             changed = self.set(train, jnp.asarray(value))
         elif self.rebuild:  # rebuild the pair from its fields, which runs its checks
             t = dataclasses.replace(self, rebuild=()).set(train, jnp.asarray(value))
             for k in self.rebuild:
-                pair = t.meshes[k].pair
-                GearPair(
-                    Gear(**_init_fields(pair.pinion)),
-                    Gear(**_init_fields(pair.gear)),
-                    **{name: getattr(pair, name) for name in PAIR_FIELDS},
-                )
+                check_rebuilt(t.meshes[k].pair)
             changed = t
         changed.check_values()
-
-
-def _init_fields(module):
-    return {f.name: getattr(module, f.name) for f in dataclasses.fields(module) if f.init}
 
 
 def _tooth_owner(train: GearTrain, body: int) -> tuple[int, str]:

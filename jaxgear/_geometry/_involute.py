@@ -6,6 +6,7 @@ fields, so `jax.grad` and `jax.vmap` see them; tooth counts are static.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -239,6 +240,22 @@ def pair_geometry(pair: GearPair) -> PairGeometry:
         overlap_ratio=pair.face_width * jnp.sin(beta) / (jnp.pi * m_n),
         path_start=path_start,
         path_end=path_end,
+    )
+
+
+def init_fields(module: eqx.Module) -> dict:
+    """The fields of `module` that its constructor takes, by name."""
+    return {f.name: getattr(module, f.name) for f in dataclasses.fields(module) if f.init}
+
+
+def check_rebuilt(pair: GearPair) -> None:
+    """Run every check of `Gear` and `GearPair` on `pair`, by building it again from its
+    fields (a pair changed with `eqx.tree_at` skips them). **Raises:** `ValueError`
+    naming the input."""
+    GearPair(
+        Gear(**init_fields(pair.pinion)),
+        Gear(**init_fields(pair.gear)),
+        **{name: getattr(pair, name) for name in PAIR_FIELDS},
     )
 
 
