@@ -236,28 +236,30 @@ class PlanetaryDynamics(eqx.Module):
         speed = eqx.error_if(self.speed, self.speed <= 0, "speed (rpm) must be positive")
         return eqx.tree_at(lambda m: m.speed, self, speed)
 
-    def linear_stage(self) -> PlanetaryStage:
-        """The stage with the stiffness models' mean stiffnesses (for its modes)."""
-        n = self.stage.n_planets
-        means = [jnp.broadcast_to(m.mean, (n,)) for m in (self.sun_stiffness, self.ring_stiffness)]
-        return eqx.tree_at(
-            lambda s: (s.sun_mesh_stiffness, s.ring_mesh_stiffness), self.stage, tuple(means)
-        )
-
-    def _rows(self) -> Array:
-        stage = self.linear_stage()
-        return jnp.stack([mesh.row(stage) for mesh in stage.meshes()])
-
     def _mean_stiffness(self) -> Array:
+        """Each mesh's mean stiffness, N/m, `(mesh,)`: the sun meshes', then the ring's."""
         n = self.stage.n_planets
         return jnp.concatenate(
             [jnp.broadcast_to(m.mean, (n,)) for m in (self.sun_stiffness, self.ring_stiffness)]
         )
 
+    def linear_stage(self) -> PlanetaryStage:
+        """The stage with the stiffness models' mean stiffnesses (for its modes)."""
+        n, means = self.stage.n_planets, self._mean_stiffness()
+        return eqx.tree_at(
+            lambda s: (s.sun_mesh_stiffness, s.ring_mesh_stiffness),
+            self.stage,
+            (means[:n], means[n:]),
+        )
+
+    def _rows(self) -> Array:
+        """Each mesh's deflection per coordinate, `(mesh, dof)` (no stiffness in it)."""
+        return jnp.stack([mesh.row(self.stage) for mesh in self.stage.meshes()])
+
     def _structure(self):
         """`(M, C, K)`, SI: the supports and pins with their damping, and the carrier-frame
         terms; the meshes are apart (their forces are nonlinear)."""
-        stage = self.linear_stage()
+        stage = self.stage
         mats = stage.matrices()
         omega = self.carrier_speed() if self.gyroscopic else jnp.zeros_like(self.speed)
         springs = [e.springs(stage) for e in stage.bearings()]
