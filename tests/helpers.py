@@ -143,3 +143,17 @@ def mean_stiffness_by_quadrature(pair, epsrel: float) -> float:
         limit=200,
     )[0]
     return float(pair.face_width) * integral / float(geo.transverse_base_pitch)
+
+
+def stage_member(mass, inertia_over_r2, bearing, torsional=0.0, radius=0.05):
+    """A member of a planetary stage from the quantities papers tabulate: mass (kg), `I/r^2`
+    (kg), bearing stiffness (N/m) and torsional support at the radius (N/m)."""
+    from jaxgear.planetary import StageMember
+
+    return StageMember(
+        mass=mass,
+        inertia=inertia_over_r2 * radius**2,
+        radius=radius,
+        bearing_stiffness=bearing,
+        torsional_stiffness=torsional * radius**2,
+    )

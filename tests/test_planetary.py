@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.optimize
-from helpers import assert_refused
+from helpers import assert_refused, stage_member
 from typer.testing import CliRunner
 
 from jaxgear._cli._app import app
@@ -155,21 +155,11 @@ def _cooley_parker(planets):
     """Cooley and Parker (2012), Table 1: masses, I/r^2 (kg), supports and torsional
     supports (N/m at the radius), mesh stiffness 1e8 N/m, 20 deg; the radii only turn I/r^2
     into I."""
-
-    def member(m, ir2, kb, ku, r=0.05):
-        return StageMember(
-            mass=m,
-            inertia=ir2 * r**2,
-            radius=r,
-            bearing_stiffness=kb,
-            torsional_stiffness=ku * r**2,
-        )
-
     return planetary_stage(
-        carrier=member(12.0, 6.80, 5e7, 1e8),
-        ring=member(7.64, 8.09, 1e8, 1e8),
-        sun=member(3.00, 1.75, 2e7, 2e7),
-        planet=member(1.86, 1.25, 1e7, 0.0),
+        carrier=stage_member(12.0, 6.80, 5e7, 1e8),
+        ring=stage_member(7.64, 8.09, 1e8, 1e8),
+        sun=stage_member(3.00, 1.75, 2e7, 2e7),
+        planet=stage_member(1.86, 1.25, 1e7, 0.0),
         sun_mesh_stiffness=1e8,
         ring_mesh_stiffness=1e8,
         sun_pressure_angle=np.radians(20.0),

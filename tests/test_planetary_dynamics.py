@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.integrate
+from helpers import stage_member
 
 import jaxgear as jg
 from jaxgear._solve._periodic import periodic_response
@@ -18,21 +19,10 @@ from jaxgear._sweep._continuation import ContinuationOptions, continue_response
 from jaxgear.planetary import (
     EpicyclicGeometry,
     PlanetaryDynamics,
-    StageMember,
     equally_spaced,
     housing_signal,
     planetary_stage,
 )
-
-
-def _member(mass, inertia_over_r2, bearing, torsional=0.0, radius=0.05):
-    return StageMember(
-        mass=mass,
-        inertia=inertia_over_r2 * radius**2,
-        radius=radius,
-        bearing_stiffness=bearing,
-        torsional_stiffness=torsional * radius**2,
-    )
 
 
 def _fourier(mean, c1, c2):
@@ -48,10 +38,10 @@ def _model(z_s, z_p, z_r, planets, **options):
     at 50 mm), stiffness with two harmonics (10 % and 2.5 %), 2000 rpm, 50 N m."""
     geometry = EpicyclicGeometry(z_s, z_p, z_r, 1.5e-3, np.radians(20.0), equally_spaced(planets))
     stage = planetary_stage(
-        carrier=_member(3.0, 2.0, 1e8, 1e9),
-        ring=_member(2.0, 2.5, 1e8, 1e9),
-        sun=_member(0.5, 0.3, 1e8),
-        planet=_member(0.3, 0.2, 1e8),
+        carrier=stage_member(3.0, 2.0, 1e8, 1e9),
+        ring=stage_member(2.0, 2.5, 1e8, 1e9),
+        sun=stage_member(0.5, 0.3, 1e8),
+        planet=stage_member(0.3, 0.2, 1e8),
         sun_mesh_stiffness=4e8,
         ring_mesh_stiffness=5e8,
         geometry=geometry,
@@ -200,10 +190,10 @@ def test_phasing_rules_hold_on_the_simulated_steady_state():
 def test_a_free_carrier_is_refused_for_the_dynamics():
     model = _model(31, 23, 77, 3)
     free = planetary_stage(
-        carrier=_member(3.0, 2.0, 1e8, 0.0),
+        carrier=stage_member(3.0, 2.0, 1e8, 0.0),
         ring=model.stage.ring,
         sun=model.stage.sun,
-        planet=_member(0.3, 0.2, 1e8),
+        planet=stage_member(0.3, 0.2, 1e8),
         sun_mesh_stiffness=4e8,
         ring_mesh_stiffness=5e8,
         geometry=model.geometry,
