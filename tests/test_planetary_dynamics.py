@@ -144,9 +144,10 @@ def test_static_load_is_the_torque_shared_by_the_planets():
 
 @functools.lru_cache(maxsize=1)
 def _sequential_orbit():
-    """The steady state of the z_s = 29, N = 4 stage (shared by two tests)."""
+    """The steady state of the z_s = 29, N = 4 stage (shared by two tests), shot from the
+    static equilibrium (Newton converges from there: the teeth stay in contact)."""
     model = _model(29, 23, 75, 4)
-    return model, periodic_response(model, transient_periods=20, samples=32)
+    return model, periodic_response(model, transient_periods=0, samples=32)
 
 
 def _ring_harmonics(model, orbit):
@@ -217,7 +218,8 @@ def test_a_free_carrier_is_refused_for_the_dynamics():
 def test_speed_sweep_equals_simulate_point_by_point():
     """The sweep's queue engine on the stage (through the one model interface): each
     point's Poincare samples of the sun's rotation and each mesh force equal `simulate` at
-    that speed; the dataset keeps one value a mesh and the motion class is periodic."""
+    that speed; the dataset keeps one value a mesh. (The Lyapunov run on the stage is the
+    slow test's, which compares the engines.)"""
     model = _model(31, 23, 77, 3)
     speeds = np.array([1500.0, 2000.0, 2600.0])
     kw = dict(transient_periods=30, kept_periods=6, samples_per_period=16)
@@ -226,8 +228,7 @@ def test_speed_sweep_equals_simulate_point_by_point():
         "speed",
         speeds,
         outputs=("s_u", "mesh_force"),
-        lyapunov_periods=4,
-        lyapunov_transient=1,
+        lyapunov_periods=0,
         max_period=2,
         **kw,
     )
@@ -245,7 +246,6 @@ def test_speed_sweep_equals_simulate_point_by_point():
         )
         force = np.asarray(force).T * float(system.force_scale)
         np.testing.assert_allclose(ds.poincare_mesh_force.values[k], force, rtol=1e-6)
-    assert np.isfinite(ds.lyapunov.values).all()
 
 
 @pytest.mark.slow(
@@ -276,15 +276,15 @@ def test_continuation_branch_points_are_orbits_of_the_integrator():
     """A shooting branch of the stage in speed (through the one model interface): each
     point's state comes back to itself after one mesh period of `jaxgear.integrate` (the
     time solver, not the branch's period map) to 1e-7 of the state, its stability code
-    agrees with its multipliers, and at its last speed `simulate` from the static
-    equilibrium settles onto it."""
+    agrees with its multipliers, and at its last speed the motion from the static
+    equilibrium settles onto it (400 mesh periods of `integrate`)."""
     model = _model(31, 23, 77, 3)
     # steps of 0.3-0.4 of the range; Newton to 1e-10 (the default 1e-8 is the check's scale)
     options = ContinuationOptions(
         step=0.3, max_step=0.4, max_points=5, samples=0, rtol=1e-10, atol=1e-11
     )
     branch = continue_response(
-        model, "speed", 1800.0, 2300.0, transient_periods=20, options=options
+        model, "speed", 1800.0, 2300.0, transient_periods=0, options=options
     )
     speeds = np.asarray(branch.parameter)
     assert speeds[0] == 1800.0 and len(speeds) >= 3
@@ -296,7 +296,8 @@ def test_continuation_branch_points_are_orbits_of_the_integrator():
         after = np.asarray(jg.integrate(point, state, np.array([0.0, float(point.mesh_period)])))
         np.testing.assert_allclose(after[-1], state, atol=1e-7 * np.abs(state).max(), rtol=0)
     last = eqx.tree_at(lambda m: m.speed, model, jnp.asarray(speeds[-1]))
-    settled = np.asarray(jg.simulate(last, transient_periods=400, kept_periods=1).poincare_ys[0])
+    window = np.array([0.0, 400 * float(last.mesh_period)])  # the shape integrated above
+    settled = np.asarray(jg.integrate(last, last.static_equilibrium(), window))[-1]
     np.testing.assert_allclose(settled, branch.state[-1], atol=1e-4 * np.abs(settled).max(), rtol=0)
 
 

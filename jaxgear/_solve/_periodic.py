@@ -206,8 +206,40 @@ def periodic_orbit(
     if guess.ndim != 1:
         raise ValueError(f"guess must be a state vector, shape (n,), got {guess.shape}")
     dtype = guess.dtype
-    t0 = jnp.asarray(t0, dtype)
-    total = jnp.asarray(period, dtype) * n_periods
+    return _periodic_orbit(
+        vector_field,
+        guess,
+        jnp.asarray(period, dtype) * n_periods,
+        jnp.asarray(t0, dtype),
+        args,
+        solver,
+        stepsize_controller,
+        root_finder,
+        max_newton_steps,
+        max_steps,
+        stability_tolerance,
+        throw,
+    )
+
+
+@eqx.filter_jit
+def _periodic_orbit(
+    vector_field,
+    guess,
+    total,
+    t0,
+    args,
+    solver,
+    stepsize_controller,
+    root_finder,
+    max_newton_steps,
+    max_steps,
+    stability_tolerance,
+    throw,
+):
+    """`periodic_orbit`'s solve, compiled once per vector field's structure and settings
+    (the root finder's residual is a closure of each call: called outside a program of
+    its own, the root finder would compile again at every call)."""
 
     def mapped(u, t0, total, vf, args):
         return period_map(
