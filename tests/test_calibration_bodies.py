@@ -72,6 +72,15 @@ def test_a_body_rule_sets_the_inertia_that_is_integrated(config, bodies):
     assert "pinion body of the best set (ShaftBody):" in result.report()
     dims = result.summary()["bodies"]["pinion"]
     assert dims["shaft length"] == pytest.approx(200.0) and dims["mass_kg"] == pytest.approx(0.92)
+    # without bodies the model is judged with the inertias it holds: the body rules among
+    # the unknowns are left out, and its verdicts are those of the other unknowns alone
+    both = _problem(UnknownInput("torque", 10.0, 250.0), by_rule.unknowns[0])
+    plain = assess(model, both)
+    assert [u.name for u in plain.problem.unknowns] == ["torque"]
+    alone = evaluate_candidates(model, _problem(both.unknowns[0]), np.asarray([[model.torque]]))
+    np.testing.assert_array_equal(plain.points.motion, alone.motion)
+    with pytest.raises(ValueError, match="every unknown is a body rule; give bodies="):
+        assess(model, by_rule)
 
 
 def test_a_body_that_cannot_be_built_scores_worst(bodies):

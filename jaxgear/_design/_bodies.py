@@ -42,7 +42,8 @@ class GearBodies:
     pair: GearPair
     bodies: Mapping[str, AbstractGearBody]
 
-    def field(self, name: str) -> tuple[str, str] | None:
+    @staticmethod
+    def field(name: str) -> tuple[str, str] | None:
         """`(gear, rule field)` of an unknown named `<gear>.body_<field>`, else `None`."""
         which, _, key = name.partition(".")
         if which in ("pinion", "gear") and key.startswith(_PREFIX):

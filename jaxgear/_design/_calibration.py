@@ -1085,8 +1085,17 @@ def assess(
     """Evaluate `model` as it is (its own values of the unknowns, not clipped) at every
     target of `problem`: a `Calibration` with that one candidate (stage `"base"`), whose
     `report()` and `target_report()` say which targets the model meets. `bodies` as in
-    `calibrate`."""
+    `calibrate`; without them, body rules among the unknowns are left out (the model is
+    judged with the inertias it holds)."""
     t0 = time.perf_counter()
+    if bodies is None:
+        unknowns = tuple(u for u in problem.unknowns if GearBodies.field(u.name) is None)
+        if not unknowns:
+            raise ValueError(
+                "unknowns: every unknown is a body rule; give bodies= to assess the model "
+                "through them"
+            )
+        problem = dataclasses.replace(problem, unknowns=unknowns)
     _check_unknowns(model, problem, bodies)
     values = _base_inputs(model, problem, bodies)[None]
     points, buildable = _evaluate(model, problem, values, store, False, bodies)
