@@ -444,6 +444,10 @@ class HelicalPairDynamics(eqx.Module):
         """The half backlash, m, `(1,)`."""
         return jnp.reshape(self.backlash, (1,))
 
+    has_stiffness_jumps = False
+    """Whether a mesh stiffness declares jumps or kinks (static): the pair's Fourier
+    stiffness is smooth."""
+
     def stiffness_jump_times(self, system, n_periods: int) -> None:
         """No declared jumps: the pair's Fourier stiffness is smooth."""
         return None

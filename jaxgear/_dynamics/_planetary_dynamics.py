@@ -221,6 +221,9 @@ class PlanetaryDynamics(eqx.Module):
         """The mesh period, s: the forcing's period, the Poincare section."""
         return 1 / self.mesh_frequency
 
+    has_stiffness_jumps = False
+    """Whether a mesh stiffness declares jumps or kinks (static): the stage's are smooth."""
+
     def stiffness_jump_times(self, system, n_periods: int):
         """No declared jumps: the stage's stiffness models are smooth (Fourier, constant)."""
         return None

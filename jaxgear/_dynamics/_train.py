@@ -784,6 +784,11 @@ class GearTrain(eqx.Module):
             trans_mesh=tuple(trans_mesh),
         )
 
+    @property
+    def has_stiffness_jumps(self) -> bool:
+        """Whether a mesh stiffness declares jumps or kinks (static)."""
+        return any(m.stiffness.jump_phases().shape[0] for m in self.meshes)
+
     def stiffness_jump_times(self, system: TrainSystem, n_periods: int) -> Array | None:
         """Nondimensional times in `[0, n_periods section periods]` at which a mesh
         stiffness has a declared jump or kink (for the step controller), sorted; `None`

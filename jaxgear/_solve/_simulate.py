@@ -108,19 +108,23 @@ def simulate(
 ) -> Response:
     """Integrate the pair from `y0` through a discarded transient and a kept window.
 
-    Works under `jit`, `vmap` and `grad` (the model's array fields are traced; the
-    period counts are static, so sweeping a parameter does not recompile).
+    Works under `jit`, `vmap` and `grad` (the model's array fields are traced, so
+    sweeping a parameter does not recompile; so is the transient's length, unless the
+    model's stiffness declares jumps, whose times the step controller needs as a static
+    count; the kept window's counts are static).
 
     **Arguments:**
 
     - `model`: the `HelicalPairDynamics`.
     - `y0`: initial SI state, shape `(10,)`; default `model.static_equilibrium()`.
-    - `transient_periods`, `kept_periods`: mesh periods discarded and kept (static).
+    - `transient_periods`, `kept_periods`: mesh periods discarded and kept.
     - `samples_per_period`: dense samples per mesh period in the kept window (static).
     - `solver`, `stepsize_controller`, `adjoint`: any diffrax objects (keyword-only);
       defaults `Dopri8()` and `PIDController(rtol=1e-8, atol=1e-10)` (module docstring).
       Tolerances apply to the nondimensional state (lengths in micrometres).
-    - `max_steps`: solver step limit; default `STEPS_PER_PERIOD_LIMIT` per mesh period.
+    - `max_steps`: solver step limit; default `STEPS_PER_PERIOD_LIMIT` per mesh period
+      of the run, its period count rounded up to a power of two (so that runs of
+      similar lengths share one program).
     - `throw`: raise `SimulationError` naming the parameter values if the solver fails.
       With `throw=False` (use it in a `vmap`-ped sweep) inspect `Response.result` instead:
       failed points are marked and their states are whatever the solver reached.
@@ -139,11 +143,16 @@ def simulate(
     if max_steps is None:
         # per mesh period: a train's section period holds several (`section_mesh_periods`)
         per_period = STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods
-        max_steps = per_period * (transient_periods + kept_periods)
+        max_steps = per_period * _power_of_two(transient_periods + kept_periods)
+    # A traced transient: runs that differ only in it share one program. The times of
+    # declared stiffness jumps are laid out for a static count of periods.
+    transient = transient_periods
+    if not model.has_stiffness_jumps:
+        transient = np.asarray(transient_periods, np.float64)
     response = _simulate(
         model,
         y0,
-        transient_periods,
+        transient,
         kept_periods,
         samples_per_period,
         solver,
@@ -154,6 +163,11 @@ def simulate(
     if throw:
         response = _check_result(response)
     return response
+
+
+def _power_of_two(n: int) -> int:
+    """The least power of two `>= n` (`n >= 1`)."""
+    return 1 << (int(n) - 1).bit_length()
 
 
 def _point(model, index, ndim):
