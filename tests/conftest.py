@@ -22,16 +22,20 @@ def pytest_configure(config):
     The first process of a run (pytest itself, or the xdist controller before it starts its
     workers) makes an empty temporary folder and names it in `JAXGEAR_TEST_RUN_CACHE`; the
     workers and every command a test starts inherit it (`JAXGEAR_CACHE`, which the commands
-    read). So a program that two test files compile (the preset's simulation, say) is
-    compiled once per run, and every run starts from an empty cache: nothing that this
-    machine compiled before (the README job, an earlier run) is loaded. The folder is
-    removed when the first process ends."""
+    read) and, through JAX's own variables, every Python process a test starts (notebook
+    kernels, the sharded and distributed sweeps' scripts). So a program that two test
+    files compile (the preset's simulation, say) is compiled once per run, and every run
+    starts from an empty cache: nothing that this machine compiled before (the README job,
+    an earlier run) is loaded. The folder is removed when the first process ends, unless
+    it was given (`.ci/run` gives one folder to both tiers)."""
     if CACHE_VARIABLE not in os.environ:
         folder = tempfile.mkdtemp(prefix="jaxgear-tests-xla-")
         os.environ[CACHE_VARIABLE] = folder
         config._jaxgear_cache_folder = folder
     folder = os.environ[CACHE_VARIABLE]
     os.environ["JAXGEAR_CACHE"] = folder
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = folder
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
     jax.config.update("jax_compilation_cache_dir", folder)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 

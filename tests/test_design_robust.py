@@ -138,7 +138,7 @@ def test_a_screening_integrates_each_member_from_its_own_start(space):
     member, `FromRest` by the first."""
     from jaxgear._design._screening import Horizon, _drawn_starts, band_score, evaluate_designs
 
-    horizon = Horizon(transient=200, kept=16, lyapunov=10, lyapunov_transient=2)
+    horizon = Horizon(transient=200, kept=16, lyapunov=0)  # the RMS needs no exponent
     design = np.asarray([[0.05]])
     points = evaluate_designs(space, design, [SPEED], members=4, horizon=horizon)
     dte = np.asarray(points.dte_rms)

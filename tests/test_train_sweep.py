@@ -20,8 +20,9 @@ def ev_train():
 
 @pytest.mark.parametrize(
     "engine",
-    # the diffrax engine's form takes about 45 s and runs with -m slow; the default suite
-    # keeps the queue engine's form and the pair's own diffrax-engine sweep tests
+    # the diffrax engine's form takes about 45 s and runs with -m slow, with the Lyapunov
+    # run; the default suite keeps the queue engine's form without it (the tangent program
+    # is about half of what this test compiles) and the pair's own diffrax-engine sweeps
     [
         "queue",
         pytest.param(
@@ -42,7 +43,7 @@ def test_one_mesh_train_sweeps_like_the_pair(engine):
         transient_periods=100,
         kept_periods=40,
         samples_per_period=8,
-        lyapunov_periods=10,
+        lyapunov_periods=10 if engine == "diffrax" else 0,
         lyapunov_transient=2,
         max_period=16,
         engine=engine,
