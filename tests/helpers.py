@@ -1,8 +1,10 @@
 """Shared fixtures-as-functions for the tests."""
 
+import contextlib
 import importlib.util
 
 import equinox as eqx
+import jax.monitoring
 import jax.numpy as jnp
 import numpy as np
 
@@ -157,3 +159,20 @@ def stage_member(mass, inertia_over_r2, bearing, torsional=0.0, radius=0.05):
         bearing_stiffness=bearing,
         torsional_stiffness=torsional * radius**2,
     )
+
+
+@contextlib.contextmanager
+def traced_functions():
+    """The names of the functions JAX traces for a program inside the block (a list,
+    filled as they are traced): empty when every call reused a compiled program."""
+    names = []
+
+    def on_duration(event, seconds, fun_name=None, **kwargs):
+        if event == "/jax/core/compile/jaxpr_trace_duration":
+            names.append(fun_name)
+
+    jax.monitoring.register_event_duration_secs_listener(on_duration)
+    try:
+        yield names
+    finally:
+        jax.monitoring.unregister_event_duration_listener(on_duration)

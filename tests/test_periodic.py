@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import traced_functions
 
 import jaxgear as jg
 from jaxgear._config._dynamics_config import dynamics_from_config
@@ -196,3 +197,9 @@ def test_preset_orbit_equals_long_simulation_poincare_point(preset_3000):
     # Multipliers inside the unit circle, the slowest as in the Lyapunov test (~0.93).
     radius = float(response.orbit.spectral_radius)
     assert 0.85 < radius < 0.99
+    # The shooting is one program: another speed's orbit traces neither it nor its Newton.
+    other = eqx.tree_at(lambda m: m.speed, preset_3000, jnp.asarray(3100.0))
+    with traced_functions() as traced:
+        again = periodic_response(other, transient_periods=0)
+    assert not {"_periodic_orbit", "root_find"} & set(traced), traced
+    assert bool(again.successful)

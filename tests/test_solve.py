@@ -14,6 +14,7 @@ from _dynamics_reference import (
     preset_pair,
     scipy_solve,
 )
+from helpers import traced_functions
 
 from jaxgear._dynamics._contact import ExactDeadZone
 from jaxgear._dynamics._helical_pair import HelicalPairDynamics, dead_zone
@@ -197,6 +198,27 @@ def test_sweep_does_not_recompile_and_vmap_equals_loop():
         )
     )(speeds)
     np.testing.assert_allclose(np.stack(loop), batched, rtol=1e-7, atol=1e-13)
+
+
+def test_a_longer_transient_does_not_recompile_and_is_honoured():
+    """The transient's length is a traced value of the compiled simulation (the pair's
+    stiffness declares no jumps): a run with another transient, the same kept window and
+    the same step limit (the run's period count rounded up to a power of two) reuses the
+    program, and its first Poincare point is the state that a run with the
+    shorter transient reaches at the same time (to the integrator's tolerance: the step
+    sequences differ)."""
+    model = HelicalPairDynamics(preset_pair(), hand_stiffness(), speed=6000.0, torque=20.0)
+    run = lambda transient: simulate(  # noqa: E731
+        model, transient_periods=transient, kept_periods=3, samples_per_period=4
+    )
+    short = run(2)  # Poincare points at 2, 3 and 4 mesh periods
+    with traced_functions() as traced:
+        longer = run(4)  # 7 periods in all: the step limit of 8 periods, as for 5
+    assert "_simulate" not in traced  # the program of the first run
+    scale = np.abs(np.asarray(short.poincare_ys[2])).max()
+    np.testing.assert_allclose(
+        longer.poincare_ys[0], short.poincare_ys[2], rtol=0, atol=1e-7 * scale
+    )
 
 
 def test_failure_names_the_parameters():
