@@ -283,9 +283,7 @@ def test_continuation_branch_points_are_orbits_of_the_integrator():
     options = ContinuationOptions(
         step=0.3, max_step=0.4, max_points=5, samples=0, rtol=1e-10, atol=1e-11
     )
-    branch = continue_response(
-        model, "speed", 1800.0, 2300.0, transient_periods=0, options=options
-    )
+    branch = continue_response(model, "speed", 1800.0, 2300.0, transient_periods=0, options=options)
     speeds = np.asarray(branch.parameter)
     assert speeds[0] == 1800.0 and len(speeds) >= 3
     radius = np.abs(np.asarray(branch.multipliers)).max(axis=-1)
