@@ -219,6 +219,12 @@ class Excitation(NamedTuple):
 # --- the train ---
 
 
+def declares_jumps(stiffness_models) -> bool:
+    """Whether any of the mesh stiffness models declares jumps or kinks (static: the
+    number of its jump phases)."""
+    return any(k.jump_phases().shape[0] for k in stiffness_models)
+
+
 class GearTrain(eqx.Module):
     """A gear train at one operating point (see the module docstring for the model).
 
@@ -787,7 +793,7 @@ class GearTrain(eqx.Module):
     @property
     def has_stiffness_jumps(self) -> bool:
         """Whether a mesh stiffness declares jumps or kinks (static)."""
-        return any(m.stiffness.jump_phases().shape[0] for m in self.meshes)
+        return declares_jumps(m.stiffness for m in self.meshes)
 
     def stiffness_jump_times(self, system: TrainSystem, n_periods: int) -> Array | None:
         """Nondimensional times in `[0, n_periods section periods]` at which a mesh
@@ -940,7 +946,7 @@ class TrainSystem(AbstractMeshSystem):
     @property
     def has_jumps(self) -> bool:
         """Whether any mesh stiffness declares jumps or kinks (static)."""
-        return any(k.jump_phases().shape[0] for k in self.stiffness)
+        return declares_jumps(self.stiffness)
 
     def next_jump(self, tau: ArrayLike) -> Array:
         """The first time after `tau` at which a mesh stiffness has a declared jump or
