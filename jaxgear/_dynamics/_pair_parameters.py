@@ -89,13 +89,16 @@ class PairParameter:
         """`model` with the parameter set to `value` (the stiffness recomputed when it
         depends on it)."""
         where = self._where
-        old = where(model)
-        if self.index is not None:
-            new = jnp.broadcast_to(old, jnp.shape(old)).at[self.index].set(value)
-        else:
-            new = jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
-        model = eqx.tree_at(where, model, new)
+        model = eqx.tree_at(where, model, field_value(where(model), value, self.index))
         return model.restiffened() if self.restiffen else model
+
+
+def field_value(old: Array, value: Array, index: int | None) -> Array:
+    """A field's new value: `old` with entry `index` set to `value`, or (no index) `value`
+    in `old`'s shape and type."""
+    if index is not None:
+        return jnp.broadcast_to(old, jnp.shape(old)).at[index].set(value)
+    return jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
 
 
 def parse_pair_parameter(model: HelicalPairDynamics, name: str) -> PairParameter:

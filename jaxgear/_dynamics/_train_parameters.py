@@ -26,6 +26,7 @@ from .._parameters import GEAR, GROUPS, PAIR
 from .._stiffness._modifications import MODIFICATION_KEYS, ToothModification
 from .._stiffness._modified_mesh import ModifiedMeshStiffness
 from ._contact import SmoothDeadZone
+from ._pair_parameters import field_value
 from ._train import GearTrain
 
 
@@ -118,12 +119,7 @@ class TrainParameter:
 
     def set(self, train: GearTrain, value: Array) -> GearTrain:
         where = self._where(train)
-        old = where(train)
-        if self.index is not None:
-            new = jnp.broadcast_to(old, jnp.shape(old)).at[self.index].set(value)
-        else:
-            new = jnp.broadcast_to(value, jnp.shape(old)).astype(jnp.result_type(old))
-        train = eqx.tree_at(where, train, new)
+        train = eqx.tree_at(where, train, field_value(where(train), value, self.index))
         for k in self.rebuild:
             mesh = train.meshes[k]
             train = eqx.tree_at(
