@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike
 
@@ -20,6 +21,7 @@ _SIN_TAYLOR = tuple((-1) ** k / math.factorial(2 * k + 1) for k in range(8))
 _COS_TAYLOR = tuple((-1) ** k / math.factorial(2 * k) for k in range(9))
 
 
+@jax.jit
 def cos_sin_turns(phase: ArrayLike) -> tuple[Array, Array]:
     """`cos(2 pi phase)` and `sin(2 pi phase)`, `phase` in cycles (any shape), to within
     a few units in the last place.
@@ -52,6 +54,7 @@ def _polynomial(coefficients, x):
 _ATANH_SERIES = tuple(1 / (2 * k + 1) for k in range(17))
 
 
+@jax.jit
 def log1p_near_one(w: ArrayLike) -> Array:
     """`log(1 + w)` for `-1/2 <= w <= 1` (any shape), by `2 atanh(w / (2 + w))`."""
     w = jnp.asarray(w)

@@ -127,17 +127,22 @@ def numpy_indicators(tsa: np.ndarray, mesh: int) -> dict[str, float]:
     }
 
 
+@eqx.filter_jit
+def _slice_total(pair, roll):
+    """The slice-pair stiffness of `pair` at `roll`, one program for every pair of a
+    shape (a closure of each pair would compile again at each call)."""
+    return jg.slice_stiffness(pair, roll).total
+
+
 def mean_stiffness_by_quadrature(pair, epsrel: float) -> float:
     """The mean TVMS of `pair` over a mesh period from its definition: `b / p_bt` times the
     integral of the slice stiffness along the active path (every slice runs through the
     whole path once a base pitch), by SciPy's adaptive quadrature to `epsrel`, N/m."""
-    import jax
     import scipy.integrate
 
     geo = pair.geometry()
-    total = jax.jit(lambda s: jg.slice_stiffness(pair, s).total)
     integral = scipy.integrate.quad(
-        lambda s: float(total(jnp.asarray(s))),
+        lambda s: float(_slice_total(pair, jnp.asarray(s))),
         float(geo.path_start),
         float(geo.path_end),
         epsabs=0,

@@ -115,6 +115,15 @@ def test_margin_gradient_matches_central_differences(space):
     np.testing.assert_allclose(
         band0.spectral_radius, np.abs(np.asarray(band0.multipliers[:, 0])), rtol=1e-12
     )
+    # without derivatives (optimize's choice when no margin penalty uses them): the same
+    # value, and no derivative
+    plain = lambda u: band_response(  # noqa: E731
+        space.model(space.to_values(u)),
+        speeds,
+        guesses=guesses,
+        samples_per_period=8,
+        radius_derivatives=False,
+    ).spectral_radius[0]
 
     def radius(u):
         band = band_response(
@@ -133,6 +142,9 @@ def test_margin_gradient_matches_central_differences(space):
     np.testing.assert_allclose(grad[[0, 2]], fd[[0, 2]], rtol=1e-4)
     assert abs(float(grad[1])) < 1e-6 * abs(float(grad[2]))
     assert abs(fd[1]) < 1e-6
+    value, derivative = eqx.filter_jit(lambda u: jax.jvp(plain, (u,), (jnp.ones(3),)))(u0)
+    assert float(value) == pytest.approx(float(eqx.filter_jit(radius)(u0)), rel=1e-12)
+    assert float(derivative) == 0.0
 
 
 def test_screening_is_not_worse_than_a_coarser_grid_and_resumes(model, tmp_path):

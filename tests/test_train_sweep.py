@@ -18,21 +18,13 @@ def ev_train():
     return jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
 
 
-@pytest.mark.parametrize(
-    "engine",
-    # the diffrax engine's form takes about 45 s and runs with -m slow, with the Lyapunov
-    # run; the default suite keeps the queue engine's form without it (the tangent program
-    # is about half of what this test compiles) and the pair's own diffrax-engine sweeps
-    [
-        "queue",
-        pytest.param(
-            "diffrax",
-            marks=pytest.mark.slow(
-                repeats="test_train_sweep.py::test_one_mesh_train_sweeps_like_the_pair"
-            ),
-        ),
-    ],
-)
+# The default run checks the links of this chain one by one: the one-mesh train's
+# response is the pair's (test_train.py), and a train's sweep (test_cli_sweeps_the_two_stage_preset)
+# and the pair's (test_sweep.py's sharded sweep) each equal `simulate` at their points.
+# Here the two sweeps are compared whole, on both engines (about 45 s each, two chunk
+# programs and, on the diffrax engine, the Lyapunov run).
+@pytest.mark.slow(repeats="test_train.py::test_one_mesh_train_response_equals_the_pairs")
+@pytest.mark.parametrize("engine", ["queue", "diffrax"])
 def test_one_mesh_train_sweeps_like_the_pair(engine):
     from _dynamics_reference import preset_model
 

@@ -4,6 +4,7 @@ the largest Lyapunov exponent."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Literal, NamedTuple
 
@@ -154,6 +155,7 @@ def poincare_period(
     )
 
 
+@functools.partial(jax.jit, static_argnames="max_period")
 def period_of_samples(
     samples: Float[Array, "*batch sample state"],
     scale: Float[Array, "*batch state"],

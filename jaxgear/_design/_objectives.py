@@ -222,6 +222,7 @@ def band_response(
     n_periods: int = 1,
     stepsize_controller: diffrax.AbstractStepSizeController | None = None,
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint(),
+    radius_derivatives: bool = True,
 ) -> BandResponse:
     """The vibration of `model` at each of `speeds` (by `vmap`), differentiable in the
     model's array fields (forward mode for `method="periodic"`, reverse mode for
@@ -244,6 +245,10 @@ def band_response(
     - `n_periods`: the orbit's period in mesh periods (periodic).
     - `stepsize_controller`: default the orbit controller (periodic) or `simulate`'s.
     - `adjoint`: of the transient solve.
+    - `radius_derivatives`: whether the spectral radius carries derivatives (periodic;
+      `spectral_radius`). Without them it is the same number, and a Jacobian of the band
+      skips the two second-order tangent solves a speed that they cost (`optimize` leaves
+      them out when no margin penalty uses them).
 
     **Returns:** a `BandResponse`.
 
@@ -286,7 +291,7 @@ def band_response(
                 r.orbit.stability_code,
                 r.orbit.multipliers,
                 r.orbit.successful,
-                spectral_radius(r, **options),
+                spectral_radius(r, differentiable=radius_derivatives, **options),
             )
 
         if guesses is None:
@@ -330,6 +335,7 @@ def spectral_radius(
     response: PeriodicResponse,
     *,
     stepsize_controller: diffrax.AbstractStepSizeController = ORBIT_STEPSIZE_CONTROLLER,
+    differentiable: bool = True,
 ) -> Scalar:
     """The largest Floquet multiplier modulus `max |mu|` of a periodic response,
     differentiable (forward and reverse mode) in the model through the orbit.
@@ -346,6 +352,8 @@ def spectral_radius(
 
     - `response`: a `PeriodicResponse` (`periodic_response`).
     - `stepsize_controller`: of the period map (as for the orbit).
+    - `differentiable`: `False` gives the same value without derivatives (no tangent
+      solves).
 
     **Returns:** `max |mu|`, dimensionless (`< 1`: asymptotically stable).
     """
@@ -353,6 +361,8 @@ def spectral_radius(
     system = response.model.nondimensional()
     mu, vectors = jnp.linalg.eig(jax.lax.stop_gradient(orbit.monodromy))
     k = jnp.argmax(jnp.abs(mu))
+    if not differentiable:
+        return jnp.abs(mu[k])
     left = jnp.linalg.inv(vectors)[k]
     right = vectors[:, k]
 

@@ -604,7 +604,10 @@ class _Evaluator:
             measure=measure,
             method=method,
             constraints=tuple(constraints),
-            band_options=band_options,
+            # the spectral radius's derivatives serve the margin penalty and constraints
+            band_options=dict(
+                band_options, radius_derivatives=margin_weight != 0 or bool(constraints)
+            ),
         )
 
     def finite_horizon(self, x):

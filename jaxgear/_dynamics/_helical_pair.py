@@ -137,6 +137,7 @@ def contact_terms(delta: Array, backlash, width) -> tuple[Array, Array, Array]:
     return f, rising + falling, slope
 
 
+@jax.jit
 def _smooth_dead_zone(delta: Array, backlash, width) -> tuple[Array, Array, Array]:
     """`f_eps(delta)` of `dead_zone` and the sigmoids `s(a)`, `s(c)` of its two edges,
     `a = (delta - b) / eps`, `c = (-delta - b) / eps` (so `f_eps' = s(a) + s(c)`), from

@@ -22,6 +22,7 @@ number of parameters differentiated, which suits a design vector of a few entrie
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import diffrax
@@ -100,6 +101,7 @@ class PeriodicOrbit(eqx.Module):
         return STABILITY_LABELS[int(self.stability_code)]
 
 
+@functools.partial(jax.jit, static_argnames="tolerance")
 def stability_code(multipliers: Complex[Array, "*batch state"], tolerance: float = 1e-3) -> Array:
     """Classify Floquet multipliers (any order): 0 stable (all `|mu| < 1 - tolerance`),
     else, by the multiplier of largest modulus, 1 period doubling (real, negative),

@@ -161,6 +161,7 @@ def _load_angle(roll_on_gear: Array, gg: GearGeometry) -> Array:
     return roll_on_gear / gg.base_radius - gg.base_half_angle
 
 
+@eqx.filter_jit
 def _beam_compliances(
     alpha_1: Array, gg: GearGeometry, gear: Gear, n: int, crack_offset: Array | None = None
 ):

@@ -54,17 +54,13 @@ class PathStiffness(eqx.Module):
     start: Array
     end: Array
 
-    def _x(self, roll: Array) -> Array:
-        roll = jnp.clip(roll, self.start, self.end)
-        return (2 * roll - self.start - self.end) / (self.end - self.start)
-
     def __call__(self, roll: ArrayLike) -> Array:
         """Slice-pair stiffness per unit width (N/m^2) at `roll` (m), clamped to the path."""
-        return clenshaw(self.coefficients, self._x(jnp.asarray(roll)))
+        return _path_series(self.coefficients, self.start, self.end, roll)
 
     def integral(self, roll: ArrayLike) -> Array:
         """`integral of k from start to clip(roll)` (N/m), any shape of `roll` (m)."""
-        return clenshaw(self.integral_coefficients, self._x(jnp.asarray(roll)))
+        return _path_series(self.integral_coefficients, self.start, self.end, roll)
 
     @property
     def total(self) -> Array:
@@ -86,6 +82,15 @@ def clenshaw(c: Array, x: Array) -> Array:
     for k in range(c.shape[0] - 1, 0, -1):
         b1, b2 = 2 * x * b1 - b2 + c[k], b1
     return x * b1 - b2 + c[0]
+
+
+@jax.jit
+def _path_series(coefficients: Array, start: Array, end: Array, roll: ArrayLike) -> Array:
+    """The Chebyshev series `coefficients` on the path `[start, end]` at `roll` (m),
+    clamped to the path. Compiled on its own, so that a call outside a program (a plot,
+    a test) compiles once per shape rather than op by op."""
+    roll = jnp.clip(jnp.asarray(roll), start, end)
+    return clenshaw(coefficients, (2 * roll - start - end) / (end - start))
 
 
 def _trailing(v: Array, ndim: int) -> Array:
