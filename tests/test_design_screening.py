@@ -115,15 +115,18 @@ def test_margin_gradient_matches_central_differences(space):
     np.testing.assert_allclose(
         band0.spectral_radius, np.abs(np.asarray(band0.multipliers[:, 0])), rtol=1e-12
     )
+
     # without derivatives (optimize's choice when no margin penalty uses them): the same
     # value, and no derivative
-    plain = lambda u: band_response(  # noqa: E731
-        space.model(space.to_values(u)),
-        speeds,
-        guesses=guesses,
-        samples_per_period=8,
-        radius_derivatives=False,
-    ).spectral_radius[0]
+    def plain(u):
+        band = band_response(
+            space.model(space.to_values(u)),
+            speeds,
+            guesses=guesses,
+            samples_per_period=8,
+            radius_derivatives=False,
+        )
+        return band.spectral_radius[0]
 
     def radius(u):
         band = band_response(

@@ -248,7 +248,7 @@ def band_response(
     - `radius_derivatives`: whether the spectral radius carries derivatives (periodic;
       `spectral_radius`). Without them it is the same number, and a Jacobian of the band
       skips the two second-order tangent solves a speed that they cost (`optimize` leaves
-      them out when no margin penalty uses them).
+      them out when neither a margin penalty nor a constraint uses them).
 
     **Returns:** a `BandResponse`.
 
