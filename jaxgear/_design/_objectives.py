@@ -358,11 +358,11 @@ def spectral_radius(
     **Returns:** `max |mu|`, dimensionless (`< 1`: asymptotically stable).
     """
     orbit = response.orbit
-    system = response.model.nondimensional()
     mu, vectors = jnp.linalg.eig(jax.lax.stop_gradient(orbit.monodromy))
     k = jnp.argmax(jnp.abs(mu))
     if not differentiable:
         return jnp.abs(mu[k])
+    system = response.model.nondimensional()
     left = jnp.linalg.inv(vectors)[k]
     right = vectors[:, k]
 
