@@ -110,10 +110,8 @@ ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design
 
 STILL_DISPATCHING = {
     "_sweep/_hybrid.py": 1,
-    "_sweep/_runup.py": 3,
     "_multistability/_attractors.py": 1,
     "_design/_calibration.py": 1,
-    "_design/_objectives.py": 1,
 }
 """The modules that still test a model's class, and how many times: the list may only
 shrink (the model interface of docs/architecture.md replaces each test)."""

@@ -31,7 +31,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._analysis._response import CHAOS_THRESHOLD, largest_lyapunov_exponent
 from .._custom_types import Scalar
-from .._dynamics._helical_pair import N_STATES, HelicalPairDynamics
+from .._dynamics._helical_pair import HelicalPairDynamics
 from .._dynamics._train import GearTrain
 from .._solve._periodic import (
     ORBIT_STEPSIZE_CONTROLLER,
@@ -120,17 +120,9 @@ def vibration_measures(
     dte = delta * system.length_scale
     mesh_force = force * system.force_scale
     rate = jax.vmap(system)(taus, u)
-    if isinstance(model, GearTrain):
-        n_dof, y_in = model.n_dof, 2 * (model.input_body % model.n_bodies)
-        n_t, n_m = 2 * model.n_bodies, model.n_meshes
-        k_s, c_s = model.support_matrices()
-        kz, cz = k_s[y_in + 1], c_s[y_in + 1]
-        lam = model.connection_forces()[:n_m]
-        static_force = lam / model.mesh_directions()[jnp.arange(n_m), n_t + jnp.arange(n_m)]
-    else:
-        n_dof, y_in = N_STATES // 2, 0
-        static_force = model.static_load()[4] / model.mesh_direction()[0]
-        kz, cz = model.bearing_stiffness[1], model.bearing_damping()[1]
+    n_dof = ys.shape[1] // 2  # displacements, then velocities
+    y_in, kz, cz = model.input_bearing()
+    static_force = model.static_mesh_forces()
     acceleration = rate[:, n_dof + y_in] * system.length_scale * system.time_scale**2
     axial = kz * ys[:, y_in + 1] + cz * ys[:, n_dof + y_in + 1]
     return VibrationMeasures(

@@ -28,7 +28,7 @@ the API is SI.
 from __future__ import annotations
 
 import warnings
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import equinox as eqx
 import jax
@@ -51,6 +51,10 @@ from ._contact import (
     mesh_damping_option,
 )
 from ._pair_parameters import PairParameter, parse_pair_parameter, with_pair_parameters
+
+
+if TYPE_CHECKING:
+    from ._train import GearTrain
 
 
 LENGTH_SCALE = 1e-6
@@ -359,6 +363,12 @@ class HelicalPairDynamics(eqx.Module):
         stiffness = _normal_stiffness_series(pair, n_harmonics)
         return cls(pair, stiffness, **parameters, stiffness_from_pair=True)
 
+    def as_train(self) -> GearTrain:
+        """The pair as its one-mesh train (`GearTrain.from_pair`): the same model."""
+        from ._train import GearTrain
+
+        return GearTrain.from_pair(self)
+
     def restiffened(self, n_harmonics: int | None = None) -> HelicalPairDynamics:
         """This model with its mesh stiffness recomputed from its pair (as `from_pair`;
         by default with as many harmonics as now), after a pair or gear field changed. A
@@ -525,6 +535,17 @@ class HelicalPairDynamics(eqx.Module):
         load = self.torque / r1
         zero = jnp.zeros_like(load)
         return jnp.stack([zero, zero, zero, zero, load])
+
+    def static_mesh_forces(self) -> Array:
+        """The static mesh force along the line of action, `T1 / (r_b1 cos beta_b)`, N (a
+        scalar: the pair's one mesh; a train gives one per mesh)."""
+        return self.static_load()[4] / self.mesh_direction()[0]
+
+    def input_bearing(self) -> tuple[int, Array, Array]:
+        """The pinion's (the input body's) line-of-action displacement, as its index in
+        the state's displacements, and its axial bearing's stiffness (N/m) and damping
+        (N s/m); the axial displacement is the next coordinate."""
+        return 0, self.bearing_stiffness[1], self.bearing_damping()[1]
 
     def error_coefficients(self) -> tuple[Array, Array]:
         """Amplitudes (m) and phases (rad) of all mesh-error harmonics, each shape `(H,)`."""

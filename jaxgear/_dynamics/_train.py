@@ -329,6 +329,10 @@ class GearTrain(eqx.Module):
 
     # --- structure (static) ---
 
+    def as_train(self) -> GearTrain:
+        """The train itself (a pair's `as_train` gives its one-mesh train)."""
+        return self
+
     @property
     def n_bodies(self) -> int:
         return len(self.bodies)
@@ -652,6 +656,21 @@ class GearTrain(eqx.Module):
                 j = links[c][1] if links[c][0] == i else links[c][0]
                 torque[j] = torque[j] - r[c, j] * force[c]
         return jnp.stack(force)
+
+    def static_mesh_forces(self) -> Array:
+        """Each mesh's static force along its line of action, N, shape `(mesh,)`
+        (`connection_forces` over the mesh's `d delta / d (relative coordinate)`)."""
+        n_t, n_m = 2 * self.n_bodies, self.n_meshes
+        lam = self.connection_forces()[:n_m]
+        return lam / self.mesh_directions()[jnp.arange(n_m), n_t + jnp.arange(n_m)]
+
+    def input_bearing(self) -> tuple[int, Array, Array]:
+        """The input body's line-of-action displacement `y`, as its index in the state's
+        displacements, and its axial bearing's stiffness (N/m) and damping (N s/m); the
+        axial displacement `z` is the next coordinate."""
+        y = 2 * self._input
+        k, c = self.support_matrices()
+        return y, k[y + 1], c[y + 1]
 
     def static_load(self) -> Array:
         """Generalised static loads `(0, ..., lambda)`, N, shape `(dof,)`: with the rigid

@@ -53,17 +53,6 @@ STEPS_PER_CYCLE_LIMIT = 2000
 """`max_steps` defaults to this many steps per input-mesh cycle of the run."""
 
 
-def as_train(model: HelicalPairDynamics | GearTrain) -> GearTrain:
-    """A `GearTrain` as it is, a pair as its one-mesh train (`GearTrain.from_pair`)."""
-    if isinstance(model, HelicalPairDynamics):
-        return GearTrain.from_pair(model)
-    if not isinstance(model, GearTrain):
-        raise ValueError(
-            f"expected a HelicalPairDynamics or a GearTrain, got {type(model).__name__}"
-        )
-    return model
-
-
 class RunUpSystem(eqx.Module):
     """The train's vector field `(tau, u, args) -> du/dtau` under a speed profile (rpm)
     and an optional torque profile (input torque, N m); see the module docstring.
@@ -86,7 +75,7 @@ class RunUpSystem(eqx.Module):
         speed: AbstractProfile,
         torque: AbstractProfile | None = None,
     ) -> "RunUpSystem":
-        """The run-up vector field of `train` (a pair: use `as_train`)."""
+        """The run-up vector field of `train` (a pair: its `as_train()`)."""
         unit = eqx.tree_at(lambda t: t.torque, train, jnp.ones_like(train.torque))
         dtype = train.speed.dtype
         return cls(
@@ -508,7 +497,7 @@ def simulate_runup(
     shorter than one input-mesh period or one order window, sampling too coarse for
     `max_order`, or outputs that are not run-up outputs; `SimulationError` as above.
     """
-    train = as_train(model)
+    train = model.as_train()
     plan = _plan(
         train, speed, torque, outputs, max_order, samples_per_second, samples_per_revolution,
         lead_in, window_revolutions, solver, stepsize_controller, max_steps,
@@ -803,7 +792,7 @@ def simulate_runups(
             f"give one model, speed and torque profile per run, or one of each to repeat: "
             f"{len(models)}, {len(speeds)}, {len(torques)}"
         )
-    trains = [as_train(m) for m in models]
+    trains = [m.as_train() for m in models]
     runs = list(zip(trains, speeds, torques, strict=True))
 
     def plans(rate, per_rev):
