@@ -109,7 +109,6 @@ MODEL_NAMES = {"model", "base", "train", "pair", "system", "systems", "vector_fi
 ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design")
 
 STILL_DISPATCHING = {
-    "_sweep/_hybrid.py": 1,
     "_multistability/_attractors.py": 1,
     "_design/_calibration.py": 1,
 }

@@ -301,3 +301,49 @@ def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
     result = CliRunner().invoke(app, [*args, "--no-branches", "--out", str(tmp_path / "n.nc")])
     assert result.exit_code == 0, result.output
     assert "branch" not in jg.load_sweep(tmp_path / "n.nc").dims
+
+
+# A two-stage train with a short common period: the preset with a 46-tooth stage-1 wheel,
+# so that the stage-2 mesh (23 teeth on the intermediate shaft) runs at half the input
+# mesh frequency and the section is 2 input-mesh periods (the preset's is 65).
+TRAIN_SETTINGS = dict(
+    outputs=("y_p1", "dte"),
+    transient_periods=100,
+    kept_periods=8,
+    samples_per_period=16,
+    lyapunov_periods=0,
+    max_period=4,
+)
+TRAIN_SPEEDS = np.linspace(9000.0, 12000.0, 7)
+
+
+@pytest.fixture(scope="module")
+def train_diagrams():
+    from jaxgear._config._train_config import load_train_config, train_from_config
+
+    train = train_from_config(load_train_config("ev_reducer_2stage", None, ["gears.g1.teeth=46"]))
+    kw = dict(chunk_size=4, lanes=4, **TRAIN_SETTINGS)
+    hybrid = jg.hybrid_diagram(train, "speed", TRAIN_SPEEDS, every=3, batch=4, **kw)
+    brute = jg.sweep(train, "speed", TRAIN_SPEEDS[[1, 2, 4, 5]], **kw)
+    return train, hybrid, brute
+
+
+def test_a_trains_shot_points_are_its_sweeps_orbits(train_diagrams):
+    """The hybrid diagram of a two-stage train: its shot points (every value between the
+    coarse ones here) equal a brute-force sweep of the same values, mesh by mesh."""
+    train, hybrid, brute = train_diagrams
+    assert train.section_mesh_periods == 2
+    shot = hybrid["method"].values == 1
+    np.testing.assert_array_equal(shot, [False, True, True, False, True, True, False])
+    assert np.all(brute["motion"].values == 1) and np.all(brute["period"].values == 1)
+    assert hybrid["dte_rms"].dims == ("speed", "mesh")
+    assert hybrid["poincare_dte"].dims == ("speed", "poincare_sample", "mesh")
+    for key in ("poincare_y_p1", "poincare_dte", "dte_rms", "dte_mean", "dte_peak_to_peak"):
+        np.testing.assert_allclose(
+            hybrid[key].values[shot], brute[key].values, rtol=0, atol=1e-9, err_msg=key
+        )
+    n = train.n_dof
+    np.testing.assert_allclose(
+        hybrid["final_state"].values[shot, :n], brute["final_state"].values[:, :n], atol=1e-9
+    )
+    assert np.all(hybrid["spectral_radius"].values[shot] < 1 - 1e-3)

@@ -43,6 +43,7 @@ import numpy as np
 from jaxtyping import ArrayLike
 
 from .._dynamics._helical_pair import HelicalPairDynamics
+from .._dynamics._train import GearTrain
 from .._solve._queue import solve_queue, tableau_of
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
 from ._continuation import (
@@ -80,7 +81,7 @@ within this (m) of the point's."""
 
 
 def hybrid_diagram(
-    model: HelicalPairDynamics,
+    model: HelicalPairDynamics | GearTrain,
     parameter: str,
     values: ArrayLike,
     *,
@@ -110,8 +111,10 @@ def hybrid_diagram(
 
     **Arguments:**
 
-    - `model`: a `HelicalPairDynamics` with the smooth dead zone (shooting needs the
-      monodromy matrix).
+    - `model`: a `HelicalPairDynamics` or a `GearTrain` with the smooth dead zone
+      (shooting needs the monodromy matrix). A train's period is its section period (the
+      common period of its meshes), and its DTE and mesh-force variables are per mesh,
+      as in its sweep.
     - `parameter`, `values`: as for `jaxgear.sweep` (`"speed"` in rpm, ...), `values`
       `(n,)` strictly monotonic.
     - `every`: the coarse brute-force pass takes every `every`-th value (and the last).
@@ -147,12 +150,9 @@ def hybrid_diagram(
     each branch's start, end and status.
 
     **Raises:** `ValueError` for values that are not a strictly monotonic vector, the exact
-    dead zone, `every < 1`, `batch < 1`, a train, or what `sweep` refuses.
+    dead zone, `every < 1`, `batch < 1`, a train whose forcing is not periodic at its
+    section, or what `sweep` refuses.
     """
-    from .._dynamics._train import GearTrain
-
-    if isinstance(model, GearTrain):
-        raise ValueError("hybrid diagrams take a HelicalPairDynamics (not a GearTrain) for now")
     if not model.smooth_contact:
         raise ValueError(
             "shooting needs the smooth dead zone (dead_zone='smooth'): the exact one has no "
@@ -336,13 +336,18 @@ def _branch_variables(family, ds, found, outputs, kept, samples, *, settings, ba
         family, np.r_[p, b_p], np.concatenate([state, b_state]), samples, settings, batch
     )
     m = p.size
+    mesh = ("mesh",) if family.base.reports_per_mesh else ()  # a pair's one mesh dropped
+
+    def per_mesh(x):
+        return x if mesh else x[..., 0]
+
     dte = _stats(section[:m, 0], stats[:m, 0], kept, samples)
     states = list(family.base.state_names())
 
-    def at_section(rows, st, output):
+    def at_section(dim, rows, st, output):
         if output in DERIVED_OUTPUTS:
-            return section[rows, list(DERIVED_OUTPUTS).index(output)]
-        return st[:, states.index(output)]
+            return (dim, *mesh), per_mesh(section[rows, list(DERIVED_OUTPUTS).index(output)])
+        return (dim,), st[:, states.index(output)]
 
     flags = {
         "flag_values": np.arange(len(BIFURCATION_LABELS), dtype=np.int8),
@@ -369,34 +374,30 @@ def _branch_variables(family, ds, found, outputs, kept, samples, *, settings, ba
         "branch_status": ("branch", np.asarray([b.status for b in branches], dtype=str)),
     }
     for stat in ("mean", "rms", "peak_to_peak"):
-        out[f"branch_dte_{stat}"] = ("branch_point", dte[stat], {"units": "m"})
+        out[f"branch_dte_{stat}"] = (("branch_point", *mesh), per_mesh(dte[stat]), {"units": "m"})
     for output in outputs:
         unit = {"units": ds[f"poincare_{output}"].attrs.get("units", "")}
         out[f"branch_poincare_{output}"] = (
-            "branch_point",
-            at_section(slice(0, m), state, output),
+            *at_section("branch_point", slice(0, m), state, output),
             unit,
         )
         out[f"bifurcation_poincare_{output}"] = (
-            "bifurcation",
-            at_section(slice(m, None), b_state, output),
+            *at_section("bifurcation", slice(m, None), b_state, output),
             unit,
         )
     return out
 
 
 def _orbit_signals(family, values, states, samples, settings, batch):
-    """The DTE and mesh force at the section `(m, 2)` and their statistics over one period
-    `(m, 2, 5)` of the orbits through the SI `states (m, n)` at `values (m,)`."""
+    """Each mesh's DTE and mesh force at the section `(m, 2, mesh)` and their statistics
+    over one period `(m, 2, mesh, 5)` of the orbits through the SI `states (m, n)` at
+    `values (m,)`."""
     m = values.size
     if not m:
-        return np.zeros((0, 2)), np.zeros((0, 2, 5))
-    shooting = _QueueShooting(
-        solver=settings["solver"],
-        rtol=float(settings["controller"].rtol),
-        atol=float(settings["controller"].atol),
-        samples=int(samples),
-        n_devices=int(settings["n_devices"]),
+        meshes = int(np.size(family.base.mesh_frequencies))
+        return np.zeros((0, 2, meshes)), np.zeros((0, 2, meshes, 5))
+    shooting = _queue_shooting(
+        family, settings["solver"], settings["controller"], samples, settings["n_devices"]
     )
     u = np.asarray(_to_nondimensional(family, jnp.asarray(values), jnp.asarray(states)))
     sections, stats = [], []
@@ -433,32 +434,27 @@ def _candidates(values, coarse, p1, final):
 def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, controller, **newton):
     """Newton at each of `values (m,)` from SI `guesses (m, n)`: converged flags, Floquet
     multipliers, Jacobian evaluations, and at the converged orbits (zeros elsewhere) the SI
-    `state`, the DTE and mesh force at the section (`section (m, 2)`) and their statistics
-    over one period of `samples` samples, both ends included (`stats (m, 2, 5)`: mean,
-    mean square, maximum, minimum, largest magnitude).
+    `state`, each mesh's DTE and mesh force at the section (`section (m, 2, mesh)`) and
+    their statistics over one period of `samples` samples, both ends included (`stats (m,
+    2, mesh, 5)`: mean, mean square, maximum, minimum, largest magnitude).
 
     Each Newton iteration integrates the orbit and its monodromy matrix (the variational
-    equations, `n + n^2` states) over one mesh period through the work-queue engine, all
+    equations, `n + n^2` states) over one (section) period through the work-queue engine, all
     points not yet converged side by side in chunks of `batch`; the update is solved on
     the host. The last evaluation is at the accepted state, so its multipliers and
     samples are the orbit's."""
     m, n = guesses.shape
+    meshes = int(np.size(family.base.mesh_frequencies))
     dtype = jnp.float64
     tableau_of(solver)  # refuses a solver the queue engine cannot run
-    settings = _QueueShooting(
-        solver=solver,
-        rtol=float(controller.rtol),
-        atol=float(controller.atol),
-        samples=int(samples),
-        n_devices=int(n_devices),
-    )
+    settings = _queue_shooting(family, solver, controller, samples, n_devices)
     out = {
         "state": np.zeros((m, n)),
         "monodromy": np.zeros((m, n, n)),
         "newton_steps": np.zeros(m, np.int64),
         "converged": np.zeros(m, bool),
-        "section": np.zeros((m, 2)),
-        "stats": np.zeros((m, 2, 5)),
+        "section": np.zeros((m, 2, meshes)),
+        "stats": np.zeros((m, 2, meshes, 5)),
     }
     if not m:
         del out["monodromy"]
@@ -514,6 +510,20 @@ class _QueueShooting(eqx.Module):
     atol: float = eqx.field(static=True)
     samples: int = eqx.field(static=True)
     n_devices: int = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+
+
+def _queue_shooting(family, solver, controller, samples, n_devices) -> _QueueShooting:
+    """The settings of `_period_batch`: `STEPS_PER_PERIOD_LIMIT` steps a mesh period of
+    the section period."""
+    return _QueueShooting(
+        solver=solver,
+        rtol=float(controller.rtol),
+        atol=float(controller.atol),
+        samples=int(samples),
+        n_devices=int(n_devices),
+        max_steps=STEPS_PER_PERIOD_LIMIT * int(family.base.section_mesh_periods),
+    )
 
 
 @eqx.filter_jit
@@ -529,8 +539,9 @@ def _to_si(family, values, states):
 @eqx.filter_jit
 def _period_batch(family, settings: _QueueShooting, values, u):
     """The period map `P(u)`, its monodromy matrix `(point, n, n)`, the DTE and mesh force
-    at the section `(point, 2)` and their statistics over the period `(point, 2, 5)`, and
-    a success flag, for the nondimensional states `u (point, n)` at `values (point,)`."""
+    of each mesh at the section `(point, 2, mesh)` and their statistics over the period
+    `(point, 2, mesh, 5)`, and a success flag, for the nondimensional states `u (point,
+    n)` at `values (point,)`."""
 
     def body(values, u):
         n = u.shape[1]
@@ -549,8 +560,9 @@ def _period_batch(family, settings: _QueueShooting, values, u):
             return jnp.concatenate([p(tau, x), rates(tangents).reshape(n * n, -1)])
 
         def observe(p, tau, y):
-            delta, force = p.mesh(tau, y[:n])
-            signals = jnp.stack([delta, force])
+            delta, force = p.mesh(tau, y[:n])  # (lane,) for a pair, (mesh, lane) otherwise
+            rows = (-1, *tau.shape)
+            signals = jnp.concatenate([delta.reshape(rows), force.reshape(rows)])
             return signals, signals
 
         result = solve_queue(
@@ -567,16 +579,18 @@ def _period_batch(family, settings: _QueueShooting, values, u):
             rtol=settings.rtol,
             atol=settings.atol,
             lanes=32,
-            max_steps=STEPS_PER_PERIOD_LIMIT,
+            max_steps=settings.max_steps,
         )
-        scale = jnp.stack([systems.length_scale, systems.force_scale], 1)  # (point, 2)
+        meshes = result.stats.shape[1] // 2
+        scale = jnp.stack([systems.length_scale, systems.force_scale], 1)[..., None]
+        powers = jnp.asarray([1, 2, 1, 1, 1], u.dtype).reshape(1, 1, 1, 5)
         monodromy = result.final[:, n:].reshape(-1, n, n)
         ok = result.status == 0
         return (
             result.final[:, :n],
             monodromy,
-            result.samples[:, 0] * scale,
-            result.stats * scale[..., None] ** jnp.asarray([[[1, 2, 1, 1, 1]]], u.dtype),
+            result.samples[:, 0].reshape(-1, 2, meshes) * scale,
+            result.stats.reshape(-1, 2, meshes, 5) * scale[..., None] ** powers,
             ok,
         )
 
@@ -594,21 +608,22 @@ def _stats(section, stats, kept: int, samples: int) -> dict[str, np.ndarray]:
     """Mean, RMS about the mean, peak-to-peak and largest magnitude of a periodic signal
     over `kept` periods of `samples` samples, both ends of the window included (the
     section sample `kept + 1` times, each other `kept` times), as the sweep takes them,
-    from its value at the section `(point,)` and its statistics over one period, both ends
-    included, `(point, 5)` (mean, mean square, maximum, minimum, largest magnitude)."""
+    from its value at the section `(point, ...)` and its statistics over one period, both
+    ends included, `(point, ..., 5)` (mean, mean square, maximum, minimum, largest
+    magnitude)."""
     total = kept * samples + 1
 
     def over_kept(mean, at_section):
         one_period = (samples + 1) * mean - at_section  # the sum without the end sample
         return (kept * one_period + at_section) / total
 
-    mean = over_kept(stats[:, 0], section)
-    square = over_kept(stats[:, 1], section**2)
+    mean = over_kept(stats[..., 0], section)
+    square = over_kept(stats[..., 1], section**2)
     return {
         "mean": mean,
         "rms": np.sqrt(np.maximum(square - mean**2, 0.0)),
-        "peak_to_peak": stats[:, 2] - stats[:, 3],
-        "max_abs": stats[:, 4],
+        "peak_to_peak": stats[..., 2] - stats[..., 3],
+        "max_abs": stats[..., 4],
     }
 
 
@@ -654,8 +669,10 @@ def _assemble(model, family, values, parts, accepted, shot, outputs, kept, sampl
             )
             fill[f"poincare_{output}"] = np.repeat(section[:, None], kept, 1)
         for key, value in fill.items():
-            if key in data:
-                data[key][accepted] = value
+            if key in data:  # a pair's single mesh drops to the pair's shape
+                value = np.asarray(value)
+                shape = (accepted.size, *data[key].shape[1:])
+                data[key][accepted] = value.reshape(shape) if value.ndim else value
     method = np.zeros(n, np.int8)
     method[accepted] = 1
     newton = np.zeros(n, np.int64)
