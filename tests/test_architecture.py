@@ -110,7 +110,6 @@ ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design
 
 STILL_DISPATCHING = {
     "_multistability/_attractors.py": 1,
-    "_design/_calibration.py": 1,
 }
 """The modules that still test a model's class, and how many times: the list may only
 shrink (the model interface of docs/architecture.md replaces each test)."""

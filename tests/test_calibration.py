@@ -249,3 +249,42 @@ def test_cli_refuses_a_bad_targets_file_in_one_line(tmp_path, monkeypatch, capsy
 def test_a_held_value_must_be_finite():
     with pytest.raises(ValueError, match="the held backlash must be finite"):
         Landmark("x", "period-1", at={"backlash": float("nan")})
+
+
+def test_the_gradient_stage_calibrates_a_two_stage_train():
+    """The Levenberg-Marquardt stage on a two-stage train (the preset with a 46-tooth
+    stage-1 wheel: a 2-period section): from 0.7 of the stage-2 mesh error's true first
+    harmonic, two steps on the forward-mode gradients of the periodic orbits through both
+    meshes recover it within 0.5 %, against a first-mesh-order DTE curve (each mesh's
+    amplitude at its own mesh frequency, the meshes combined) that the batched brute-force
+    evaluation computed at the truth. (An RMS curve goes through the same orbits; it is
+    left out to halve the cost.)"""
+    from jaxgear._config._train_config import load_train_config, train_from_config
+    from jaxgear._design._calibration import _gradient_proposals
+
+    train = train_from_config(load_train_config("ev_reducer_2stage", None, ["gears.g1.teeth=46"]))
+    truth, speeds = 5e-6, (9000.0, 11000.0)
+    search = CalibrationSearch(
+        gradient_steps=2,
+        horizon=Horizon(transient=100, kept=8, samples_per_period=16, lyapunov=0),
+        lanes=4,
+        chunk_size=4,
+    )
+    ones = (1.0,) * len(speeds)
+    draft = CalibrationProblem(
+        (UnknownInput("meshes[1].error_amplitudes[0]", 1e-6, 2e-5, "log"),),
+        (Landmark("low speed", "period-1", at={"speed": 9000.0}),),
+        (MeasuredCurve("order 1", "speed", speeds, ones, output="dte_order_1"),),
+        search,
+    )
+    pts = evaluate_candidates(train, draft, np.asarray([[truth]]))
+    assert np.all(pts.motion == MOTION_PERIODIC) and np.all(pts.period == 1)
+    curves = (
+        MeasuredCurve(
+            "order 1", "speed", speeds, tuple(pts.dte_orders[0, 1:3, 0]), output="dte_order_1"
+        ),
+    )
+    problem = CalibrationProblem(draft.unknowns, draft.landmarks, curves, search)
+    steps, note = _gradient_proposals(train, problem, np.asarray([0.7 * truth]))
+    assert "steps kept" in note and steps.shape[0] >= 1, note
+    assert steps[-1, 0] == pytest.approx(truth, rel=5e-3), note

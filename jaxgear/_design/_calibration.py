@@ -52,6 +52,7 @@ from .._sweep._sweeps import (
     set_parameters,
 )
 from ._bodies import GearBodies
+from ._objectives import band_response, combine_meshes
 from ._screening import DesignPoints, Horizon, Queue, evaluate_points
 
 
@@ -1161,7 +1162,8 @@ _ORBIT_MEASURES = (
 def _orbit_measure(output: str):
     """The `band_response` measure of a curve output: a name of `MEASURES`, or for
     `dte_order_k` the DTE amplitude at k times the mesh frequency over the orbit's samples
-    (whole periods, end excluded)."""
+    (whole periods, end excluded), each mesh's at its own frequency and a train's meshes
+    combined as the batched evaluation combines them (`combine_meshes`)."""
     if not output.startswith("dte_order_"):
         return output
     k = int(output[len("dte_order_") :])
@@ -1169,9 +1171,11 @@ def _orbit_measure(output: str):
     def measure(model, ts, ys):
         system = model.nondimensional()
         delta, _ = jax.vmap(system.mesh)(ts * system.time_scale, system.to_nondimensional(ys))
-        angle = 2 * jnp.pi * k * model.mesh_frequency * ts
-        dte = delta * system.length_scale
-        return 2 * jnp.hypot(jnp.mean(dte * jnp.cos(angle)), jnp.mean(dte * jnp.sin(angle)))
+        dte = delta.reshape(ts.shape[0], -1) * system.length_scale  # (time, mesh)
+        angle = 2 * jnp.pi * k * ts[:, None] * model.mesh_frequencies[None, :]
+        cos, sin = jnp.mean(dte * jnp.cos(angle), 0), jnp.mean(dte * jnp.sin(angle), 0)
+        amplitude = 2 * jnp.hypot(cos, sin)
+        return combine_meshes(amplitude if model.reports_per_mesh else amplitude[0])
 
     return measure
 
@@ -1181,11 +1185,6 @@ def _gradient_proposals(model, problem, best: np.ndarray) -> tuple[np.ndarray, s
     residuals, the residuals and their Jacobian (in unit coordinates of the unknowns) from
     the periodic orbits at the curve speeds (`band_response`, forward mode). Returns the
     iterates `(step, unknown)` for the batched evaluation to confirm, and a note."""
-    from .._dynamics._helical_pair import HelicalPairDynamics
-    from ._objectives import band_response
-
-    if not isinstance(model, HelicalPairDynamics):
-        return np.zeros((0, best.size)), "skipped: gradients of trains' orbits are not wired"
     curves = [c for c in problem.curves if c.parameter == "speed" and c.output in _ORBIT_MEASURES]
     if not curves:
         return np.zeros((0, best.size)), "skipped: no curve of an orbit measure against speed"
