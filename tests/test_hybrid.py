@@ -305,7 +305,8 @@ def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
 
 # A two-stage train with a short common period: the preset with a 46-tooth stage-1 wheel,
 # so that the stage-2 mesh (23 teeth on the intermediate shaft) runs at half the input
-# mesh frequency and the section is 2 input-mesh periods (the preset's is 65).
+# mesh frequency and the section is 2 input-mesh periods (the preset's is 65), at 20 N m,
+# where its period-1 branch folds twice near 11,060 rpm (a jump up and a jump down).
 TRAIN_SETTINGS = dict(
     outputs=("y_p1", "dte"),
     transient_periods=100,
@@ -314,36 +315,125 @@ TRAIN_SETTINGS = dict(
     lyapunov_periods=0,
     max_period=4,
 )
-TRAIN_SPEEDS = np.linspace(9000.0, 12000.0, 7)
+TRAIN_SPEEDS = np.linspace(11040.0, 11100.0, 13)
 
 
 @pytest.fixture(scope="module")
 def train_diagrams():
+    """The train's hybrid diagram with its branches, and its sweeps up and down in
+    continuation mode (each point from the previous one's state)."""
     from jaxgear._config._train_config import load_train_config, train_from_config
 
-    train = train_from_config(load_train_config("ev_reducer_2stage", None, ["gears.g1.teeth=46"]))
-    kw = dict(chunk_size=4, lanes=4, **TRAIN_SETTINGS)
-    hybrid = jg.hybrid_diagram(train, "speed", TRAIN_SPEEDS, every=3, batch=4, **kw)
-    brute = jg.sweep(train, "speed", TRAIN_SPEEDS[[1, 2, 4, 5]], **kw)
-    return train, hybrid, brute
+    overrides = ["gears.g1.teeth=46", "torque=20"]
+    train = train_from_config(load_train_config("ev_reducer_2stage", None, overrides))
+    hybrid = jg.hybrid_diagram(
+        train,
+        "speed",
+        TRAIN_SPEEDS,
+        every=3,
+        batch=4,
+        chunk_size=4,
+        lanes=4,
+        branches=True,
+        **TRAIN_SETTINGS,
+    )
+    sweeps = jg.sweep(
+        train, "speed", TRAIN_SPEEDS, mode="continuation", direction="both", **TRAIN_SETTINGS
+    )
+    return train, hybrid, sweeps
 
 
 def test_a_trains_shot_points_are_its_sweeps_orbits(train_diagrams):
-    """The hybrid diagram of a two-stage train: its shot points (every value between the
-    coarse ones here) equal a brute-force sweep of the same values, mesh by mesh."""
-    train, hybrid, brute = train_diagrams
+    """The hybrid diagram of a two-stage train: its shot points equal the up-sweep's
+    orbits there (below both folds, the one attractor), mesh by mesh."""
+    train, hybrid, sweeps = train_diagrams
     assert train.section_mesh_periods == 2
     shot = hybrid["method"].values == 1
-    np.testing.assert_array_equal(shot, [False, True, True, False, True, True, False])
-    assert np.all(brute["motion"].values == 1) and np.all(brute["period"].values == 1)
+    np.testing.assert_array_equal(np.flatnonzero(shot), [1, 2])
+    up = sweeps.sel(direction="up")
+    assert np.all(up["motion"].values[shot] == 1) and np.all(up["period"].values[shot] == 1)
     assert hybrid["dte_rms"].dims == ("speed", "mesh")
     assert hybrid["poincare_dte"].dims == ("speed", "poincare_sample", "mesh")
     for key in ("poincare_y_p1", "poincare_dte", "dte_rms", "dte_mean", "dte_peak_to_peak"):
         np.testing.assert_allclose(
-            hybrid[key].values[shot], brute[key].values, rtol=0, atol=1e-9, err_msg=key
+            hybrid[key].values[shot], up[key].values[shot], rtol=0, atol=1e-9, err_msg=key
         )
     n = train.n_dof
     np.testing.assert_allclose(
-        hybrid["final_state"].values[shot, :n], brute["final_state"].values[:, :n], atol=1e-9
+        hybrid["final_state"].values[shot, :n], up["final_state"].values[shot, :n], atol=1e-9
     )
+    assert np.all(hybrid["spectral_radius"].values[shot] < 1 - 1e-3)
+
+
+def test_a_trains_branch_folds_where_its_sweeps_jump(train_diagrams):
+    """The continued period-1 branch of the train: stable, then unstable between two
+    folds (at f_up > f_down), then stable again; the sweep up follows its lower stable
+    segment to f_up and then the upper one, the sweep down the upper segment to f_down
+    and then the lower one: the RMS DTE of each mesh, at the values 4 rpm or more from
+    the fold each sweep jumps at (where its 100 transient periods have settled), within
+    1 % of the branch's (interpolated linearly between its points)."""
+    _, hybrid, sweeps = train_diagrams
+    kinds = hybrid["bifurcation_kind"].values
+    folds = np.sort(hybrid["bifurcation_parameter"].values)
+    assert list(kinds) == [0, 0]  # BIFURCATION_LABELS[0]: fold
+    f_down, f_up = folds
+    assert TRAIN_SPEEDS[0] < f_down < f_up - 5 and f_up < TRAIN_SPEEDS[-1]
+    assert list(hybrid["branch_status"].values) == ["reached stop"]
+    p = hybrid["branch_parameter"].values
+    stable = hybrid["branch_stable"].values.astype(bool)
+    runs = np.split(np.arange(p.size), np.flatnonzero(np.diff(stable.astype(int))) + 1)
+    assert [bool(stable[r[0]]) for r in runs] == [True, False, True]
+    lower, upper = runs[0], runs[2]
+    rms = hybrid["branch_dte_rms"].values  # (branch_point, mesh)
+
+    def along(segment):
+        return np.stack(
+            [np.interp(TRAIN_SPEEDS, p[segment], rms[segment, m]) for m in range(2)], -1
+        )
+
+    lo, hi = along(lower), along(upper)
+    settled = {}
+    for direction, fold in (("up", f_up), ("down", f_down)):
+        swept = sweeps["dte_rms"].sel(direction=direction).values  # (speed, mesh)
+        far = np.abs(TRAIN_SPEEDS - fold) >= 4  # settled: away from the fold it jumps at
+        on_lower = TRAIN_SPEEDS < fold
+        nearer_lower = np.abs(swept - lo).sum(1) < np.abs(swept - hi).sum(1)
+        np.testing.assert_array_equal(nearer_lower[far], on_lower[far], err_msg=direction)
+        target = np.where(on_lower[:, None], lo, hi)
+        np.testing.assert_allclose(swept[far], target[far], rtol=1e-2, err_msg=direction)
+        settled[direction] = far
+    # hysteresis: between the folds the sweep up is on the lower segment, the sweep down
+    # on the upper one
+    assert np.any(settled["up"] & settled["down"] & (f_down < TRAIN_SPEEDS) & (TRAIN_SPEEDS < f_up))
+
+
+@pytest.mark.slow(repeats="test_hybrid.py::test_a_trains_shot_points_are_its_sweeps_orbits")
+def test_the_two_stage_presets_shot_points_are_its_sweeps_orbits():
+    """The same on `ev_reducer_2stage` itself, whose section is 65 input-mesh periods: each
+    Newton iteration integrates the orbit and its 22 x 22 monodromy matrix over the 65
+    periods. The shot points equal a brute-force sweep from rest (8 sections of transient,
+    520 input-mesh periods) to 1e-5 relative."""
+    from jaxgear._config._train_config import load_train_config, train_from_config
+
+    train = train_from_config(load_train_config("ev_reducer_2stage"))
+    speeds = np.linspace(11000.0, 12000.0, 5)
+    kw = dict(
+        outputs=("y_p1", "dte"),
+        transient_periods=8,
+        kept_periods=3,
+        samples_per_period=130,
+        lyapunov_periods=0,
+        max_period=2,
+        chunk_size=2,
+        lanes=2,
+    )
+    hybrid = jg.hybrid_diagram(train, "speed", speeds, every=4, batch=2, **kw)
+    shot = hybrid["method"].values == 1
+    np.testing.assert_array_equal(np.flatnonzero(shot), [1, 2, 3])
+    brute = jg.sweep(train, "speed", speeds[shot], **kw)
+    assert np.all(brute["motion"].values == 1) and np.all(brute["period"].values == 1)
+    for key in ("poincare_y_p1", "poincare_dte", "dte_rms", "dte_peak_to_peak"):
+        np.testing.assert_allclose(
+            hybrid[key].values[shot], brute[key].values, rtol=1e-5, err_msg=key
+        )
     assert np.all(hybrid["spectral_radius"].values[shot] < 1 - 1e-3)

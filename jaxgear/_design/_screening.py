@@ -254,7 +254,7 @@ def evaluate_points(
         transient_periods=horizon.transient,
         kept_periods=horizon.kept,
         samples_per_period=horizon.samples_per_period,
-        outputs=("y1",) if "y1" in model.state_names() else (model.state_names()[0],),
+        outputs=(model.state_names()[0],),
         lyapunov_periods=horizon.lyapunov,
         lyapunov_transient=horizon.lyapunov_transient,
         max_period=min(MAX_PERIOD, horizon.kept - 1),

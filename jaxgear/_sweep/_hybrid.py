@@ -87,7 +87,7 @@ def hybrid_diagram(
     *,
     every: int = 5,
     batch: int = 64,
-    outputs: Sequence[str] = ("y1",),
+    outputs: Sequence[str] | None = None,
     transient_periods: int = 400,
     kept_periods: int = 200,
     samples_per_period: int = 16,
@@ -170,8 +170,9 @@ def hybrid_diagram(
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
     family = ModelFamily(model, parameter)  # refuses an unknown parameter
+    outputs = (model.state_names()[0],) if outputs is None else tuple(outputs)
     kw = dict(
-        outputs=tuple(outputs),
+        outputs=outputs,
         transient_periods=transient_periods,
         kept_periods=kept_periods,
         samples_per_period=samples_per_period,

@@ -980,7 +980,7 @@ def sweep(
     mode: Mode = "independent",
     direction: Direction = "up",
     y0: Float[Array, 10] | None = None,
-    outputs: Sequence[str] = ("y1",),
+    outputs: Sequence[str] | None = None,
     dte_orders: bool = False,
     transient_periods: int = 400,
     kept_periods: int = 200,
@@ -1024,8 +1024,9 @@ def sweep(
       `parameter2`).
     - `direction`: continuation `"up"`, `"down"` or `"both"` (a `direction` dimension).
     - `y0`: initial SI state, shape `(10,)`; default the static equilibrium of each point.
-    - `outputs`: quantities sampled on the Poincare section: state names
-      (`jaxgear._dynamics._helical_pair.STATE_NAMES`), `"dte"` (m) and `"mesh_force"` (N).
+    - `outputs`: quantities sampled on the Poincare section: the model's state names
+      (`model.state_names()`), `"dte"` (m) and `"mesh_force"` (N). Default: the first
+      state (`y1` of a pair, the input body's `y` of a train).
     - `dte_orders`: also report `dte_order_1`, `dte_order_2`, `dte_order_3`, the DTE
       amplitudes at 1, 2 and 3 times the mesh frequency over the kept window (of each mesh
       at its own frequency in a train); off by default, since the queue engine then sums
@@ -1104,7 +1105,7 @@ def sweep(
         axes.append((parameters[1].name, values2))
     for p, (_, v) in zip(parameters, axes, strict=True):
         _check_values(model, p, v)
-    outputs = tuple(outputs)
+    outputs = (model.state_names()[0],) if outputs is None else tuple(outputs)
     for name in outputs:
         if name not in model.state_names() and name not in DERIVED_OUTPUTS:
             known = ", ".join((*model.state_names(), *DERIVED_OUTPUTS))
