@@ -120,6 +120,10 @@ def test_bad_dataset_inputs_are_refused_by_name():
         (dict(fault="crack", severities=[0.1], speeds=[-3000.0]), "speeds"),
         (dict(fault="wear", severities=[0.1], speeds=[3000.0]), "fault"),
         (dict(fault="crack", severities=[0.1], speeds=[3000.0], revolutions=0), "revolutions"),
+        (
+            dict(fault="crack", severities=[0.1], speeds=[3000.0], mesh=1),
+            r"mesh must be .*\[0, 1\)",
+        ),
     ]:
         with pytest.raises(ValueError, match=message):
             fault_dataset(_model(), **kwargs)
@@ -183,6 +187,38 @@ def test_the_dataset_command_writes_a_netcdf(tmp_path):
     assert data.attrs["fault"] == "chip" and list(data.severity.values) == [0.0, 0.5]
     assert float(jnp.max(jnp.abs(jnp.asarray(data.dte_tsa.values)))) > 0
     assert not (tmp_path / "faults.nc.chunks").exists()
+
+
+def test_the_dataset_command_cracks_the_second_stages_pinion(tmp_path):
+    """`jaxgear dataset` on the two-stage preset with the crack on the stage-2 pinion
+    (`--mesh 1`; 23 teeth on the intermediate shaft, so one of its revolutions is one
+    section period of the train, 65 input-mesh periods): the signals cover whole
+    revolutions of that pinion and repeat from one to the next (the motion has settled);
+    against the healthy run, the crack raises the DTE's FM0 and sideband level, and the
+    change of the DTE's TSA is confined to under 2 tooth pitches of the revolution, as one
+    cracked tooth's passage through the contact must be."""
+    import xarray as xr
+
+    out = tmp_path / "p2.nc"
+    args = ["dataset", "--preset", "ev_reducer_2stage", "--mesh", "1", "--fault", "crack"]
+    args += ["--severity", "0,0.5", "--speeds", "11000", "--transient", "3"]
+    args += ["--revolutions", "2", "--samples-per-mesh", "8", "--chunk-size", "2"]
+    result = CliRunner().invoke(app, [*args, "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    data = xr.load_dataset(out)
+    assert data.attrs["fault_mesh"] == 1 and data.attrs["pinion_teeth"] == 23
+    spr = int(data.attrs["samples_per_revolution"])
+    assert spr == 23 * 8 and bool(np.all(data.successful))
+    dte = data.dte.values
+    turns = dte.reshape(2, 2, spr)
+    np.testing.assert_allclose(turns[:, 1], turns[:, 0], rtol=0, atol=1e-3 * np.ptp(dte))
+    for name in ("dte_fm0", "dte_sideband_level"):
+        assert data[name].values[1] > data[name].values[0], name
+    change = np.abs(data.dte_tsa.values[1] - data.dte_tsa.values[0])
+    where = np.flatnonzero(change > 0.5 * change.max())
+    gaps = np.diff(np.r_[where, where[0] + spr])  # round the revolution
+    span = spr - gaps.max()  # the shortest arc holding every such sample
+    assert span / spr * 23 < 2  # in tooth pitches
 
 
 def test_bearing_forces_of_the_pair_and_of_its_one_mesh_train_agree():

@@ -10,7 +10,14 @@ from typing import Annotated
 
 import typer
 
-from ._options import ConfigOption, PresetOption, SetOption, check_writable, required_out
+from ._options import (
+    ConfigOption,
+    PresetOption,
+    SetOption,
+    check_writable,
+    load_model,
+    required_out,
+)
 
 
 FaultOption = Annotated[
@@ -140,6 +147,10 @@ def dataset(
     ] = 0.0,
     seed: Annotated[int, typer.Option(help="Seed of the noise.")] = 0,
     tooth: Annotated[int, typer.Option(help="The faulty pinion tooth.")] = 0,
+    mesh: Annotated[
+        int,
+        typer.Option(help="The mesh whose pinion carries the fault (a train's meshes[MESH])."),
+    ] = 0,
     revolutions: Annotated[int, typer.Option(help="Pinion revolutions kept.")] = 4,
     transient: Annotated[int, typer.Option(help="Pinion revolutions discarded first.")] = 8,
     samples_per_mesh: Annotated[int, typer.Option(help="Samples per mesh period.")] = 16,
@@ -148,7 +159,8 @@ def dataset(
         Path | None, typer.Option("--out", "-o", help="The netCDF file to write (required).")
     ] = None,
 ) -> None:
-    """Simulate a faulty pair over severities x speeds: signals, TSAs, indicators, labels.
+    """Simulate a faulty pair or train over severities x speeds: signals, TSAs, indicators,
+    labels.
 
     Every combination is simulated in vmapped chunks, each written to OUT.chunks as it
     finishes, so an interrupted run resumes where it stopped. The result is one netCDF file
@@ -159,8 +171,6 @@ def dataset(
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from .._config._dynamics_config import dynamics_from_config
-    from .._config._pair_config import config_from_options
     from .._sweep._dataset import fault_dataset
     from .._sweep._store import SweepStore, default_store_path
 
@@ -168,8 +178,7 @@ def dataset(
     check_writable(out, "--out")
     if out.suffix != ".nc":
         raise ValueError(f"--out {out}: the dataset is written as netCDF, name it *.nc")
-    cfg = config_from_options(preset, config, overrides or [])
-    model = dynamics_from_config(cfg)
+    model = load_model(preset, config, overrides)
     severities = _grid(severity, "--severity")
     speed_list = _grid(speeds, "--speeds")
     store = SweepStore(default_store_path(out))
@@ -186,6 +195,7 @@ def dataset(
         noise=noise,
         seed=seed,
         tooth=tooth,
+        mesh=mesh,
         transient_revolutions=transient,
         revolutions=revolutions,
         samples_per_mesh=samples_per_mesh,

@@ -333,6 +333,14 @@ class GearTrain(eqx.Module):
         """The train itself (a pair's `as_train` gives its one-mesh train)."""
         return self
 
+    def mesh_at(self, index: int) -> Mesh:
+        """The mesh `meshes[index]`.
+
+        **Raises:** `ValueError` for an index that is not a mesh's."""
+        if not (isinstance(index, int) and 0 <= index < len(self.meshes)):
+            raise ValueError(f"mesh must be a mesh index in [0, {len(self.meshes)}), got {index!r}")
+        return self.meshes[index]
+
     @property
     def n_bodies(self) -> int:
         return len(self.bodies)
@@ -1027,11 +1035,12 @@ class TrainModes(NamedTuple):
     mesh_energy_share: Array
 
 
-def faulty_train(model, conditions: ToothConditions):
-    """The one-mesh train of the pair `model` (a `HelicalPairDynamics`) with the tooth
-    `conditions` in its stiffness (`FaultyMeshStiffness`): the model a fault is simulated
-    on.
+def faulty_train(model, conditions: ToothConditions, mesh: int = 0) -> GearTrain:
+    """The train of `model` (a pair as its one-mesh train) with the tooth `conditions` in
+    the stiffness of mesh `mesh` (`FaultyMeshStiffness` of that mesh's pair; the pinion is
+    its driver): the model a fault is simulated on.
 
-    **Raises:** `ValueError` for a condition a tooth cannot have."""
-    stiffness = FaultyMeshStiffness.from_pair(model.pair, conditions)
-    return eqx.tree_at(lambda t: t.meshes[0].stiffness, GearTrain.from_pair(model), stiffness)
+    **Raises:** `ValueError` for a mesh the train lacks or a condition a tooth cannot have."""
+    train = model.as_train()
+    stiffness = FaultyMeshStiffness.from_pair(train.mesh_at(mesh).pair, conditions)
+    return eqx.tree_at(lambda t: t.meshes[mesh].stiffness, train, stiffness)

@@ -32,7 +32,7 @@ import numpy as np
 
 from .._analysis._diagnostics import indicators, time_synchronous_average
 from .._dynamics._helical_pair import HelicalPairDynamics
-from .._dynamics._train import faulty_train
+from .._dynamics._train import GearTrain, faulty_train
 from .._geometry._involute import pair_geometry
 from .._geometry._tooth_condition import ToothCondition, ToothConditions
 from .._parameters import unit
@@ -78,24 +78,30 @@ def _grid(severities, speeds):
 
 
 class _Point(eqx.Module):
-    """One dataset point's simulation: the pair model and the options (static)."""
+    """One dataset point's simulation: the train, the faulty mesh and the options (static;
+    the horizon in the faulty train's section periods)."""
 
-    model: HelicalPairDynamics
+    train: GearTrain
     fault: str = eqx.field(static=True)
     tooth: int = eqx.field(static=True)
+    mesh: int = eqx.field(static=True)
     transient: int = eqx.field(static=True)
     kept: int = eqx.field(static=True)
     samples: int = eqx.field(static=True)
     housing_mass: float = eqx.field(static=True)
 
+    def faulty(self, severity, speed) -> GearTrain:
+        train = eqx.tree_at(lambda m: m.speed, self.train, speed)
+        pair = train.mesh_at(self.mesh).pair
+        conditions = fault_conditions(pair, self.fault, severity, self.tooth)
+        return faulty_train(train, conditions, self.mesh)
+
     def __call__(self, severity, speed):
         from .._analysis._response import housing_acceleration, mesh_deflection_and_force
         from .._solve._simulate import simulate
 
-        model = eqx.tree_at(lambda m: m.speed, self.model, speed)
-        train = faulty_train(model, fault_conditions(model.pair, self.fault, severity, self.tooth))
         response = simulate(
-            train,
+            self.faulty(severity, speed),
             transient_periods=self.transient,
             kept_periods=self.kept,
             samples_per_period=self.samples,
@@ -103,11 +109,30 @@ class _Point(eqx.Module):
         )
         delta, _ = mesh_deflection_and_force(response)
         acceleration = housing_acceleration(response, self.housing_mass)
-        return delta[:, 0], acceleration, response.successful
+        return delta[:, self.mesh], acceleration, response.successful
+
+
+def _revolutions_per_section(point: _Point, severity: float, speed: float) -> int:
+    """Revolutions of the faulty pinion in one section period of the faulty train (a
+    whole number: the section holds whole periods of the faulty mesh's tooth pattern).
+
+    **Raises:** `ValueError` where the faulty train's forcing has no common period."""
+    train = point.faulty(jnp.asarray(severity), jnp.asarray(speed))
+    if not train.forcing_periodic:
+        raise ValueError(
+            f"mesh {point.mesh}: with a fault on its pinion the train's forcing has no common "
+            f"period within max_section_periods = {train.max_section_periods} input-mesh "
+            "periods; raise max_section_periods"
+        )
+    teeth = int(train.meshes[point.mesh].pair.pinion.teeth)
+    turns = train.excitation().mesh_cycles[point.mesh] / teeth
+    if turns.denominator != 1:  # pragma: no cover - the faulty pattern repeats each turn
+        raise ValueError(f"the section is {turns} turns of the faulty pinion, not a whole number")
+    return int(turns)
 
 
 def fault_dataset(
-    model: HelicalPairDynamics,
+    model: HelicalPairDynamics | GearTrain,
     *,
     fault: str,
     severities: Sequence[float],
@@ -115,6 +140,7 @@ def fault_dataset(
     noise: float = 0.0,
     seed: int = 0,
     tooth: int = 0,
+    mesh: int = 0,
     transient_revolutions: int = 8,
     revolutions: int = 4,
     samples_per_mesh: int = 16,
@@ -123,17 +149,21 @@ def fault_dataset(
     store=None,
     progress: Callable[[int, int], None] | None = None,
 ):
-    """Simulate a faulty pair over a grid of severities and speeds.
+    """Simulate a faulty pair or train over a grid of severities and speeds.
 
     **Arguments:**
 
-    - `model`: the healthy `HelicalPairDynamics` (its speed is replaced).
+    - `model`: the healthy `HelicalPairDynamics` or `GearTrain` (its speed is replaced).
     - `fault`, `severities`: the fault (`FAULTS`) and its severities (module text).
-    - `speeds`: rpm. Every severity is simulated at every speed.
+    - `speeds`: rpm of the input. Every severity is simulated at every speed.
     - `noise`: Gaussian noise added to each signal, standard deviation `noise` times the
       RMS of that signal's fluctuation; from `jax.random.key(seed)`, one key per point.
     - `tooth`: the faulty pinion tooth.
-    - `transient_revolutions`, `revolutions`: pinion revolutions discarded and kept.
+    - `mesh`: the mesh whose pinion (its driver) carries the fault, an index into a
+      train's meshes (`meshes[mesh]`); 0 for a pair. The DTE is that mesh's.
+    - `transient_revolutions`, `revolutions`: revolutions of the faulty pinion discarded
+      and kept (rounded up to whole section periods of the faulty train; the kept signal
+      is cut to `revolutions`).
     - `samples_per_mesh`: samples per mesh period (`teeth * samples_per_mesh` per
       revolution, uniform in angle at constant speed).
     - `housing_mass`: kg, for the acceleration proxy.
@@ -145,7 +175,8 @@ def fault_dataset(
     TSA `(point, angle)`, the labels `severity`, `speed`, `fault`, the indicators per
     signal (`dte_rms`, `acceleration_kurtosis`, ...), `successful`, and provenance attrs.
 
-    **Raises:** `ValueError` for a bad fault, severity, speed or count.
+    **Raises:** `ValueError` for a bad fault, severity, speed, count or mesh, or a train
+    whose forcing with the fault has no common period.
     """
     import xarray as xr
 
@@ -175,10 +206,20 @@ def fault_dataset(
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
     if not noise >= 0:
         raise ValueError(f"noise must be >= 0, got {noise}")
-    z1 = model.pair.pinion.teeth
+    train = model.as_train()
+    probe = _Point(train, fault, tooth, mesh, 1, 1, 1, float(housing_mass))
+    turns = _revolutions_per_section(probe, float(sev.max()), float(spd[0]))  # checks `mesh`
+    z1 = int(train.meshes[mesh].pair.pinion.teeth)
     spr = z1 * samples_per_mesh
     point = _Point(
-        model, fault, tooth, transient_revolutions, revolutions, spr, float(housing_mass)
+        train,
+        fault,
+        tooth,
+        mesh,
+        math.ceil(transient_revolutions / turns),
+        math.ceil(revolutions / turns),
+        turns * spr,
+        float(housing_mass),
     )
     severity, speed = _grid(sev, spd)
     n = severity.size
@@ -192,6 +233,7 @@ def fault_dataset(
                 "severities": sev.tolist(),
                 "speeds": spd.tolist(),
                 "tooth": tooth,
+                "mesh": mesh,
                 "transient_revolutions": transient_revolutions,
                 "revolutions": revolutions,
                 "samples_per_mesh": samples_per_mesh,
@@ -247,6 +289,7 @@ def fault_dataset(
         attrs={
             "fault": fault,
             "tooth": tooth,
+            "fault_mesh": mesh,
             "pinion_teeth": z1,
             "samples_per_revolution": spr,
             "revolutions": revolutions,
