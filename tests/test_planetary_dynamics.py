@@ -322,3 +322,33 @@ def test_housing_sensor_sees_the_mcfadden_smith_sidebands():
     off = near[near % 4 != 0]
     assert spectrum[off].max() < 1e-6 * strongest
     assert spectrum[z_r] < 1e-6 * strongest
+
+
+@pytest.mark.slow(repeats="test_hybrid.py::test_a_trains_shot_points_are_its_sweeps_orbits")
+def test_a_hybrid_diagram_of_the_stage_shoots_the_sweeps_orbits():
+    """The hybrid diagram takes the stage through the same model interface: over
+    1,500-2,600 rpm (7 speeds, every 3rd coarse) its 4 shot points equal the brute-force
+    sweep's orbits there, the sun's rotation and each mesh's DTE to 1e-9 of their largest."""
+    model = _model(31, 23, 77, 3)
+    speeds = np.linspace(1500.0, 2600.0, 7)
+    kw = dict(
+        outputs=("s_u", "dte"),
+        transient_periods=400,
+        kept_periods=6,
+        samples_per_period=16,
+        lyapunov_periods=0,
+        max_period=2,
+        chunk_size=4,
+        lanes=4,
+    )
+    hybrid = jg.hybrid_diagram(model, "speed", speeds, every=3, batch=4, **kw)
+    shot = hybrid["method"].values == 1
+    np.testing.assert_array_equal(np.flatnonzero(shot), [1, 2, 4, 5])
+    brute = jg.sweep(model, "speed", speeds, **kw)
+    assert np.all(brute["motion"].values[shot] == 1)
+    assert hybrid["poincare_dte"].dims == ("speed", "poincare_sample", "mesh")
+    for key in ("poincare_s_u", "poincare_dte", "dte_rms"):
+        scale = np.abs(brute[key].values).max()
+        np.testing.assert_allclose(
+            hybrid[key].values[shot], brute[key].values[shot], atol=1e-9 * scale, err_msg=key
+        )
