@@ -115,6 +115,7 @@ if TYPE_CHECKING:
         LENGTH_SCALE as LENGTH_SCALE,
         STATE_NAMES as STATE_NAMES,
         AbstractDeadZone as AbstractDeadZone,
+        AbstractGearModel as AbstractGearModel,
         AbstractMeshDamping as AbstractMeshDamping,
         Body as Body,
         CampbellData as CampbellData,

@@ -166,3 +166,26 @@ def test_the_dispatch_check_finds_a_test_of_a_model_class(tmp_path):
         "3: getattr(base, ...)",
         "4: hasattr(system, ...)",
     ]
+
+
+def test_a_model_must_give_every_member_of_the_interface():
+    """`AbstractGearModel` declares the interface: the pair, the train and the planetary
+    stage subclass it, and a model that leaves a member out cannot be built."""
+    import equinox as eqx
+
+    from jaxgear._dynamics._helical_pair import HelicalPairDynamics
+    from jaxgear._dynamics._model import AbstractGearModel
+    from jaxgear._dynamics._planetary_dynamics import PlanetaryDynamics
+    from jaxgear._dynamics._train import GearTrain
+
+    for model in (HelicalPairDynamics, GearTrain, PlanetaryDynamics):
+        assert issubclass(model, AbstractGearModel) and not model.__abstractmethods__
+
+    class HalfModel(AbstractGearModel):
+        speed: float = eqx.field(static=True, default=1.0)
+
+        def state_names(self):
+            return ("y",)
+
+    with pytest.raises(TypeError, match="nondimensional"):
+        HalfModel()

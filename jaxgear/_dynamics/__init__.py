@@ -32,6 +32,7 @@ if TYPE_CHECKING:
         linear_matrices as linear_matrices,
         modes as modes,
     )
+    from ._model import AbstractGearModel as AbstractGearModel
     from ._pair_parameters import parameter_names as parameter_names
     from ._train import (
         Body as Body,

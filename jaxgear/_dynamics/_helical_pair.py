@@ -50,6 +50,7 @@ from ._contact import (
     dead_zone_option,
     mesh_damping_option,
 )
+from ._model import AbstractGearModel
 from ._pair_parameters import PairParameter, parse_pair_parameter, with_pair_parameters
 
 
@@ -159,7 +160,7 @@ def _smooth_dead_zone(delta: Array, backlash, width) -> tuple[Array, Array, Arra
     return f, jnp.where(a_up, 1, u) / (1 + u), jnp.where(c_up, 1, v) / (1 + v)
 
 
-class HelicalPairDynamics(eqx.Module):
+class HelicalPairDynamics(AbstractGearModel):
     """Parameters of the dynamic model of one helical pair at one operating point.
 
     Every array field may be swept with `jax.vmap` or differentiated; the kinds of

@@ -42,6 +42,7 @@ from .._parameters import DYNAMICS
 from .._stiffness._mesh_stiffness import AbstractMeshStiffness
 from ._contact import AbstractDeadZone, SmoothDeadZone
 from ._helical_pair import LENGTH_SCALE, contact_terms
+from ._model import AbstractGearModel
 from ._planetary import CENTRAL, PlanetaryStage
 from ._system import AbstractMeshSystem
 
@@ -82,7 +83,7 @@ class PlanetaryParameter:
             DYNAMICS[self.name].check(value)
 
 
-class PlanetaryDynamics(eqx.Module):
+class PlanetaryDynamics(AbstractGearModel):
     """An epicyclic stage at one operating point: ring held, sun driven, carrier output.
 
     **Arguments:**

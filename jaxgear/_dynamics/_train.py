@@ -78,6 +78,7 @@ from ._contact import (
     ViscousMeshDamping,
 )
 from ._helical_pair import LENGTH_SCALE, contact_terms
+from ._model import AbstractGearModel
 from ._system import AbstractMeshSystem
 
 
@@ -225,7 +226,7 @@ def declares_jumps(stiffness_models) -> bool:
     return any(k.jump_phases().shape[0] for k in stiffness_models)
 
 
-class GearTrain(eqx.Module):
+class GearTrain(AbstractGearModel):
     """A gear train at one operating point (see the module docstring for the model).
 
     **Arguments:**

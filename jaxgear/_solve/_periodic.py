@@ -17,7 +17,7 @@ the Newton iterations. The period map is integrated with `diffrax.ForwardMode`, 
 orbit is differentiated in forward mode (`jax.jvp`, `jax.jacfwd`): the cost grows with the
 number of parameters differentiated, which suits a design vector of a few entries.
 
-`periodic_response` applies all this to a `HelicalPairDynamics` in SI units.
+`periodic_response` applies all this to a gear model (an `AbstractGearModel`) in SI units.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import optimistix as optx
 from jaxtyping import Array, ArrayLike, Complex, Float, Int, PyTree
 
 from .._custom_types import Scalar
-from .._dynamics._helical_pair import HelicalPairDynamics
+from .._dynamics._model import AbstractGearModel
 from ._simulate import simulate
 
 
@@ -316,23 +316,23 @@ def orbit_samples(
 
 
 class PeriodicResponse(eqx.Module):
-    """The periodic steady state of a `HelicalPairDynamics` (SI units).
+    """The periodic steady state of a gear model (SI units).
 
     **Fields:**
 
     - `orbit`: the `PeriodicOrbit` of the nondimensional system (its `state`, `t0` and
       `period` are nondimensional; `multipliers` are dimensionless anyway).
-    - `state`: the orbit's SI state at `t = 0` modulo the mesh period, shape `(10,)`.
+    - `state`: the orbit's SI state at `t = 0` modulo the mesh period, shape `(n_states,)`.
     - `ts`: times over one orbit period, s, shape `(samples,)`; `ys`: SI states there,
       shape `(samples, 10)`.
     - `model`: the model.
     """
 
     orbit: PeriodicOrbit
-    state: Float[Array, 10]
+    state: Float[Array, " state"]
     ts: Float[Array, " sample"]
-    ys: Float[Array, "sample 10"]
-    model: HelicalPairDynamics
+    ys: Float[Array, "sample state"]
+    model: AbstractGearModel
 
     @property
     def multipliers(self) -> Array:
@@ -344,8 +344,8 @@ class PeriodicResponse(eqx.Module):
 
 
 def periodic_response(
-    model: HelicalPairDynamics,
-    guess: Float[Array, 10] | None = None,
+    model: AbstractGearModel,
+    guess: Float[Array, " state"] | None = None,
     *,
     transient_periods: int = 300,
     n_periods: int = 1,
@@ -363,8 +363,9 @@ def periodic_response(
 
     **Arguments:**
 
-    - `model`: the `HelicalPairDynamics` (use `dead_zone="smooth"` for derivatives).
-    - `guess`: SI state at a multiple of the mesh period near the orbit, shape `(10,)`;
+    - `model`: the model, an `AbstractGearModel` (with the smooth dead zone for
+      derivatives).
+    - `guess`: SI state at a multiple of the mesh period near the orbit, shape `(n_states,)`;
       default the state after `transient_periods` mesh periods of `simulate` from the
       static equilibrium (0 uses the static equilibrium itself).
     - `n_periods`, `samples`, `stepsize_controller`, `root_finder`,

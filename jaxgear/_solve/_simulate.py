@@ -20,7 +20,7 @@ import numpy as np
 from jaxtyping import Array, Float, Int
 
 from .._custom_types import Scalar
-from .._dynamics._helical_pair import HelicalPairDynamics
+from .._dynamics._model import AbstractGearModel
 
 
 DEFAULT_SOLVER = diffrax.Dopri8()
@@ -44,7 +44,7 @@ class Response(eqx.Module):
     - `mesh_period`: s. `samples_per_period`: static.
     - `result`: the `diffrax.RESULTS` code (`successful` is a boolean array).
     - `num_steps`: accepted plus rejected steps of the adaptive solver.
-    - `model`: the `HelicalPairDynamics` that was solved.
+    - `model`: the model that was solved (an `AbstractGearModel`).
     """
 
     ts: Float[Array, " time"]
@@ -54,7 +54,7 @@ class Response(eqx.Module):
     mesh_period: Scalar
     result: diffrax.RESULTS
     num_steps: Int[Array, ""]
-    model: HelicalPairDynamics
+    model: AbstractGearModel
     samples_per_period: int = eqx.field(static=True)
 
     @property
@@ -62,7 +62,7 @@ class Response(eqx.Module):
         return self.result == diffrax.RESULTS.successful
 
     @property
-    def final_state(self) -> Float[Array, 10]:
+    def final_state(self) -> Float[Array, " state"]:
         """The last state, SI: a starting point for continuation."""
         return self.ys[..., -1, :]
 
@@ -94,8 +94,8 @@ def _is_traced(tree) -> bool:
 
 
 def simulate(
-    model: HelicalPairDynamics,
-    y0: Float[Array, 10] | None = None,
+    model: AbstractGearModel,
+    y0: Float[Array, " state"] | None = None,
     *,
     transient_periods: int = 400,
     kept_periods: int = 200,
@@ -115,8 +115,8 @@ def simulate(
 
     **Arguments:**
 
-    - `model`: the `HelicalPairDynamics`.
-    - `y0`: initial SI state, shape `(10,)`; default `model.static_equilibrium()`.
+    - `model`: the model (an `AbstractGearModel`: a pair, a train or a planetary stage).
+    - `y0`: initial SI state, shape `(n_states,)`; default `model.static_equilibrium()`.
     - `transient_periods`, `kept_periods`: mesh periods discarded and kept.
     - `samples_per_period`: dense samples per mesh period in the kept window (static).
     - `solver`, `stepsize_controller`, `adjoint`: any diffrax objects (keyword-only);
@@ -258,8 +258,8 @@ def _simulate(
 
 
 def integrate(
-    model: HelicalPairDynamics,
-    y0: Float[Array, 10],
+    model: AbstractGearModel,
+    y0: Float[Array, " state"],
     ts: Float[Array, " time"],
     *,
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,

@@ -53,8 +53,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float, Int
 
 from .._custom_types import Scalar
-from .._dynamics._helical_pair import HelicalPairDynamics
-from .._dynamics._train import GearTrain
+from .._dynamics._model import AbstractGearModel
 from .._solve._periodic import STABILITY_LABELS, stability_code
 from ._orbit_method import AbstractOrbitMethod, Shooting
 from ._sweeps import _check_values, _unit, _version, model_attributes, parse_parameter
@@ -196,10 +195,10 @@ class ModelFamily(AbstractForcedFamily):
     is not periodic at its section.
     """
 
-    base: HelicalPairDynamics | GearTrain
+    base: AbstractGearModel
     parameter: Any = eqx.field(static=True)
 
-    def __init__(self, model: HelicalPairDynamics | GearTrain, parameter: str):
+    def __init__(self, model: AbstractGearModel, parameter: str):
         if not model.forcing_periodic:
             raise ValueError(
                 "the forcing of this train is not periodic at its section (Excitation."
@@ -208,7 +207,7 @@ class ModelFamily(AbstractForcedFamily):
         self.base = model
         self.parameter = parse_parameter(model, parameter)
 
-    def at(self, parameter: ArrayLike) -> HelicalPairDynamics | GearTrain:
+    def at(self, parameter: ArrayLike) -> AbstractGearModel:
         """The model at `parameter`."""
         return self.parameter.set(self.base, jnp.asarray(parameter))
 
@@ -957,7 +956,7 @@ def switch_period_doubling(
     return _assemble(family, doubled, points, arclength, found, options, name, status)
 
 
-def parameter_value(model: HelicalPairDynamics | GearTrain, name: str) -> float:
+def parameter_value(model: AbstractGearModel, name: str) -> float:
     """The value of sweep parameter `name` on `model` (its unit)."""
     return float(np.asarray(parse_parameter(model, name).value(model)).reshape(-1)[0])
 
@@ -1460,7 +1459,7 @@ def _from_si_many(family, parameter, states):
 
 
 def continue_response(
-    model: HelicalPairDynamics | GearTrain,
+    model: AbstractGearModel,
     parameter: str,
     start: float,
     stop: float,

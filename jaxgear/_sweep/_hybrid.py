@@ -42,8 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from .._dynamics._helical_pair import HelicalPairDynamics
-from .._dynamics._train import GearTrain
+from .._dynamics._model import AbstractGearModel
 from .._solve._queue import solve_queue, tableau_of
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
 from ._continuation import (
@@ -81,7 +80,7 @@ within this (m) of the point's."""
 
 
 def hybrid_diagram(
-    model: HelicalPairDynamics | GearTrain,
+    model: AbstractGearModel,
     parameter: str,
     values: ArrayLike,
     *,

@@ -47,7 +47,7 @@ from .._analysis._response import (
     poincare_period,
     signal_stats,
 )
-from .._dynamics._helical_pair import HelicalPairDynamics
+from .._dynamics._model import AbstractGearModel
 from .._solve._queue import QueueLoop, tableau_of
 from .._solve._simulate import (
     DEFAULT_SOLVER,
@@ -928,7 +928,7 @@ class Progress:
 # ----------------------------------------------------------------------------------------
 
 
-def model_fingerprint(model: HelicalPairDynamics) -> str:
+def model_fingerprint(model: AbstractGearModel) -> str:
     """A SHA-256 of every leaf (dtype, shape, bytes) and static field of `model`: two
     models with equal fingerprints give equal sweeps."""
     h = hashlib.sha256()
@@ -972,14 +972,14 @@ def _version() -> str:
 
 
 def sweep(
-    model: HelicalPairDynamics,
+    model: AbstractGearModel,
     parameter: str,
     values: ArrayLike,
     *,
     grid: tuple[str, ArrayLike] | None = None,
     mode: Mode = "independent",
     direction: Direction = "up",
-    y0: Float[Array, 10] | None = None,
+    y0: Float[Array, " state"] | None = None,
     outputs: Sequence[str] | None = None,
     dte_orders: bool = False,
     transient_periods: int = 400,
@@ -1010,7 +1010,7 @@ def sweep(
 
     **Arguments:**
 
-    - `model`: the `HelicalPairDynamics` at the base operating point.
+    - `model`: the model (an `AbstractGearModel`) at the base operating point.
     - `parameter`: name of the swept parameter (see `parameter_names()`): a float field of
       the model (`"speed"` rpm, `"backlash"` m, `"error_amplitude"` m,
       `"mesh_damping_ratio"`, `"torque"` N m, ...), an entry of a vector field
@@ -1023,7 +1023,7 @@ def sweep(
       chains at once, one per segment of the range; along `parameter`, for each value of
       `parameter2`).
     - `direction`: continuation `"up"`, `"down"` or `"both"` (a `direction` dimension).
-    - `y0`: initial SI state, shape `(10,)`; default the static equilibrium of each point.
+    - `y0`: initial SI state, shape `(n_states,)`; default the static equilibrium of each point.
     - `outputs`: quantities sampled on the Poincare section: the model's state names
       (`model.state_names()`), `"dte"` (m) and `"mesh_force"` (N). Default: the first
       state (`y1` of a pair, the input body's `y` of a train).
