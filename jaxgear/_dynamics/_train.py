@@ -932,6 +932,9 @@ class TrainSystem(AbstractMeshSystem):
         e, de = jnp.stack(e), jnp.stack(de)
         delta = sum(self._rows(u, j) * g[:, j] for j in range(5)) - e
         ddelta = sum(self._rows(u, j, n) * g[:, j] for j in range(5)) - de
+        # Stored once (as the pair's): otherwise XLA recomputes the phase polynomials and
+        # the error sums in every fusion that needs them.
+        x, y, delta, ddelta = jax.lax.optimization_barrier(jnp.stack([x, y, delta, ddelta]))
         f, gate, gate_slope = contact_terms(delta, self.backlash, self.width)
         kappa = jnp.stack(
             [self.stiffness[k].evaluate(phase[k], (x[k], y[k])) for k in range(self.n_meshes)]
@@ -991,6 +994,10 @@ class TrainSystem(AbstractMeshSystem):
 
     def _rates(self, u, forces, loaded):
         n, n_t, n_m = self.n_dof, len(self.trans_mesh), self.n_meshes
+        # Stored once per lane (as the pair's): without the barrier XLA fuses the mesh
+        # forces into every element of the accelerations and evaluates them over again.
+        z = jax.lax.optimization_barrier(jnp.concatenate([u, forces]))
+        u, forces = z[: 2 * n], z[2 * n :]
         q, dq = u[:n], u[n:]
         padded = jnp.concatenate([forces, jnp.zeros_like(forces[:1])])  # row n_m: no mesh
         on_dof = padded[np.asarray(self.trans_mesh)]
