@@ -86,7 +86,7 @@ def fold_curves(cfg) -> None:
     """The folds of the branch over 8,000-9,200 rpm followed in the backlash."""
     import equinox as eqx
 
-    from jaxgear._sweep._sweeps import parse_parameter
+    from jaxgear._sweep._point import parse_parameter
 
     model = jg.dynamics_from_config(cfg)
     options = jg.ContinuationOptions(max_step=0.3, max_points=2000, samples=0)

@@ -43,7 +43,8 @@ from scipy.integrate import solve_ivp
 import jaxgear as jg
 from jaxgear._config._dynamics_config import dynamics_from_config
 from jaxgear._solve._queue import tableau_of
-from jaxgear._sweep._sweeps import parse_parameter, sweep
+from jaxgear._sweep._point import parse_parameter
+from jaxgear._sweep._sweeps import sweep
 
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -162,32 +163,34 @@ def main(argv=None):
         lyapunov_periods=50,
     )
 
-    # a two-stage train (the ev_reducer_2stage preset): its section period is 65 input-mesh
-    # periods, so 5 + 3 sections are 325 + 195 input-mesh periods, near the pair's 300 + 200
+    # a two-stage train (the ev_reducer_2stage preset) at the pair's speeds and tolerances, its
+    # horizon the whole sections nearest the pair's (a section is 65 input-mesh periods: 5 + 3
+    # sections for 300 + 200), sampled once an input-mesh period as the pair once a mesh period
     if not args.no_train:
         train = jg.train_from_config(jg.load_train_config("ev_reducer_2stage"))
-        n_train = min(n, 64)
-        train_speeds = np.linspace(3000.0, 16000.0, n_train)
+        section = train.section_mesh_periods
+        n_sections = (max(1, round(n_tr / section)), max(1, round(n_kept / section)))
         train_kw = dict(
-            transient_periods=5,
-            kept_periods=3,
-            samples_per_period=65,
+            transient_periods=n_sections[0],
+            kept_periods=n_sections[1],
+            samples_per_period=section,
             lyapunov_periods=0,
             max_period=2,
             outputs=("y_p1",),
         )
         t = time.perf_counter()
-        sweep(train, "speed", train_speeds[::-1].copy(), **train_kw)
+        sweep(train, "speed", speeds[::-1].copy(), **train_kw)
         first = time.perf_counter() - t
         t = time.perf_counter()
-        tds = sweep(train, "speed", train_speeds, **train_kw)
+        tds = sweep(train, "speed", speeds, **train_kw)
         el = time.perf_counter() - t
         rows.append(
             (
-                f"jaxgear queue engine, two-stage train ({n_train} speeds, 5 + 3 sections)",
-                el * n / n_train,
+                f"jaxgear queue engine, two-stage train, {n_dev} device(s), "
+                f"{n_sections[0]} + {n_sections[1]} sections",
+                el,
                 f"compile {max(first - el, 0):.1f} s; {float(tds.num_steps.mean()):.0f} "
-                f"steps/point; {1e3 * el / n_train:.0f} ms/point measured",
+                f"steps/point; {el / jax_s:.2f}x the pair's row",
             )
         )
 

@@ -47,10 +47,9 @@ import numpy as np
 import optax
 
 import jaxgear as jg
-from jaxgear import DesignSpace, band_response, dynamics_from_config, optimize
-from jaxgear._solve._periodic import STABILITY_LABELS
+from jaxgear import MOTION_NAMES, DesignSpace, band_response, dynamics_from_config, optimize
 from jaxgear._design._screening import Horizon, evaluate_designs, screen
-from jaxgear._sweep._sweeps import MOTION_NAMES
+from jaxgear._solve._periodic import STABILITY_LABELS
 from jaxgear.plot import design_figure
 
 

@@ -7,7 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxgear._sweep._continuation import ForcedFamily
+from jaxgear import ForcedFamily
 
 
 class Duffing(eqx.Module):

@@ -108,9 +108,7 @@ MODEL_NAMES = {"model", "base", "train", "pair", "system", "systems", "vector_fi
 
 ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design")
 
-STILL_DISPATCHING = {
-    "_multistability/_attractors.py": 1,
-}
+STILL_DISPATCHING: dict[str, int] = {}
 """The modules that still test a model's class, and how many times: the list may only
 shrink (the model interface of docs/architecture.md replaces each test)."""
 

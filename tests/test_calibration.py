@@ -28,7 +28,7 @@ from jaxgear._design._calibration import (  # noqa: E402
     score_points,
 )
 from jaxgear._design._screening import DesignPoints, Horizon  # noqa: E402
-from jaxgear._sweep._sweeps import MOTION_CHAOTIC, MOTION_PERIODIC, MOTION_QUASI_PERIODIC  # noqa: E402
+from jaxgear._sweep._point import MOTION_CHAOTIC, MOTION_PERIODIC, MOTION_QUASI_PERIODIC  # noqa: E402
 
 
 SHORT = Horizon(transient=150, kept=40, samples_per_period=16, lyapunov=20)

@@ -21,7 +21,6 @@ import jaxgear as jg
 from jaxgear._sweep._continuation import (
     BIFURCATION_LABELS,
     ContinuationOptions,
-    ForcedFamily,
     continue_orbits,
 )
 
@@ -284,7 +283,7 @@ def _with_delta(family, value):
 def test_period_doubling_curve_in_the_damping():
     def family_at(delta):
         vf = DampedTwoWellDuffing(jnp.asarray(0.2), jnp.asarray(delta))
-        return ForcedFamily(vf, where=_gamma, period=2 * np.pi / 1.2)
+        return jg.ForcedFamily(vf, where=_gamma, period=2 * np.pi / 1.2)
 
     options = ContinuationOptions(samples=0)
     branch = continue_orbits(family_at(0.3), 0.20, 0.30, jnp.asarray([1.0, 0.0]), options=options)

@@ -18,7 +18,7 @@ from jaxgear._design._optimise import DesignSpace, design_objective, value_and_g
 from jaxgear._geometry._involute import pair_geometry
 from jaxgear._stiffness._modifications import PairModification, ToothModification
 from jaxgear._stiffness._modified_mesh import ModifiedMeshStiffness
-from jaxgear._sweep._sweeps import _check_values, parse_parameter
+from jaxgear._sweep._point import _check_values, parse_parameter
 
 
 RELIEF = ("meshes[0].pinion_tip_relief=1e-5", "meshes[0].pinion_tip_relief_length=2e-3")

@@ -21,7 +21,7 @@ from jaxgear._design._objectives import combine_meshes, vibration_measures
 from jaxgear._design._optimise import DesignSpace, design_objective, value_and_gradient
 from jaxgear._dynamics._train import GearTrain
 from jaxgear._geometry._involute import pair_geometry
-from jaxgear._sweep._sweeps import parse_parameter, set_parameters
+from jaxgear._sweep._point import parse_parameter, set_parameters
 
 
 @functools.lru_cache(maxsize=1)

@@ -138,7 +138,7 @@ def test_a_routes_panels_hold_what_its_diagram_holds():
 
 
 def _labels(ds):
-    from jaxgear._sweep._sweeps import MOTION_NAMES
+    from jaxgear._sweep._point import MOTION_NAMES
 
     return [
         f"period-{int(p)}" if MOTION_NAMES[int(m)] == "periodic" else MOTION_NAMES[int(m)]

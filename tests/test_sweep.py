@@ -21,9 +21,10 @@ from typer.testing import CliRunner
 import jaxgear as jg
 from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._solve._simulate import simulate
-from jaxgear._sweep import _sweeps as _sweep
+from jaxgear._sweep import _point as _sweep
+from jaxgear._sweep._point import parse_parameter
 from jaxgear._sweep._store import SweepStore
-from jaxgear._sweep._sweeps import load_sweep, parse_parameter, save_sweep, sweep
+from jaxgear._sweep._sweeps import load_sweep, save_sweep, sweep
 
 
 QUICK = dict(

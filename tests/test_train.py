@@ -482,7 +482,7 @@ def test_a_users_stiffness_is_kept_when_a_pair_field_changes():
     and keeps a stiffness the user gave (the pair and a train alike)."""
     from _dynamics_reference import hand_stiffness
 
-    from jaxgear._sweep._sweeps import parse_parameter
+    from jaxgear._sweep._point import parse_parameter
 
     model = preset_model()
     mine = jg.HelicalPairDynamics(model.pair, hand_stiffness(), 10000.0, 20.0)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import jaxgear as jg
-from jaxgear._sweep._sweeps import load_sweep, parse_parameter, sweep
+from jaxgear._sweep._point import parse_parameter
+from jaxgear._sweep._sweeps import load_sweep, sweep
 
 
 @functools.lru_cache(maxsize=1)
@@ -250,7 +251,7 @@ def test_a_train_whose_forcing_has_no_short_common_period():
     assert not section.periodic and section.input_mesh_periods == 1
     with pytest.raises(ValueError, match="not periodic at its section"):
         jg.periodic_response(short, transient_periods=0)
-    from jaxgear._sweep._sweeps import _no_period_unless_periodic_forcing
+    from jaxgear._sweep._point import _no_period_unless_periodic_forcing
 
     assert int(_no_period_unless_periodic_forcing(short, jnp.asarray(1))) == 0
     assert int(_no_period_unless_periodic_forcing(train, jnp.asarray(1))) == 1

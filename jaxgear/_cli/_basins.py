@@ -83,8 +83,9 @@ def basins(
     from .._multistability._attractors import Grouping
     from .._multistability._basins import basin_map
     from .._multistability._settle import Settling
+    from .._sweep._plans import Progress
     from .._sweep._store import SweepStore, default_store_path
-    from .._sweep._sweeps import Progress, save_sweep
+    from .._sweep._sweeps import save_sweep
 
     model = load_model(preset, config, overrides, speed)
     states = tuple(model.state_names())

@@ -126,7 +126,7 @@ def continue_branch(
     ends2_of = {}
     for option, (name2, first2, last2) in curve_options:
         from .._sweep._continuation import ModelParameter, parameter_value
-        from .._sweep._sweeps import _check_values, parse_parameter
+        from .._sweep._point import _check_values, parse_parameter
 
         ends2 = (_value(f"{option} START2", first2), _value(f"{option} STOP2", last2))
         base2 = parameter_value(model, name2)
@@ -233,7 +233,6 @@ def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):
 
     from .._sweep._continuation import (
         ContinuationOptions,
-        ModelFamily,
         continue_fold,
         continue_period_doubling,
     )
@@ -241,7 +240,7 @@ def _with_curves(ds, model, branch, second, base2, ends2, parameter, kind):
 
     follow = continue_fold if kind == "fold" else continue_period_doubling
     prefix = "fold" if kind == "fold" else "flip"
-    family = ModelFamily(model, parameter)
+    family = model.forced_family(parameter)
     options = ContinuationOptions(step=0.02, max_step=0.2, max_points=200)
     curves = []
     for k, (label, value, _) in enumerate(branch.bifurcations()):

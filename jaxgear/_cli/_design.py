@@ -296,7 +296,7 @@ def optimize(
     from .._design._optimise import DesignSpace, max_axial_force as axial_limit, optimize as run
     from .._design._robust import ROBUST_CHOICES
     from .._design._screening import DEFAULT_HORIZON
-    from .._sweep._sweeps import _check_values, parse_parameter
+    from .._sweep._point import _check_values, parse_parameter
 
     if not 0 < margin < 1:
         raise ValueError(f"--margin {margin}: must lie in (0, 1)")

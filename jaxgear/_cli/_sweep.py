@@ -239,8 +239,9 @@ def sweep(
     import numpy as np
 
     from .._config._dynamics_config import dynamics_from_config, simulate_options
+    from .._sweep._point import MOTION_NAMES
     from .._sweep._store import SweepStore, default_store_path
-    from .._sweep._sweeps import MOTION_NAMES, save_sweep, sweep as run
+    from .._sweep._sweeps import save_sweep, sweep as run
 
     extra = [f"speed={speed!r}"] if speed is not None else []
     from .._config._train_config import is_train_source

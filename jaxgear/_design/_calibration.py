@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._sweep._sweeps import (
+from .._sweep._point import (
     DTE_ORDERS,
     MOTION_NAMES,
     MOTION_PERIODIC,

@@ -41,7 +41,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._custom_types import Scalar
 from .._dynamics._helical_pair import HelicalPairDynamics
 from .._dynamics._train import GearTrain
-from .._sweep._sweeps import parse_parameter, set_parameters
+from .._sweep._point import parse_parameter, set_parameters
 from ._objectives import (
     BandResponse,
     IrregularMotionError,

@@ -29,17 +29,10 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._analysis._response import CHAOS_THRESHOLD, MAX_PERIOD
 from .._solve._simulate import DEFAULT_SOLVER, STEPS_PER_PERIOD_LIMIT
-from .._sweep._sweeps import (
-    DTE_ORDERS,
-    MOTION_PERIODIC,
-    Queue,
-    _check_values,
-    _compute,
-    _independent_plan,
-    _Numerics,
-    model_fingerprint,
-    parse_parameter,
-)
+from .._sweep._chunk import Queue
+from .._sweep._plans import _independent_plan
+from .._sweep._point import DTE_ORDERS, MOTION_PERIODIC, _check_values, _Numerics, parse_parameter
+from .._sweep._sweeps import _compute, model_fingerprint
 from ._objectives import combine_meshes
 
 
@@ -69,9 +62,9 @@ this horizon differs from the 400 + 200-period sweep's by under 1 %."""
 class DesignPoints(eqx.Module):
     """Finite-horizon results of designs at speeds, each of shape `(design, speed)`:
     `dte_rms`, `dte_peak_to_peak` (m), `mesh_force_rms` (N) over the kept window,
-    `dte_orders` (m, the DTE amplitudes at the mesh orders `jaxgear._sweep._sweeps.DTE_ORDERS`,
+    `dte_orders` (m, the DTE amplitudes at the mesh orders `jaxgear._sweep._point.DTE_ORDERS`,
     order axis last),
-    `mesh_force_max_abs` (N), `motion` (`jaxgear._sweep._sweeps.MOTION_NAMES`), `period` (mesh
+    `mesh_force_max_abs` (N), `motion` (`jaxgear._sweep._point.MOTION_NAMES`), `period` (mesh
     periods, 0 aperiodic), `lyapunov_per_period` (largest exponent per mesh period),
     `status` (0 successful), `final_state` (SI state at the end, a multiple of the mesh
     period, shape `(design, speed, state)`)."""
@@ -172,9 +165,8 @@ def _drawn_starts(model, speeds, members: int, seed: int) -> np.ndarray:
     import jax.numpy as jnp
 
     from .._multistability._attractors import Ensemble
-    from .._sweep._continuation import ModelFamily
 
-    family, ensemble = ModelFamily(model, "speed"), Ensemble(members, seed)
+    family, ensemble = model.forced_family("speed"), Ensemble(members, seed)
     out = []
     for speed in speeds:
         draws = ensemble.draws(family, jnp.asarray(speed, jnp.float64)).copy()

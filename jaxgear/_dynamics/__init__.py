@@ -17,6 +17,11 @@ if TYPE_CHECKING:
         SmoothDeadZone as SmoothDeadZone,
         ViscousMeshDamping as ViscousMeshDamping,
     )
+    from ._family import (
+        AbstractForcedFamily as AbstractForcedFamily,
+        ForcedFamily as ForcedFamily,
+        ModelFamily as ModelFamily,
+    )
     from ._helical_pair import (
         LENGTH_SCALE as LENGTH_SCALE,
         STATE_NAMES as STATE_NAMES,

@@ -47,7 +47,19 @@ class AbstractGearModel(eqx.Module):
     - `dataset_attributes()`, `describe()`, `failure_fields()`: what a dataset records
       besides the array leaves, a one-line description, and the fields a solver failure
       names.
+    - `forced_family(parameter)`: the model as a family of forced systems in the sweep
+      parameter `parameter` (its `ModelFamily`, given here for every model), which
+      continuation, harmonic balance and attractor searches take.
     """
+
+    def forced_family(self, parameter: str) -> Any:
+        """This model as a family of forced systems in `parameter` (`ModelFamily`).
+
+        **Raises:** `ValueError` for an unknown parameter, or forcing that is not periodic
+        at the section."""
+        from ._family import ModelFamily
+
+        return ModelFamily(self, parameter)
 
     @abc.abstractmethod
     def nondimensional(self) -> Any: ...

@@ -178,12 +178,9 @@ def _refine(family, parameter, guess, n_periods: int):
 
 
 def _as_family(model, parameter: str):
-    from .._sweep._continuation import AbstractForcedFamily, ModelFamily, parameter_value
-
-    if isinstance(model, AbstractForcedFamily):
-        return model, None
-    family = ModelFamily(model, parameter)
-    return family, parameter_value(model, family.parameter.name)
+    """`(family, its own parameter value or None)` of a gear model or a family."""
+    family = model.forced_family(parameter)
+    return family, family.own_value()
 
 
 def find_attractors(
@@ -248,7 +245,7 @@ def _operating_point(model, value, parameter: str, settling: Settling, grouping:
     if not np.isfinite(value):
         raise ValueError(f"value must be finite, got {value}")
     if family.model() is not None:
-        from .._sweep._sweeps import _check_values
+        from .._sweep._point import _check_values
 
         _check_values(family.base, family.parameter, np.asarray([value]))
     return family, jnp.asarray(value, jnp.float64), value

@@ -9,16 +9,14 @@ from .._lazy import lazy_exports
 
 
 if TYPE_CHECKING:
+    from ._chunk import Diffrax as Diffrax, Queue as Queue
     from ._continuation import (
         BIFURCATION_LABELS as BIFURCATION_LABELS,
-        AbstractForcedFamily as AbstractForcedFamily,
         BifurcationCurve as BifurcationCurve,
         Branch as Branch,
         ContinuationOptions as ContinuationOptions,
         Crossings as Crossings,
         FoldCurve as FoldCurve,
-        ForcedFamily as ForcedFamily,
-        ModelFamily as ModelFamily,
         ModelParameter as ModelParameter,
         continue_fold as continue_fold,
         continue_orbits as continue_orbits,
@@ -45,6 +43,7 @@ if TYPE_CHECKING:
         AbstractOrbitMethod as AbstractOrbitMethod,
         Shooting as Shooting,
     )
+    from ._point import MOTION_NAMES as MOTION_NAMES
     from ._runup import (
         AbstractRunUpOutput as AbstractRunUpOutput,
         AccelerationOutput as AccelerationOutput,
@@ -60,13 +59,6 @@ if TYPE_CHECKING:
         simulate_runup as simulate_runup,
         simulate_runups as simulate_runups,
     )
-    from ._sweeps import (
-        MOTION_NAMES as MOTION_NAMES,
-        Diffrax as Diffrax,
-        Queue as Queue,
-        load_sweep as load_sweep,
-        save_sweep as save_sweep,
-        sweep as sweep,
-    )
+    from ._sweeps import load_sweep as load_sweep, save_sweep as save_sweep, sweep as sweep
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, __file__)

@@ -48,12 +48,12 @@ from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEP
 from ._continuation import (
     BIFURCATION_LABELS,
     ContinuationOptions,
-    ModelFamily,
     continue_orbits,
     orbits_at,
 )
 from ._orbit_method import sorted_eigenvalues
-from ._sweeps import DERIVED_OUTPUTS, MOTION_PERIODIC, sweep
+from ._point import DERIVED_OUTPUTS, MOTION_PERIODIC
+from ._sweeps import sweep
 
 
 METHOD_NAMES = ("brute force", "shooting")
@@ -168,7 +168,7 @@ def hybrid_diagram(
     n = values.size
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
-    family = ModelFamily(model, parameter)  # refuses an unknown parameter
+    family = model.forced_family(parameter)  # refuses an unknown parameter
     outputs = (model.state_names()[0],) if outputs is None else tuple(outputs)
     kw = dict(
         outputs=outputs,
