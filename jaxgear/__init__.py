@@ -249,6 +249,7 @@ if TYPE_CHECKING:
         FAULTS as FAULTS,
         METHOD_NAMES as METHOD_NAMES,
         MOTION_NAMES as MOTION_NAMES,
+        AbstractEngine as AbstractEngine,
         AbstractOrbitMethod as AbstractOrbitMethod,
         AbstractRunUpOutput as AbstractRunUpOutput,
         AccelerationOutput as AccelerationOutput,

@@ -255,8 +255,7 @@ def evaluate_points(
         max_steps=STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods * total,
         solver=DEFAULT_SOLVER,
         stepsize_controller=controller,
-        engine="queue",
-        lanes=int(engine.lanes),
+        engine=engine,
         dte_orders=bool(dte_orders),
     )
     if store is not None and not isinstance(store, SweepStore):
@@ -269,7 +268,7 @@ def evaluate_points(
             "table_hash": hashlib.sha256(table.tobytes()).hexdigest(),
             "plan_shape": list(plan.index.shape),
             "horizon": dataclasses.asdict(horizon),
-            "lanes": numerics.lanes,
+            "lanes": numerics.engine.lanes,
             "model": model_fingerprint(model),
         }
         if initial is not None:

@@ -9,7 +9,7 @@ from .._lazy import lazy_exports
 
 
 if TYPE_CHECKING:
-    from ._chunk import Diffrax as Diffrax, Queue as Queue
+    from ._chunk import AbstractEngine as AbstractEngine, Diffrax as Diffrax, Queue as Queue
     from ._continuation import (
         BIFURCATION_LABELS as BIFURCATION_LABELS,
         BifurcationCurve as BifurcationCurve,

@@ -10,8 +10,10 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import typing
 from collections.abc import Callable
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -25,6 +27,7 @@ from ._point import (
     DTE_ORDERS,
     TRACE_COUNT,
     _no_period_unless_periodic_forcing,
+    _Numerics,
     _order_amplitudes,
     _order_products,
     _per_mesh,
@@ -36,24 +39,106 @@ from ._point import (
 
 
 @dataclasses.dataclass(frozen=True)
-class Queue:
+class AbstractEngine:
+    """How a sweep integrates the lanes of its compiled chunk. An engine checks the solver
+    it is given, says how a chunk is sized, and solves a batch of points (`solve_lanes`);
+    the sweep calls these and never asks which engine it holds.
+
+    - `name`: recorded in a sweep's spec and dataset.
+    - `default_chunk_size`: points in a chunk when a sweep names none.
+    - `leaves_out_padding`: whether the padding of a chunk costs nothing (its points are
+      not integrated), so that chunks may be rounded up.
+    - `segments`: whether a chunk can run in segments that report progress as they go.
+    """
+
+    name: typing.ClassVar[str]
+    default_chunk_size: typing.ClassVar[int]
+    leaves_out_padding: typing.ClassVar[bool]
+    segments: typing.ClassVar[bool]
+
+    @property
+    def lanes(self) -> int:
+        """Lanes a device steps side by side (the width of a chunk's carried state)."""
+        return 32
+
+    def check(self, solver, stepsize_controller) -> None:
+        """Refuse a solver or step-size controller this engine cannot run (`ValueError`)."""
+
+    def with_lanes(self, lanes: int) -> AbstractEngine:
+        """This engine with `lanes` lanes a device. **Raises:** `ValueError` (here: an
+        engine without lanes)."""
+        raise ValueError(f"lanes= is an option of the queue engine, Queue(lanes=...), not {self!r}")
+
+    def traced(self, numerics: _Numerics) -> _Numerics:
+        """`numerics` as this engine's compiled chunk takes them (unchanged here)."""
+        return numerics
+
+    def solve_lanes(self, base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
+        """Solve a batch of points (`values (point, p)`, `y_start (point, state)`, `restart`,
+        `active (point,)`), as `_solve_point` does each: `(outputs, final_state, ok)`."""
+        raise NotImplementedError
+
+
+@dataclasses.dataclass(frozen=True)
+class Queue(AbstractEngine):
     """The work-queue engine (`jaxgear._solve._queue`): each device steps a pool of `lanes` points
-    at a time, state-major, and a lane that finishes takes the next point, longest first."""
+    at a time, state-major, and a lane that finishes takes the next point, longest first. The
+    points of a chunk that are not active (its padding) are left out."""
 
     lanes: int = 32
 
     name = "queue"
+    default_chunk_size = 256
+    leaves_out_padding = True
+    segments = True
+
+    def __post_init__(self):
+        if not (isinstance(self.lanes, int | np.integer) and self.lanes >= 1):
+            raise ValueError(f"lanes must be a positive integer, got {self.lanes!r}")
+
+    def with_lanes(self, lanes: int) -> Queue:
+        return Queue(lanes)
+
+    def check(self, solver, stepsize_controller) -> None:
+        tableau_of(solver)  # refuses a solver the queue engine cannot run
+        if not isinstance(stepsize_controller, diffrax.PIDController):
+            raise ValueError("the queue engine takes a diffrax.PIDController (its rtol, atol)")
+
+    def traced(self, numerics: _Numerics) -> _Numerics:
+        """The numbers that size no array as arrays, so that sweeps differing only in them
+        share one compiled program."""
+        return dataclasses.replace(
+            numerics,
+            transient_periods=jnp.asarray(numerics.transient_periods, jnp.int32),
+            max_steps=jnp.asarray(numerics.max_steps, jnp.int32),
+            period_tolerance=jnp.asarray(numerics.period_tolerance, jnp.float64),
+            chaos_threshold=jnp.asarray(numerics.chaos_threshold, jnp.float64),
+        )
+
+    def solve_lanes(self, base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
+        return _solve_points_queue(
+            base, parameters, numerics, values, y_start, restart, active, y0, has_y0
+        )
 
 
 @dataclasses.dataclass(frozen=True)
-class Diffrax:
+class Diffrax(AbstractEngine):
     """`jax.vmap` of `diffrax.diffeqsolve` over each chunk (every lane steps until the
-    slowest point of the chunk finishes)."""
+    slowest point of the chunk finishes; the numerics stay static, as `simulate` needs)."""
 
     name = "diffrax"
+    default_chunk_size = 32
+    leaves_out_padding = False
+    segments = False
+
+    def solve_lanes(self, base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
+        del active  # every lane is integrated
+        point = lambda v, ys, rs: _solve_point(base, parameters, numerics, v, ys, rs, y0, has_y0)
+        return jax.vmap(point)(values, y_start, restart)
 
 
-Engine = Queue | Diffrax
+ENGINES = {"queue": Queue, "diffrax": Diffrax}
+"""The engines by the names that configuration files and the command line use."""
 
 
 def _solve_points_queue(base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
@@ -96,7 +181,7 @@ class _QueueStages:
             tableau=tableau_of(self.numerics.solver),
             rtol=float(controller.rtol),
             atol=float(controller.atol),
-            lanes=self.numerics.lanes,
+            lanes=self.numerics.engine.lanes,
             next_jump=(lambda p, tau: p.next_jump(tau)) if systems.has_jumps else None,
         )
 
@@ -284,13 +369,9 @@ def _block(base, parameters, numerics, values, restart, active, carry, carry_ok,
     point (its state is not worth carrying). The queue engine leaves out the points that
     are not `active (steps, lanes)`; the vmap engine integrates every lane."""
 
-    if numerics.engine == "queue":
-        solve = lambda v, ys, rs, act: _solve_points_queue(
-            base, parameters, numerics, v, ys, rs, act, y0, has_y0
-        )
-    else:
-        point = lambda vv, ys, rr: _solve_point(base, parameters, numerics, vv, ys, rr, y0, has_y0)
-        solve = lambda v, ys, rs, act: jax.vmap(point)(v, ys, rs)
+    solve = lambda v, ys, rs, act: numerics.engine.solve_lanes(
+        base, parameters, numerics, v, ys, rs, act, y0, has_y0
+    )
 
     def step(state, xs):
         y, ok = state

@@ -6,7 +6,6 @@ samples and statistics of its kept window (`_point_outputs`, which every engine 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -111,7 +110,8 @@ class _Numerics(eqx.Module):
     """Options of the per-point computation. The static ones are part of the jit key; the
     other four (transient periods, step limit, period tolerance, chaos threshold) are too
     while they are Python numbers (as the vmap engine needs them), and are traced once
-    `traced` has made them arrays (the queue engine)."""
+    `traced` has made them arrays (the queue engine). `engine`: the engine object
+    (`jaxgear._sweep._chunk.AbstractEngine`) that solves the lanes."""
 
     transient_periods: int | Array
     kept_periods: int = eqx.field(static=True)
@@ -125,24 +125,13 @@ class _Numerics(eqx.Module):
     max_steps: int | Array
     solver: Any = eqx.field(static=True)
     stepsize_controller: Any = eqx.field(static=True)
-    engine: str = eqx.field(static=True, default="queue")
-    lanes: int = eqx.field(static=True, default=32)
+    engine: Any = eqx.field(static=True)
     # also the DTE amplitudes at the mesh orders `DTE_ORDERS`
     dte_orders: bool = eqx.field(static=True, default=False)
 
     def traced(self) -> _Numerics:
-        """The numerics as the compiled chunk takes them: on the queue engine, the numbers
-        that size no array are arrays, so that sweeps differing only in them share one
-        compiled program (the vmap engine's `simulate` needs them static)."""
-        if self.engine != "queue":
-            return self
-        return dataclasses.replace(
-            self,
-            transient_periods=jnp.asarray(self.transient_periods, jnp.int32),
-            max_steps=jnp.asarray(self.max_steps, jnp.int32),
-            period_tolerance=jnp.asarray(self.period_tolerance, jnp.float64),
-            chaos_threshold=jnp.asarray(self.chaos_threshold, jnp.float64),
-        )
+        """The numerics as the engine's compiled chunk takes them (`engine.traced`)."""
+        return self.engine.traced(self)
 
 
 TRACE_COUNT = [0]

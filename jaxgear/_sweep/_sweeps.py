@@ -38,9 +38,8 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._analysis._response import CHAOS_THRESHOLD, MAX_PERIOD
 from .._dynamics._model import AbstractGearModel
-from .._solve._queue import tableau_of
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
-from ._chunk import Diffrax, Engine, Queue, _run_chunk, _run_chunk_in_segments
+from ._chunk import ENGINES, AbstractEngine, Queue, _run_chunk, _run_chunk_in_segments
 from ._plans import Progress, _continuation_plan, _independent_plan
 from ._point import (
     DERIVED_OUTPUTS,
@@ -50,6 +49,20 @@ from ._point import (
     _Numerics,
     parse_parameter,
 )
+
+
+def _engine(engine, lanes: int | None) -> AbstractEngine:
+    """The engine object of `sweep`'s `engine=` (an object, or its name as a shorthand) and
+    `lanes=`. **Raises:** `ValueError` for an unknown engine, or lanes for one without."""
+    if isinstance(engine, str):
+        if engine not in ENGINES:
+            raise ValueError(
+                f"engine must be Queue(), Diffrax(), 'queue' or 'diffrax', got {engine!r}"
+            )
+        engine = ENGINES[engine]()
+    elif not isinstance(engine, AbstractEngine):
+        raise ValueError(f"engine must be Queue(lanes=...) or Diffrax(), got {engine!r}")
+    return engine if lanes is None else engine.with_lanes(int(lanes))
 
 
 Mode = Literal["independent", "continuation"]
@@ -131,7 +144,7 @@ def sweep(
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     max_steps: int | None = None,
-    engine: Engine | Literal["queue", "diffrax"] = Queue(),
+    engine: AbstractEngine | Literal["queue", "diffrax"] = Queue(),
     lanes: int | None = None,
     store=None,
     progress: bool | Callable[[int, int], None] = False,
@@ -253,28 +266,13 @@ def sweep(
         raise ValueError("need transient_periods >= 0, kept_periods >= 2, samples_per_period >= 1")
     if lyapunov_periods < 0 or lyapunov_transient < 0:
         raise ValueError("lyapunov_periods and lyapunov_transient must be >= 0")
-    if isinstance(engine, str):
-        if engine not in ("queue", "diffrax"):
-            raise ValueError(
-                f"engine must be Queue(), Diffrax(), 'queue' or 'diffrax', got {engine!r}"
-            )
-        engine = Queue(32 if lanes is None else int(lanes)) if engine == "queue" else Diffrax()
-    elif not isinstance(engine, (Queue, Diffrax)):
-        raise ValueError(f"engine must be Queue(lanes=...) or Diffrax(), got {engine!r}")
-    elif lanes is not None:
-        if not isinstance(engine, Queue):
-            raise ValueError("lanes= is an option of the queue engine, Queue(lanes=...)")
-        engine = Queue(int(lanes))
-    lanes = engine.lanes if isinstance(engine, Queue) else 32
-    engine = engine.name
-    if engine == "queue":
-        tableau_of(solver)  # refuses a solver the queue engine cannot run
-        if not isinstance(stepsize_controller, diffrax.PIDController):
-            raise ValueError("the queue engine takes a diffrax.PIDController (its rtol, atol)")
+    engine = _engine(engine, lanes)
+    engine.check(solver, stepsize_controller)
+    lanes = engine.lanes
     if chunk_size is None:
-        chunk_size = 256 if engine == "queue" else 32
-    if chunk_size < 1 or chunk_steps < 1 or overlap < 0 or lanes < 1:
-        raise ValueError("need chunk_size >= 1, chunk_steps >= 1, overlap >= 0 and lanes >= 1")
+        chunk_size = engine.default_chunk_size
+    if chunk_size < 1 or chunk_steps < 1 or overlap < 0:
+        raise ValueError("need chunk_size >= 1, chunk_steps >= 1 and overlap >= 0")
     if progress_steps is not None and (
         not isinstance(progress_steps, (int, np.integer)) or progress_steps < 1
     ):
@@ -317,7 +315,7 @@ def sweep(
         {"up": [0], "down": [1], "both": [0, 1]}[direction] if mode == "continuation" else [0]
     )
     if mode == "independent":
-        plan = _independent_plan(n1 * n2, chunk_size, n_devices, rounded=engine == "queue")
+        plan = _independent_plan(n1 * n2, chunk_size, n_devices, rounded=engine.leaves_out_padding)
     else:
         if chains is None:
             chains = max(1, min(32, n1 // 8))
@@ -337,7 +335,6 @@ def sweep(
         solver=solver,
         stepsize_controller=stepsize_controller,
         engine=engine,
-        lanes=int(lanes),
         dte_orders=bool(dte_orders),
     )
     has_y0 = y0 is not None
@@ -363,7 +360,7 @@ def sweep(
         "max_steps": numerics.max_steps,
         "solver": _describe(solver),
         "stepsize_controller": _describe(stepsize_controller),
-        "engine": engine,
+        "engine": engine.name,
         "plan_shape": list(plan.index.shape),
         "plan_hash": hashlib.sha256(plan.index.tobytes() + plan.keep.tobytes()).hexdigest(),
         "y0": y0_array.tolist() if has_y0 else None,
@@ -429,7 +426,7 @@ def _compute(
     shown = done  # points shown done, a fraction of the running chunk's included
     segmented = (
         progress_steps is not None
-        and numerics.engine == "queue"
+        and numerics.engine.segments
         and not plan.continued
         and plan.index.shape[1] == 1
         and (bar is not None or callback is not None)
