@@ -134,6 +134,17 @@ def test_dead_zone_is_odd_and_its_smoothing_is_bounded(delta, b, eps):
 
 
 @PROPERTY
+@given(st.floats(-20e-6, 20e-6), BACKLASHES, st.floats(1e-9, 1e-6))
+def test_each_dead_zones_deflection_inverts_its_law(s, b, eps):
+    """`deflection(s, b)` (the static equilibrium's mesh deflection) is the inverse of the
+    dead-zone law: the law at it gives `s` back, exact and smoothed."""
+    for option, width in ((jg.ExactDeadZone(), None), (jg.SmoothDeadZone(eps), eps)):
+        delta = float(option.deflection(s, b))
+        assert float(dead_zone(delta, b, width)) == pytest.approx(s, rel=1e-9, abs=1e-9 * eps)
+    assert float(jg.SmoothDeadZone(eps).deflection(0.0, b)) == 0.0  # no force, no deflection
+
+
+@PROPERTY
 @given(DEFLECTIONS, BACKLASHES, st.floats(1e-8, 1e-6))
 def test_dead_zone_derivatives_against_central_differences(delta, b, eps):
     """d f / d delta is the contact gate and d f / d b its negative signed part, both

@@ -169,11 +169,10 @@ def _design_model(preset, config, overrides, names: list[str]):
         return model, names, {}
     from .._config._train_config import load_train_config, train_from_config
     from .._design._screening import Horizon
-    from .._dynamics._contact import SmoothDeadZone
 
     cfg = load_train_config(preset, config, overrides or [])
     model = train_from_config(cfg)
-    exact = [k for k, m in enumerate(model.meshes) if not isinstance(m.contact, SmoothDeadZone)]
+    exact = [k for k, m in enumerate(model.meshes) if m.contact.smoothing_width is None]
     if exact:
         raise ValueError(
             f"optimize needs the smooth dead zone on every mesh (--set "

@@ -45,8 +45,6 @@ from .._stiffness._tvms import _compiled_series
 from ._contact import (
     AbstractDeadZone,
     AbstractMeshDamping,
-    ContactMeshDamping,
-    SmoothDeadZone,
     dead_zone_option,
     mesh_damping_option,
 )
@@ -281,17 +279,17 @@ class HelicalPairDynamics(AbstractGearModel):
     @property
     def dead_zone(self) -> DeadZone:
         """`"smooth"` or `"exact"`: the kind of `contact`, by its configuration name."""
-        return "smooth" if isinstance(self.contact, SmoothDeadZone) else "exact"
+        return self.contact.name
 
     @property
     def smoothing_width(self) -> Array | None:
         """The width of the smoothed dead zone (m), `None` for the exact one."""
-        return self.contact.width if isinstance(self.contact, SmoothDeadZone) else None
+        return self.contact.smoothing_width
 
     @property
     def mesh_damping(self) -> MeshDamping:
         """`"paper"` or `"contact"`: the kind of `damping`, by its configuration name."""
-        return "contact" if isinstance(self.damping, ContactMeshDamping) else "paper"
+        return self.damping.name
 
     def __check_init__(self):
         if jnp.shape(self.bearing_stiffness)[-1:] != (4,):
@@ -604,14 +602,7 @@ class HelicalPairDynamics(AbstractGearModel):
         beta_c = g[0]
         force = self.static_load()[4] / beta_c  # mesh force balancing T1 / r_b1
         s = force / self.stiffness.mean  # f(delta) at equilibrium
-        sign = jnp.sign(s)
-        if self.dead_zone == "exact":
-            delta = s + sign * self.backlash
-        else:
-            eps = self.smoothing_width
-            a = jnp.abs(s)
-            a = jnp.where(a > 0, a, eps)  # no torque: f_eps(0) = 0, so delta = 0 (sign 0)
-            delta = sign * (self.backlash + a + eps * jnp.log1p(-jnp.exp(-a / eps)))
+        delta = self.contact.deflection(s, self.backlash)
         translations = -g[:4] * force / kb
         x = (delta + self.error_mean - jnp.dot(g[:4], translations)) / beta_c
         q = jnp.concatenate([translations, jnp.reshape(x, (1,))])

@@ -73,7 +73,6 @@ from .._stiffness._mesh_stiffness import AbstractMeshStiffness
 from ._contact import (
     AbstractDeadZone,
     AbstractMeshDamping,
-    ContactMeshDamping,
     SmoothDeadZone,
     ViscousMeshDamping,
 )
@@ -174,8 +173,9 @@ class Mesh(eqx.Module):
         for name, key in (("backlash", "backlash"), ("damping_ratio", "mesh_damping_ratio")):
             if _is_concrete(getattr(self, name)):
                 MESH[key].check(getattr(self, name), name)
-        if isinstance(self.contact, SmoothDeadZone) and _is_concrete(self.contact.width):
-            MESH["smoothing_width"].check(self.contact.width, "contact.width (smoothing width)")
+        width = self.contact.smoothing_width
+        if width is not None and _is_concrete(width):
+            MESH["smoothing_width"].check(width, "contact.width (smoothing width)")
 
     def error_coefficients(self) -> tuple[Array, Array]:
         """Amplitudes (m) and phases (rad) of the error harmonics, each `(H,)`."""
@@ -740,15 +740,7 @@ class GearTrain(AbstractGearModel):
                 q[i] = -g[k, i] * force / k_s[i]
         for k, m in enumerate(self.meshes):
             idx = dofs[k][:4]
-            s = forces[k] / m.stiffness.mean  # f(delta) at equilibrium
-            sign = jnp.sign(s)
-            if isinstance(m.contact, SmoothDeadZone):
-                eps = m.contact.width
-                size = jnp.abs(s)
-                safe = jnp.where(size > 0, size, eps)  # f_eps(0) = 0: no force, no deflection
-                delta = sign * (m.backlash + safe + eps * jnp.log1p(-jnp.exp(-safe / eps)))
-            else:
-                delta = s + sign * m.backlash
+            delta = m.contact.deflection(forces[k] / m.stiffness.mean, m.backlash)
             moved = jnp.dot(jnp.stack([g[k, i] for i in idx]), jnp.stack([q[i] for i in idx]))
             q[n_t + k] = (delta + m.error_mean - moved) / g[k, n_t + k]
         for j, _ in enumerate(self.shafts):
@@ -776,12 +768,12 @@ class GearTrain(AbstractGearModel):
         frequencies = self.mesh_frequencies
         xi = jnp.stack([m.damping_ratio for m in self.meshes])
         damping = 2 * xi * jnp.sqrt(km * me / (k_ref * m_ref))  # c_m omega_n / kbar_0
-        contacts = {type(m.contact) for m in self.meshes}
+        contacts = {m.contact.name for m in self.meshes}
         if len(contacts) > 1:
             raise ValueError(
                 "all meshes of a train take the same dead zone (SmoothDeadZone or ExactDeadZone)"
             )
-        smooth = contacts == {SmoothDeadZone}
+        smooth = contacts == {"smooth"}
         errors = [m.error_coefficients() for m in self.meshes]
         dofs = self.mesh_dofs()
         trans_mesh = [n_m] * n_t  # n_m: no mesh
@@ -800,7 +792,9 @@ class GearTrain(AbstractGearModel):
             rate=frequencies / omega_n,
             offset=jnp.stack([m.phase for m in self.meshes]),
             backlash=jnp.stack([m.backlash for m in self.meshes]) / length,
-            width=jnp.stack([m.contact.width for m in self.meshes]) / length if smooth else None,
+            width=jnp.stack([m.contact.smoothing_width for m in self.meshes]) / length
+            if smooth
+            else None,
             damping=damping,
             error_mean=jnp.stack([m.error_mean for m in self.meshes]) / length,
             error_cos=tuple(a * jnp.sin(ph) / length for a, ph in errors),
@@ -814,7 +808,7 @@ class GearTrain(AbstractGearModel):
             rot_damping=c_s[n_t:] * omega_n / k_ref,
             rot_load=rot_load,
             dofs=dofs,
-            gated=tuple(isinstance(m.damping, ContactMeshDamping) for m in self.meshes),
+            gated=tuple(m.damping.gated for m in self.meshes),
             trans_mesh=tuple(trans_mesh),
         )
 
