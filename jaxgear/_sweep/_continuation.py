@@ -872,7 +872,7 @@ def _continue_curve(
         raise ValueError(f"bifurcation {index} of the branch is not a {kind.replace('-', ' ')}")
     if start2 == stop2 or not (math.isfinite(start2) and math.isfinite(stop2)):
         raise ValueError(f"start2 and stop2 must be finite and differ, got {start2}, {stop2}")
-    if kind == "period-doubling" and not isinstance(branch.method, Shooting):
+    if kind == "period-doubling" and not branch.method.follows_period_doubling_curves:
         raise ValueError(
             "method: a curve of period doublings is followed by shooting; continue the "
             "branch with method=Shooting()"

@@ -13,6 +13,7 @@ it:
 """
 
 import abc
+import typing
 
 import diffrax
 import equinox as eqx
@@ -33,6 +34,10 @@ class AbstractOrbitMethod(eqx.Module):
 
     name: eqx.AbstractClassVar[str]
     """The method's name in datasets and messages."""
+
+    follows_period_doubling_curves: typing.ClassVar[bool] = False
+    """Whether a curve of period doublings (`continue_period_doubling`) can be followed on a
+    branch of this method: it needs the monodromy matrix of the doubled orbit's map."""
 
     def check(self, family, n_periods: int) -> None:
         """Refuse a family that this representation cannot hold (`ValueError`); any here."""
@@ -109,6 +114,7 @@ class Shooting(AbstractOrbitMethod):
     )
     max_steps: int = eqx.field(static=True, default=100_000)
     name = "shooting"
+    follows_period_doubling_curves = True
 
     def size(self, n: int) -> int:
         return n
