@@ -156,7 +156,9 @@ def main(argv=None):
     if n_dev > 1:
         timed("jaxgear queue engine, 1 device", devices=1)
     if not args.no_diffrax:
-        timed(f"jaxgear diffrax engine (vmap of diffeqsolve), {n_dev} device(s)", engine="diffrax")
+        timed(
+            f"jaxgear diffrax engine (vmap of diffeqsolve), {n_dev} device(s)", engine=jg.Diffrax()
+        )
     timed(
         f"jaxgear full sweep (16 samples/period, statistics, Lyapunov 10+50), {n_dev} device(s)",
         samples_per_period=16,

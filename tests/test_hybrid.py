@@ -333,7 +333,7 @@ def train_diagrams():
         every=3,
         batch=4,
         chunk_size=4,
-        lanes=4,
+        engine=jg.Queue(lanes=4),
         branches=True,
         **TRAIN_SETTINGS,
     )
@@ -425,7 +425,7 @@ def test_the_two_stage_presets_shot_points_are_its_sweeps_orbits():
         lyapunov_periods=0,
         max_period=2,
         chunk_size=2,
-        lanes=2,
+        engine=jg.Queue(lanes=2),
     )
     hybrid = jg.hybrid_diagram(train, "speed", speeds, every=4, batch=2, **kw)
     shot = hybrid["method"].values == 1

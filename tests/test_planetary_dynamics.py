@@ -265,7 +265,7 @@ def test_speed_sweep_engines_agree_on_the_stage():
         lyapunov_transient=1,
         max_period=2,
     )
-    a = jg.sweep(model, "speed", speeds, engine="diffrax", **kw)
+    a = jg.sweep(model, "speed", speeds, engine=jg.Diffrax(), **kw)
     b = jg.sweep(model, "speed", speeds, **kw)
     scale = np.abs(b.poincare_s_u.values).max()
     np.testing.assert_allclose(a.poincare_s_u.values, b.poincare_s_u.values, atol=1e-9 * scale)
@@ -339,7 +339,7 @@ def test_a_hybrid_diagram_of_the_stage_shoots_the_sweeps_orbits():
         lyapunov_periods=0,
         max_period=2,
         chunk_size=4,
-        lanes=4,
+        engine=jg.Queue(lanes=4),
     )
     hybrid = jg.hybrid_diagram(model, "speed", speeds, every=3, batch=4, **kw)
     shot = hybrid["method"].values == 1

@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 from _dynamics_reference import preset_model
 
-from jaxgear import sweep
+from jaxgear import Diffrax, Queue, sweep
 from jaxgear._solve._queue import STATUS_MAX_STEPS, QueueLoop, solve_queue, tableau_of
 
 
@@ -168,8 +168,8 @@ def test_the_two_sweep_engines_agree():
     model = preset_model()
     speeds = np.array([3000.0, 4500.0, 6000.0])
     kw = dict(transient_periods=150, kept_periods=40, max_period=8, outputs=("y1", "dte"))
-    q = sweep(model, "speed", speeds, engine="queue", lanes=2, **kw)
-    d = sweep(model, "speed", speeds, engine="diffrax", **kw)
+    q = sweep(model, "speed", speeds, engine=Queue(lanes=2), **kw)
+    d = sweep(model, "speed", speeds, engine=Diffrax(), **kw)
     np.testing.assert_array_equal(q.motion.values, d.motion.values)
     np.testing.assert_array_equal(q.period.values, d.period.values)
     np.testing.assert_allclose(q.poincare_y1.values, d.poincare_y1.values, rtol=0, atol=1e-12)

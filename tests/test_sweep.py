@@ -678,5 +678,5 @@ def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
         found = [float(ds[f"dte_order_{k}"][0]) for k in (1, 2, 3)]
         np.testing.assert_allclose(found, reference, rtol=1e-5, atol=1e-12)
         assert ds["dte_order_1"].attrs["units"] == "m"
-    plain = jg.sweep(model, "speed", [3000.0], engine="diffrax", lyapunov_periods=0, **options)
+    plain = jg.sweep(model, "speed", [3000.0], engine=jg.Diffrax(), lyapunov_periods=0, **options)
     assert "dte_order_1" not in plain and plain.dte_rms.item() == ds.dte_rms.item()

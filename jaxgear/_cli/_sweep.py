@@ -35,6 +35,12 @@ class EngineChoice(str, enum.Enum):
     queue = "queue"
     diffrax = "diffrax"
 
+    def engine(self, lanes: int):
+        """The engine object (`--lanes` is the queue engine's)."""
+        from .._sweep._chunk import Diffrax, Queue
+
+        return Queue(lanes) if self is EngineChoice.queue else Diffrax()
+
 
 class MethodChoice(str, enum.Enum):
     brute_force = "brute-force"
@@ -295,8 +301,7 @@ def sweep(
             if lyapunov_periods is not None
             else int(cfg.get("lyapunov_periods", 50)),
             **({"chunk_size": chunk_size} if chunk_size is not None else {}),
-            engine=engine.value,
-            lanes=lanes,
+            engine=engine.engine(lanes),
             devices=devices,
             progress=not quiet,
             branches=branches is not False,
@@ -338,8 +343,7 @@ def sweep(
         else int(cfg.get("lyapunov_periods", 50)),
         chunk_size=chunk_size,
         chains=chains,
-        engine=engine.value,
-        lanes=lanes,
+        engine=engine.engine(lanes),
         devices=devices,
         store=store,
         progress=not quiet,

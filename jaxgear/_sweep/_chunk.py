@@ -64,11 +64,6 @@ class AbstractEngine:
     def check(self, solver, stepsize_controller) -> None:
         """Refuse a solver or step-size controller this engine cannot run (`ValueError`)."""
 
-    def with_lanes(self, lanes: int) -> AbstractEngine:
-        """This engine with `lanes` lanes a device. **Raises:** `ValueError` (here: an
-        engine without lanes)."""
-        raise ValueError(f"lanes= is an option of the queue engine, Queue(lanes=...), not {self!r}")
-
     def traced(self, numerics: _Numerics) -> _Numerics:
         """`numerics` as this engine's compiled chunk takes them (unchanged here)."""
         return numerics
@@ -95,9 +90,6 @@ class Queue(AbstractEngine):
     def __post_init__(self):
         if not (isinstance(self.lanes, int | np.integer) and self.lanes >= 1):
             raise ValueError(f"lanes must be a positive integer, got {self.lanes!r}")
-
-    def with_lanes(self, lanes: int) -> Queue:
-        return Queue(lanes)
 
     def check(self, solver, stepsize_controller) -> None:
         tableau_of(solver)  # refuses a solver the queue engine cannot run
@@ -135,10 +127,6 @@ class Diffrax(AbstractEngine):
         del active  # every lane is integrated
         point = lambda v, ys, rs: _solve_point(base, parameters, numerics, v, ys, rs, y0, has_y0)
         return jax.vmap(point)(values, y_start, restart)
-
-
-ENGINES = {"queue": Queue, "diffrax": Diffrax}
-"""The engines by the names that configuration files and the command line use."""
 
 
 def _solve_points_queue(base, parameters, numerics, values, y_start, restart, active, y0, has_y0):

@@ -39,7 +39,7 @@ from jaxtyping import Array, ArrayLike, Float
 from .._analysis._response import CHAOS_THRESHOLD, MAX_PERIOD
 from .._dynamics._model import AbstractGearModel
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
-from ._chunk import ENGINES, AbstractEngine, Queue, _run_chunk, _run_chunk_in_segments
+from ._chunk import AbstractEngine, Queue, _run_chunk, _run_chunk_in_segments
 from ._plans import Progress, _continuation_plan, _independent_plan
 from ._point import (
     DERIVED_OUTPUTS,
@@ -51,18 +51,11 @@ from ._point import (
 )
 
 
-def _engine(engine, lanes: int | None) -> AbstractEngine:
-    """The engine object of `sweep`'s `engine=` (an object, or its name as a shorthand) and
-    `lanes=`. **Raises:** `ValueError` for an unknown engine, or lanes for one without."""
-    if isinstance(engine, str):
-        if engine not in ENGINES:
-            raise ValueError(
-                f"engine must be Queue(), Diffrax(), 'queue' or 'diffrax', got {engine!r}"
-            )
-        engine = ENGINES[engine]()
-    elif not isinstance(engine, AbstractEngine):
-        raise ValueError(f"engine must be Queue(lanes=...) or Diffrax(), got {engine!r}")
-    return engine if lanes is None else engine.with_lanes(int(lanes))
+def _check_engine(engine) -> AbstractEngine:
+    """**Raises:** `ValueError` for an `engine=` that is not an engine object."""
+    if not isinstance(engine, AbstractEngine):
+        raise ValueError(f"engine must be an engine, Queue(lanes=...) or Diffrax(), got {engine!r}")
+    return engine
 
 
 Mode = Literal["independent", "continuation"]
@@ -144,8 +137,7 @@ def sweep(
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER,
     stepsize_controller: diffrax.AbstractStepSizeController = DEFAULT_STEPSIZE_CONTROLLER,
     max_steps: int | None = None,
-    engine: AbstractEngine | Literal["queue", "diffrax"] = Queue(),
-    lanes: int | None = None,
+    engine: AbstractEngine = Queue(),
     store=None,
     progress: bool | Callable[[int, int], None] = False,
     progress_steps: int | None = None,
@@ -202,8 +194,7 @@ def sweep(
       time, state-major, and a lane that finishes takes the next point, longest first
       (`jaxgear._solve._queue`); `Diffrax()`: `vmap` of `diffrax.diffeqsolve` over the chunk
       (every lane steps until the slowest point finishes). Both give the same results to
-      the solver tolerance. The names `"queue"` and `"diffrax"` are shorthands for these
-      objects, and `lanes=` for `Queue(lanes=...)`.
+      the solver tolerance.
     - `store`: a `SweepStore` or a directory path: finished chunks are written there and
       found again when the same sweep is rerun (resume). A store holding another sweep,
       written by another jaxgear version or in use by another process (other than the
@@ -266,9 +257,8 @@ def sweep(
         raise ValueError("need transient_periods >= 0, kept_periods >= 2, samples_per_period >= 1")
     if lyapunov_periods < 0 or lyapunov_transient < 0:
         raise ValueError("lyapunov_periods and lyapunov_transient must be >= 0")
-    engine = _engine(engine, lanes)
+    engine = _check_engine(engine)
     engine.check(solver, stepsize_controller)
-    lanes = engine.lanes
     if chunk_size is None:
         chunk_size = engine.default_chunk_size
     if chunk_size < 1 or chunk_steps < 1 or overlap < 0:
