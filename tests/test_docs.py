@@ -33,6 +33,16 @@ def test_docs_build_strict(tmp_path):
     assert (tmp_path / "api" / "stiffness" / "index.html").is_file()
 
 
+def test_every_public_name_is_on_an_api_page():
+    """Each name that `jaxgear` exports has its entry (`::: jaxgear.NAME`) on a page of
+    docs/api (the strict build above then checks that the entry resolves)."""
+    import jaxgear
+
+    pages = " ".join(p.read_text() for p in (ROOT / "docs" / "api").glob("*.md"))
+    missing = [n for n in jaxgear.__all__ if f"::: jaxgear.{n}\n" not in pages + "\n"]
+    assert not missing, f"public names without an API entry: {missing}"
+
+
 def test_a_missing_extra_is_reported():
     """The check that this test and the notebook tests rely on finds what is missing."""
     names = ["mkdocs", "no_such_module_jaxgear", "no_such_package_jaxgear.sub"]
