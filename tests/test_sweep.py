@@ -21,9 +21,10 @@ from typer.testing import CliRunner
 import jaxgear as jg
 from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._solve._simulate import simulate
-from jaxgear._sweep import _sweeps as _sweep
+from jaxgear._sweep import _point as _sweep
+from jaxgear._sweep._point import parse_parameter
 from jaxgear._sweep._store import SweepStore
-from jaxgear._sweep._sweeps import load_sweep, parse_parameter, save_sweep, sweep
+from jaxgear._sweep._sweeps import load_sweep, save_sweep, sweep
 
 
 QUICK = dict(
@@ -677,5 +678,5 @@ def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
         found = [float(ds[f"dte_order_{k}"][0]) for k in (1, 2, 3)]
         np.testing.assert_allclose(found, reference, rtol=1e-5, atol=1e-12)
         assert ds["dte_order_1"].attrs["units"] == "m"
-    plain = jg.sweep(model, "speed", [3000.0], engine="diffrax", lyapunov_periods=0, **options)
+    plain = jg.sweep(model, "speed", [3000.0], engine=jg.Diffrax(), lyapunov_periods=0, **options)
     assert "dte_order_1" not in plain and plain.dte_rms.item() == ds.dte_rms.item()

@@ -169,11 +169,10 @@ def _design_model(preset, config, overrides, names: list[str]):
         return model, names, {}
     from .._config._train_config import load_train_config, train_from_config
     from .._design._screening import Horizon
-    from .._dynamics._contact import SmoothDeadZone
 
     cfg = load_train_config(preset, config, overrides or [])
     model = train_from_config(cfg)
-    exact = [k for k, m in enumerate(model.meshes) if not isinstance(m.contact, SmoothDeadZone)]
+    exact = [k for k, m in enumerate(model.meshes) if m.contact.smoothing_width is None]
     if exact:
         raise ValueError(
             f"optimize needs the smooth dead zone on every mesh (--set "
@@ -296,7 +295,7 @@ def optimize(
     from .._design._optimise import DesignSpace, max_axial_force as axial_limit, optimize as run
     from .._design._robust import ROBUST_CHOICES
     from .._design._screening import DEFAULT_HORIZON
-    from .._sweep._sweeps import _check_values, parse_parameter
+    from .._sweep._point import _check_values, parse_parameter
 
     if not 0 < margin < 1:
         raise ValueError(f"--margin {margin}: must lie in (0, 1)")

@@ -35,6 +35,12 @@ class EngineChoice(str, enum.Enum):
     queue = "queue"
     diffrax = "diffrax"
 
+    def engine(self, lanes: int):
+        """The engine object (`--lanes` is the queue engine's)."""
+        from .._sweep._chunk import Diffrax, Queue
+
+        return Queue(lanes) if self is EngineChoice.queue else Diffrax()
+
 
 class MethodChoice(str, enum.Enum):
     brute_force = "brute-force"
@@ -239,8 +245,9 @@ def sweep(
     import numpy as np
 
     from .._config._dynamics_config import dynamics_from_config, simulate_options
+    from .._sweep._point import MOTION_NAMES
     from .._sweep._store import SweepStore, default_store_path
-    from .._sweep._sweeps import MOTION_NAMES, save_sweep, sweep as run
+    from .._sweep._sweeps import save_sweep, sweep as run
 
     extra = [f"speed={speed!r}"] if speed is not None else []
     from .._config._train_config import is_train_source
@@ -294,8 +301,7 @@ def sweep(
             if lyapunov_periods is not None
             else int(cfg.get("lyapunov_periods", 50)),
             **({"chunk_size": chunk_size} if chunk_size is not None else {}),
-            engine=engine.value,
-            lanes=lanes,
+            engine=engine.engine(lanes),
             devices=devices,
             progress=not quiet,
             branches=branches is not False,
@@ -337,8 +343,7 @@ def sweep(
         else int(cfg.get("lyapunov_periods", 50)),
         chunk_size=chunk_size,
         chains=chains,
-        engine=engine.value,
-        lanes=lanes,
+        engine=engine.engine(lanes),
         devices=devices,
         store=store,
         progress=not quiet,
