@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 import jaxgear as jg
 from jaxgear._analysis._response import mesh_deflection_and_force
 from jaxgear._solve._simulate import simulate
-from jaxgear._sweep import _point as _sweep
+from jaxgear._sweep import _plans, _point as _sweep
 from jaxgear._sweep._point import parse_parameter
 from jaxgear._sweep._store import SweepStore
 from jaxgear._sweep._sweeps import load_sweep, save_sweep, sweep
@@ -171,7 +171,7 @@ def test_progress_counts_every_point_once(speed_sweep, model):
     assert len(calls) == 2  # one call a chunk: 5 points, at most 4 a chunk
     assert done == sorted(set(done)) and done[-1] == 5 and {t for _, t in calls} == {5}
     stream = io.StringIO()
-    bar = _sweep.Progress(5, done=1, stream=stream)
+    bar = _plans.Progress(5, done=1, stream=stream)
     bar.update(4)
     bar.close()
     assert "5/5 points" in stream.getvalue() and "(1 from store)" in stream.getvalue()
@@ -298,7 +298,7 @@ def test_continuation_carries_the_state(model, carried_sweep):
 
 
 def test_continuation_chains_cover_every_point_once(model):
-    plan = _sweep._continuation_plan(11, 2, [0, 1], chains=3, overlap=2, chunk_steps=3, n_devices=2)
+    plan = _plans._continuation_plan(11, 2, [0, 1], chains=3, overlap=2, chunk_steps=3, n_devices=2)
     index, keep = (
         plan.index.reshape(-1, plan.index.shape[2]),
         plan.keep.reshape(-1, plan.index.shape[2]),
