@@ -27,7 +27,7 @@ OPTIONS = dict(
     lyapunov_periods=3,
     lyapunov_transient=1,
     outputs=("y1", "dte"),
-    lanes=2,
+    engine=jg.Queue(lanes=2),
 )
 SPEEDS = np.linspace(5000.0, 12000.0, 6)
 

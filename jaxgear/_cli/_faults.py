@@ -159,8 +159,7 @@ def dataset(
         Path | None, typer.Option("--out", "-o", help="The netCDF file to write (required).")
     ] = None,
 ) -> None:
-    """Simulate a faulty pair or train over severities x speeds: signals, TSAs, indicators,
-    labels.
+    """Simulate a faulty gear over severities x speeds: signals, TSAs, indicators, labels.
 
     Every combination is simulated in vmapped chunks, each written to OUT.chunks as it
     finishes, so an interrupted run resumes where it stopped. The result is one netCDF file
