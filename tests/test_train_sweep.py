@@ -73,7 +73,7 @@ not to settle the motion."""
 def test_two_stage_sweep_engines_agree():
     train = ev_train()
     speeds = np.asarray([9000.0, 12000.0])
-    ds = sweep(train, "speed", speeds, lanes=2, **TWO_STAGE)
+    ds = sweep(train, "speed", speeds, engine=jg.Queue(lanes=2), **TWO_STAGE)
     other = sweep(train, "speed", speeds, engine=jg.Diffrax(), **TWO_STAGE)
     np.testing.assert_allclose(other.poincare_y_p1.values, ds.poincare_y_p1.values, rtol=1e-7)
     np.testing.assert_allclose(other.dte_rms.values, ds.dte_rms.values, rtol=1e-6)
