@@ -671,7 +671,7 @@ def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
     dte = np.asarray(mesh_deflection_and_force(r)[0])[:-1]
     spectrum = np.abs(np.fft.rfft(dte)) / dte.size * 2
     reference = [spectrum[24 * k] for k in (1, 2, 3)]
-    for engine in ("queue", "diffrax"):
+    for engine in (jg.Queue(), jg.Diffrax()):
         ds = jg.sweep(
             model, "speed", [3000.0], engine=engine, lyapunov_periods=0, dte_orders=True, **options
         )

@@ -110,6 +110,7 @@ SHARDED = textwrap.dedent(
     import numpy as np, xarray as xr
     import jaxgear as jg
     from jaxgear._config._dynamics_config import dynamics_from_config
+    from jaxgear import Queue
     from jaxgear._sweep._sweeps import sweep
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
     kw = {options!r}

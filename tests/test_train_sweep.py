@@ -25,7 +25,7 @@ def ev_train():
 # Here the two sweeps are compared whole, on both engines (about 45 s each, two chunk
 # programs and, on the diffrax engine, the Lyapunov run).
 @pytest.mark.slow(repeats="test_train.py::test_one_mesh_train_response_equals_the_pairs")
-@pytest.mark.parametrize("engine", ["queue", "diffrax"])
+@pytest.mark.parametrize("engine", [jg.Queue(), jg.Diffrax()], ids=["queue", "diffrax"])
 def test_one_mesh_train_sweeps_like_the_pair(engine):
     from _dynamics_reference import preset_model
 
@@ -36,7 +36,7 @@ def test_one_mesh_train_sweeps_like_the_pair(engine):
         transient_periods=100,
         kept_periods=40,
         samples_per_period=8,
-        lyapunov_periods=10 if engine == "diffrax" else 0,
+        lyapunov_periods=10 if engine == jg.Diffrax() else 0,
         lyapunov_transient=2,
         max_period=16,
         engine=engine,
