@@ -155,23 +155,17 @@ def _design_model(preset, config, overrides, names: list[str]):
     **Raises:** `ValueError` for a model without the smooth dead zone that derivatives
     need."""
     from .._config._train_config import is_train_source
+    from .._design._screening import Horizon
     from .._stiffness._modifications import MODIFICATION_KEYS
+    from ._options import load_source
 
-    if not is_train_source(preset, config):
-        from .._config._dynamics_config import dynamics_from_config
-        from .._config._pair_config import config_from_options
-
-        model = dynamics_from_config(config_from_options(preset, config, overrides))
+    model, cfg = load_source(preset, config, overrides)
+    if not is_train_source(preset, config):  # a pair's numerics are the defaults
         if model.dead_zone != "smooth":
             raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
         if any(n in MODIFICATION_KEYS for n in names):
             model, names = _modified_pair(model, names)
         return model, names, {}
-    from .._config._train_config import load_train_config, train_from_config
-    from .._design._screening import Horizon
-
-    cfg = load_train_config(preset, config, overrides or [])
-    model = train_from_config(cfg)
     exact = [k for k, m in enumerate(model.meshes) if m.contact.smoothing_width is None]
     if exact:
         raise ValueError(

@@ -95,9 +95,11 @@ def check_writable(path: Path | None, option: str, *, figure: bool = False) -> N
         )
 
 
-def load_model(preset, config, overrides, speed: float | None = None):
-    """The pair or the train of the command line's source (a train when it has
-    `[[meshes]]`), with `--set` `overrides` after `--speed` (`speed=...`, rpm).
+def load_source(preset, config, overrides, speed: float | None = None):
+    """`(model, configuration)` of the command line's source: the pair or the train (a
+    train when the source has `[[meshes]]`), with `--set` `overrides` after `--speed`
+    (`speed=...`, rpm), and the configuration it was built from (its numerics and
+    scenarios).
 
     **Raises:** `ValueError` naming a missing source, an unknown key or a bad value."""
     from .._config._train_config import is_train_source
@@ -106,11 +108,18 @@ def load_model(preset, config, overrides, speed: float | None = None):
     if is_train_source(preset, config):
         from .._config._train_config import load_train_config, train_from_config
 
-        return train_from_config(load_train_config(preset, config, [*extra, *(overrides or [])]))
+        cfg = load_train_config(preset, config, [*extra, *(overrides or [])])
+        return train_from_config(cfg), cfg
     from .._config._dynamics_config import dynamics_from_config
     from .._config._pair_config import config_from_options
 
-    return dynamics_from_config(config_from_options(preset, config, overrides, extra))
+    cfg = config_from_options(preset, config, overrides, extra)
+    return dynamics_from_config(cfg), cfg
+
+
+def load_model(preset, config, overrides, speed: float | None = None):
+    """The model of the command line's source (`load_source` without the configuration)."""
+    return load_source(preset, config, overrides, speed)[0]
 
 
 def write_replacing(out: Path, write) -> None:

@@ -19,12 +19,12 @@ from typing import Annotated
 
 import typer
 
-from .._config._pair_config import config_from_options
 from ._options import (
     ConfigOption,
     PresetOption,
     SetOption,
     check_writable,
+    load_source,
     required_out,
     use_all_cores,
     write_replacing,
@@ -244,24 +244,13 @@ def sweep(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
 
-    from .._config._dynamics_config import dynamics_from_config, simulate_options
+    from .._config._dynamics_config import simulate_options
     from .._sweep._point import MOTION_NAMES
     from .._sweep._store import SweepStore, default_store_path
     from .._sweep._sweeps import save_sweep, sweep as run
 
-    extra = [f"speed={speed!r}"] if speed is not None else []
-    from .._config._train_config import is_train_source
-
-    if is_train_source(preset, config):
-        from .._config._train_config import load_train_config, train_from_config
-
-        cfg = load_train_config(preset, config, [*extra, *(overrides or [])])
-        model = train_from_config(cfg)
-        options = simulate_options(cfg)
-    else:
-        cfg = config_from_options(preset, config, overrides, extra)
-        model = dynamics_from_config(cfg)
-        options = simulate_options(cfg)
+    model, cfg = load_source(preset, config, overrides, speed)
+    options = simulate_options(cfg)
     for key, value in (
         ("transient_periods", transient_periods),
         ("kept_periods", kept_periods),
