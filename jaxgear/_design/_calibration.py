@@ -209,6 +209,23 @@ class Landmark:
         values = [(lo + hi) / 2] if self.points == 1 else np.linspace(lo, hi, self.points)
         return [{**self.at, self.parameter: float(v)} for v in values]
 
+    def score(self, points: DesignPoints, columns: np.ndarray) -> np.ndarray:
+        """Per candidate, the fraction of this landmark's points (the `columns` of
+        `points`, shape `(candidate, point)`) whose motion is one of the expected."""
+        motion, period = np.asarray(points.motion), np.asarray(points.period)
+        return motion_matches(self.motion, motion[:, columns], period[:, columns]).mean(1)
+
+    def report(self, points: DesignPoints, candidate: int, columns, score: float) -> dict:
+        """What `Calibration.target_report` says of this landmark for one candidate."""
+        return {
+            "target": self.name,
+            "kind": "landmark",
+            "expected": " or ".join(self.motion),
+            "found": _found(points, candidate, columns),
+            "fraction": float(score),
+            "met": float(score) == 1.0,
+        }
+
 
 @dataclasses.dataclass(frozen=True)
 class MeasuredCurve:
@@ -264,6 +281,26 @@ class MeasuredCurve:
     def scale(self) -> float:
         """The RMS of the measured values: residuals are relative to it."""
         return float(np.sqrt(np.mean(np.square(self.measured)))) or 1.0
+
+    def score(self, points: DesignPoints, columns: np.ndarray) -> np.ndarray:
+        """Per candidate, the weighted mean squared residual of the simulated curve at this
+        curve's points (the `columns` of `points`) relative to `scale` (inf where a point
+        is missing)."""
+        simulated = curve_values(points, self.output)[:, columns]
+        residual = (simulated - np.asarray(self.measured)) / self.scale()
+        return np.where(np.isfinite(residual), residual**2, np.inf) @ self.point_weights()
+
+    def report(self, points: DesignPoints, candidate: int, columns, score: float) -> dict:
+        """What `Calibration.target_report` says of this curve for one candidate."""
+        return {
+            "target": self.name,
+            "kind": "curve",
+            "expected": f"{self.output} (measured)",
+            "found": _found(points, candidate, columns),
+            "simulated": curve_values(points, self.output)[candidate, columns].tolist(),
+            "relative_rms_residual": float(np.sqrt(score)),
+            "met": None,
+        }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -521,19 +558,10 @@ def score_points(
     point)`, the points of `problem.target_points()`)."""
     curve_weight = problem.search.curve_weight if curve_weight is None else curve_weight
     owners = np.asarray([t for t, _ in problem.target_points()])
-    motion, period = np.asarray(points.motion), np.asarray(points.period)
-    n_candidates = motion.shape[0]
+    n_candidates = np.asarray(points.motion).shape[0]
     per_target = np.zeros((n_candidates, len(problem.targets)))
     for t, target in enumerate(problem.targets):
-        cols = np.flatnonzero(owners == t)
-        if isinstance(target, Landmark):
-            hit = motion_matches(target.motion, motion[:, cols], period[:, cols])
-            per_target[:, t] = hit.mean(1)
-        else:
-            simulated = curve_values(points, target.output)[:, cols]
-            residual = (simulated - np.asarray(target.measured)) / target.scale()
-            squared = np.where(np.isfinite(residual), residual**2, np.inf)
-            per_target[:, t] = squared @ target.point_weights()
+        per_target[:, t] = target.score(points, np.flatnonzero(owners == t))
     n_l = len(problem.landmarks)
     matched = np.ones(n_candidates)
     if n_l:
@@ -745,38 +773,10 @@ class Calibration:
         point; a curve: its relative RMS residual)."""
         i = self.best_index if index is None else int(index)
         owners = np.asarray([t for t, _ in self.problem.target_points()])
-        motion = np.asarray(self.points.motion)[i]
-        period = np.asarray(self.points.period)[i]
-        rows = []
-        for t, target in enumerate(self.problem.targets):
-            cols = np.flatnonzero(owners == t)
-            found = [_motion_label(motion[c], period[c]) for c in cols]
-            if isinstance(target, Landmark):
-                fraction = float(self.scores.target[i, t])
-                rows.append(
-                    {
-                        "target": target.name,
-                        "kind": "landmark",
-                        "expected": " or ".join(target.motion),
-                        "found": found,
-                        "fraction": fraction,
-                        "met": fraction == 1.0,
-                    }
-                )
-            else:
-                simulated = curve_values(self.points, target.output)[i, cols]
-                rows.append(
-                    {
-                        "target": target.name,
-                        "kind": "curve",
-                        "expected": f"{target.output} (measured)",
-                        "found": found,
-                        "simulated": simulated.tolist(),
-                        "relative_rms_residual": float(np.sqrt(self.scores.target[i, t])),
-                        "met": None,
-                    }
-                )
-        return rows
+        return [
+            target.report(self.points, i, np.flatnonzero(owners == t), self.scores.target[i, t])
+            for t, target in enumerate(self.problem.targets)
+        ]
 
     def summary(self, top: int = 3) -> dict[str, Any]:
         """JSON-ready: cost, the `top` sets with their scores, the best set's targets and
@@ -934,6 +934,13 @@ class Calibration:
                 "problem": json.dumps(dataclasses.asdict(self.problem), default=str),
             },
         )
+
+
+def _found(points: DesignPoints, candidate: int, columns) -> list[str]:
+    """The motion labels of one candidate at the points `columns`."""
+    motion = np.asarray(points.motion)[candidate]
+    period = np.asarray(points.period)[candidate]
+    return [_motion_label(motion[c], period[c]) for c in columns]
 
 
 def _motion_label(code, period) -> str:
