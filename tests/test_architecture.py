@@ -106,6 +106,11 @@ def test_core_subpackages_re_export_what_jaxgear_exports_from_them():
 MODEL_NAMES = {"model", "base", "train", "pair", "system", "systems", "vector_field"}
 """The names a model or its nondimensional system goes by above the model layer."""
 
+OPTION_NAMES = {"engine", "method", "contact", "damping", "target", "robust", "choice"}
+"""The names an option object goes by above the model layer (sweep engines, orbit methods,
+dead zones and mesh damping, calibration targets, attractor choices): their methods carry
+their behaviour, so no code above the models tests their classes either."""
+
 ABOVE_THE_MODELS = ("_solve", "_analysis", "_sweep", "_multistability", "_design")
 
 STILL_DISPATCHING: dict[str, int] = {}
@@ -113,11 +118,30 @@ STILL_DISPATCHING: dict[str, int] = {}
 shrink (the model interface of docs/architecture.md replaces each test)."""
 
 
-def _dispatches(path: Path) -> list[str]:
-    """`isinstance`, `type`, `hasattr` and `getattr(..., default)` applied to a model or its
-    system (a name in `MODEL_NAMES`, or `self.<name>`), as `line: call`."""
+def _refusals(tree: ast.AST) -> set[int]:
+    """The ids of the calls that are the whole test of an `if` that only raises (`if not
+    isinstance(x, T): raise ValueError(...)`), and of `type(x)` in `type(x).__name__`:
+    refusing bad input, or naming a class in a message, is not dispatch."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and len(node.body) == 1 and isinstance(node.body[0], ast.Raise):
+            test = node.test.operand if isinstance(node.test, ast.UnaryOp) else node.test
+            out.add(id(test))
+        elif isinstance(node, ast.Attribute) and node.attr == "__name__":
+            out.add(id(node.value))  # `type(x).__name__` names a class in a message
+    return out
+
+
+def _dispatches(path: Path, names=MODEL_NAMES | OPTION_NAMES) -> list[str]:
+    """`isinstance`, `type`, `hasattr` and `getattr(..., default)` applied to a model, its
+    system or an option (a name in `names`, or `self.<name>`), as `line: call`; refusals
+    of bad input (`_refusals`) are not counted."""
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    refusals = _refusals(tree)
+    for node in ast.walk(tree):
+        if id(node) in refusals:
+            continue
         if not (
             isinstance(node, ast.Call)
             and isinstance(node.func, ast.Name)
@@ -132,12 +156,12 @@ def _dispatches(path: Path) -> list[str]:
             name = target.attr if target.value.id == "self" else None
         else:
             name = target.id if isinstance(target, ast.Name) else None
-        if name in MODEL_NAMES:
+        if name in names:
             found.append(f"{node.lineno}: {node.func.id}({name}, ...)")
     return found
 
 
-def test_no_layer_above_the_models_dispatches_on_a_model_class():
+def test_no_layer_above_the_models_dispatches_on_a_model_or_option_class():
     found = {}
     for sub in ABOVE_THE_MODELS:
         for path in sorted((PACKAGE / sub).glob("*.py")):
@@ -145,7 +169,7 @@ def test_no_layer_above_the_models_dispatches_on_a_model_class():
             if calls:
                 found[str(path.relative_to(PACKAGE))] = calls
     new = {m: c for m, c in found.items() if len(c) > STILL_DISPATCHING.get(m, 0)}
-    assert not new, f"new tests of a model's class (use the model interface): {new}"
+    assert not new, f"new tests of a model's or an option's class (use its methods): {new}"
     assert {m: len(c) for m, c in found.items()} == STILL_DISPATCHING, (
         "a module stopped testing a model's class: take it off STILL_DISPATCHING"
     )
@@ -164,6 +188,18 @@ def test_the_dispatch_check_finds_a_test_of_a_model_class(tmp_path):
         "3: getattr(base, ...)",
         "4: hasattr(system, ...)",
     ]
+
+
+def test_the_dispatch_check_finds_a_test_of_an_option_class_but_not_a_refusal(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text(
+        "def f(engine, method):\n"
+        "    if not isinstance(engine, AbstractEngine):\n"
+        "        raise ValueError('engine')\n"
+        "    if isinstance(method, Shooting):\n"
+        "        return 1\n"
+    )
+    assert _dispatches(path) == ["4: isinstance(method, ...)"]
 
 
 def test_a_model_must_give_every_member_of_the_interface():
