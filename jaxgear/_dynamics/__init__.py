@@ -1,5 +1,6 @@
-"""Dynamic models: the helical pair, gear trains of parallel-axis meshes, the contact
-options, train parameters by path, and linear modes.
+"""Dynamic models: the model interface and families of forced systems, the helical pair,
+gear trains of parallel-axis meshes, the contact options, train parameters by path, and
+linear modes.
 
 The public names are imported on first use (`jaxgear._lazy`)."""
 

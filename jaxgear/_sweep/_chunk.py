@@ -56,11 +56,6 @@ class AbstractEngine:
     leaves_out_padding: typing.ClassVar[bool]
     segments: typing.ClassVar[bool]
 
-    @property
-    def lanes(self) -> int:
-        """Lanes a device steps side by side (the width of a chunk's carried state)."""
-        return 32
-
     def check(self, solver, stepsize_controller) -> None:
         """Refuse a solver or step-size controller this engine cannot run (`ValueError`)."""
 
