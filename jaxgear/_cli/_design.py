@@ -154,13 +154,13 @@ def _design_model(preset, config, overrides, names: list[str]):
 
     **Raises:** `ValueError` for a model without the smooth dead zone that derivatives
     need."""
-    from .._config._train_config import is_train_source
+    from .._config._train_config import is_train_file
     from .._design._screening import Horizon
     from .._stiffness._modifications import MODIFICATION_KEYS
     from ._options import load_source
 
     model, cfg = load_source(preset, config, overrides)
-    if not is_train_source(preset, config):  # a pair's numerics are the defaults
+    if not is_train_file(cfg):  # a pair's numerics are the defaults
         if model.dead_zone != "smooth":
             raise ValueError("optimize needs dead_zone = 'smooth' (--set dead_zone=smooth)")
         if any(n in MODIFICATION_KEYS for n in names):

@@ -324,7 +324,7 @@ class PeriodicResponse(eqx.Module):
       `period` are nondimensional; `multipliers` are dimensionless anyway).
     - `state`: the orbit's SI state at `t = 0` modulo the mesh period, shape `(n_states,)`.
     - `ts`: times over one orbit period, s, shape `(samples,)`; `ys`: SI states there,
-      shape `(samples, 10)`.
+      shape `(samples, n_states)`.
     - `model`: the model.
     """
 

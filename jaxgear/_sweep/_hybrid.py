@@ -394,7 +394,7 @@ def _orbit_signals(family, values, states, samples, settings, batch):
     `values (m,)`."""
     m = values.size
     if not m:
-        meshes = int(np.size(family.base.mesh_frequencies))
+        meshes = family.base.n_meshes
         return np.zeros((0, 2, meshes)), np.zeros((0, 2, meshes, 5))
     shooting = _queue_shooting(
         family, settings["solver"], settings["controller"], samples, settings["n_devices"]
@@ -444,7 +444,7 @@ def _shoot(family, values, guesses, *, batch, n_devices, samples, solver, contro
     the host. The last evaluation is at the accepted state, so its multipliers and
     samples are the orbit's."""
     m, n = guesses.shape
-    meshes = int(np.size(family.base.mesh_frequencies))
+    meshes = family.base.n_meshes
     dtype = jnp.float64
     tableau_of(solver)  # refuses a solver the queue engine cannot run
     settings = _queue_shooting(family, solver, controller, samples, n_devices)
