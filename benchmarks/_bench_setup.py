@@ -26,16 +26,30 @@ def timed(label, fn):
     return out, elapsed
 
 
-def preset_pair(preset: str, outputs=("y1",)):
-    """The preset's config, its `HelicalPairDynamics` and the keyword arguments of a
-    `jaxgear.sweep` of it as `jaxgear sweep` runs it."""
+def sweep_options(cfg) -> dict:
+    """The keyword arguments of a `jaxgear.sweep` of the configuration `cfg` at its own
+    horizon, integrated in full (a fixed transient: the reference work a benchmark times)."""
     import jaxgear as jg
     from jaxgear._config._dynamics_config import simulate_options
+
+    options = simulate_options(cfg)
+    horizon = jg.Horizon(
+        jg.FixedTransient(options.pop("transient_periods", 400)),
+        kept_periods=options.pop("kept_periods", 200),
+        samples_per_period=options.pop("samples_per_period", 16),
+    )
+    return dict(horizon=horizon, **options)
+
+
+def preset_pair(preset: str, outputs=("y1",)):
+    """The preset's config, its `HelicalPairDynamics` and the keyword arguments of a
+    `jaxgear.sweep` of it as `jaxgear sweep --transient fixed` runs it."""
+    import jaxgear as jg
 
     cfg = jg.load_config(preset)
     kw = dict(
         outputs=list(outputs),
         lyapunov_periods=int(cfg.get("lyapunov_periods", 50)),
-        **simulate_options(cfg),
+        **sweep_options(cfg),
     )
     return cfg, jg.dynamics_from_config(cfg), kw

@@ -10,10 +10,13 @@ All three use rtol 1e-8, atol 1e-10 on the nondimensional state and 8th-order
 Dormand-Prince: SciPy DOP853, and diffrax's Dopri8 tableau with diffrax's step control in both
 jaxgear (the work-queue engine) and numba (the same tableau and controller, and the same
 right-hand-side evaluation; Dormand-Prince 5(4) in numba is timed too). Like for like, every
-method integrates and takes the stroboscopic samples only; the full jaxgear sweep (16 samples
-a period, statistics, Lyapunov exponent) is timed in a further row.
+method integrates and takes the stroboscopic samples only, over the whole fixed horizon; the
+settling transient (`SettledTransient`, each point's transient ended once it has settled:
+less work, so not like for like) and the full jaxgear sweep (16 samples a period,
+statistics, Lyapunov exponent) are timed in further rows.
 The last line is machine-readable:
 RESULT points=N scipy_s=... numba_s=... jaxgear_s=... speedup_vs_scipy=... ratio_vs_numba=...
+jaxgear_settled_s=...
 """
 
 from __future__ import annotations
@@ -127,9 +130,7 @@ def main(argv=None):
 
     # jaxgear: Poincare samples only (no Lyapunov), the same work as the other two
     kw = dict(
-        transient_periods=n_tr,
-        kept_periods=n_kept,
-        samples_per_period=1,
+        horizon=jg.Horizon(jg.FixedTransient(n_tr), kept_periods=n_kept, samples_per_period=1),
         lyapunov_periods=0,
         chunk_size=args.chunk_size,
     )
@@ -155,13 +156,31 @@ def main(argv=None):
     y_jax = ds["poincare_y1"].values
     if n_dev > 1:
         timed("jaxgear queue engine, 1 device", devices=1)
+    # early stopping, not like for like: each point's transient ends once it has settled
+    settled_s, settled = timed(
+        f"jaxgear queue engine, settled transient (at most {n_tr}), {n_dev} device(s)",
+        horizon=jg.Horizon(jg.SettledTransient(n_tr), kept_periods=n_kept, samples_per_period=1),
+    )
+    differ = int(
+        np.sum(
+            (settled.motion.values != ds.motion.values)
+            | (settled.period.values != ds.period.values)
+        )
+    )
+    rows[-1] = (
+        rows[-1][0],
+        rows[-1][1],
+        rows[-1][2]
+        + f"; transient {float(settled.transient_length.mean()):.0f} periods on average, "
+        f"{differ} labels differ",
+    )
     if not args.no_diffrax:
         timed(
             f"jaxgear diffrax engine (vmap of diffeqsolve), {n_dev} device(s)", engine=jg.Diffrax()
         )
     timed(
         f"jaxgear full sweep (16 samples/period, statistics, Lyapunov 10+50), {n_dev} device(s)",
-        samples_per_period=16,
+        horizon=jg.Horizon(jg.FixedTransient(n_tr), kept_periods=n_kept, samples_per_period=16),
         lyapunov_periods=50,
     )
 
@@ -173,9 +192,11 @@ def main(argv=None):
         section = train.section_mesh_periods
         n_sections = (max(1, round(n_tr / section)), max(1, round(n_kept / section)))
         train_kw = dict(
-            transient_periods=n_sections[0],
-            kept_periods=n_sections[1],
-            samples_per_period=section,
+            horizon=jg.Horizon(
+                jg.FixedTransient(n_sections[0]),
+                kept_periods=n_sections[1],
+                samples_per_period=section,
+            ),
             lyapunov_periods=0,
             max_period=2,
             outputs=("y_p1",),
@@ -300,7 +321,8 @@ def main(argv=None):
     )
     print(
         f"\nRESULT points={n} scipy_s={scipy_s:.3f} numba_s={numba_s:.3f} jaxgear_s={jax_s:.3f} "
-        f"speedup_vs_scipy={scipy_s / jax_s:.2f} ratio_vs_numba={ratio:.3f}"
+        f"speedup_vs_scipy={scipy_s / jax_s:.2f} ratio_vs_numba={ratio:.3f} "
+        f"jaxgear_settled_s={settled_s:.3f}"
     )
 
 

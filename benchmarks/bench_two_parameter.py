@@ -48,7 +48,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxgear as jg  # noqa: E402
-from jaxgear._config._dynamics_config import simulate_options  # noqa: E402
+from _bench_setup import sweep_options  # noqa: E402
 
 
 BASE = 1e-5  # the preset's backlash, m
@@ -220,7 +220,7 @@ def main(argv=None) -> None:
     sweep_kw = dict(
         outputs=["y1"],
         lyapunov_periods=int(cfg.get("lyapunov_periods", 50)),
-        **simulate_options(cfg),
+        **sweep_options(cfg),
     )
     maps, t_map = {}, 0.0
     totals = {"crossings": 0, "in_cell": 0, "within_one": 0, "unexplained": 0, "boundaries": 0}

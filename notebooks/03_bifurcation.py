@@ -45,15 +45,13 @@ QUICK = os.environ.get("JAXGEAR_QUICK") == "1"
 N = 6 if QUICK else 200
 OPTIONS = (
     dict(
-        transient_periods=20,
-        kept_periods=24,
-        samples_per_period=4,
+        horizon=jg.Horizon(jg.FixedTransient(20), kept_periods=24, samples_per_period=4),
         lyapunov_periods=4,
         lyapunov_transient=1,
         chunk_size=6,
     )
     if QUICK
-    else dict(transient_periods=400, kept_periods=200)
+    else dict(horizon=jg.Horizon(jg.FixedTransient(400), kept_periods=200))
 )
 base = dynamics_from_config(jg.load_config("zhang2025_v0"))
 calibrated = dynamics_from_config(jg.load_config("zhang2025"))
@@ -80,7 +78,7 @@ def show(ds, title):
 # %%
 problem = jg.load_problem(Path(jg.__file__).parents[1] / "examples" / "zhang2025_targets.toml")
 if QUICK:
-    short = jg.Horizon(
+    short = jg.ScreeningHorizon(
         transient=20, kept=24, samples_per_period=4, lyapunov=4, lyapunov_transient=1
     )
     problem = dataclasses.replace(
@@ -191,8 +189,8 @@ show(
 # speeds 8,500-11,000 rpm):** the up sweep is chaotic at 9,150-9,275 rpm; the down sweep
 # is period-2 at 9,125 rpm, chaotic at 9,150-9,200 rpm and period-1 from 9,225 rpm, so the
 # branches differ at 9,125 and 9,225-9,275 rpm: the hysteresis the paper's jump implies,
-# 2-3 % below its 9,470 rpm (how wide it is depends on the last digits of the arithmetic:
-# 9,150-9,250 rpm before the vector-field rewrite of 2026-12-15). Above 10,100 rpm both directions agree (chaotic band to about 10,680 rpm,
+# 2-3 % below its 9,470 rpm (how wide it is depends on the last digits of the arithmetic).
+# Above 10,100 rpm both directions agree (chaotic band to about 10,680 rpm,
 # period-1 from 10,720 rpm, with a few unsettled and period-2/period-11 points).
 
 # %%
@@ -206,8 +204,8 @@ show(hyst, "continuation up (dots) and down (crosses)")
 #
 # **Ours (full run, 40 x 40 points, 8,000-16,000 rpm x 0-50 um, 40 s on 2 cores):** 1,060
 # period-1/period-n points, 437 chaotic, 73 unsettled, 30 quasi-periodic (the CLI run of
-# the same map: 1,060, 440, 72, 28; a few aperiodic labels depend on the chunk layout). Between about
-# 9,200 and 10,800 rpm the motion is chaotic for backlash above about 10 um and periodic
+# the same map: 1,060, 440, 72, 28; a few aperiodic labels depend on the chunk layout).
+# Between about 9,200 and 10,800 rpm the motion is chaotic for backlash above about 10 um and periodic
 # below (the band narrows as the backlash shrinks), so the preset's b = 10 um sits on the
 # border at 10,000 rpm; from about 14,000 rpm chaotic and period-3+ regions interleave at
 # every backlash; from 10,900 to 14,000 rpm it is period-1 for every backlash.

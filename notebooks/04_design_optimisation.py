@@ -48,7 +48,7 @@ import optax
 
 import jaxgear as jg
 from jaxgear import MOTION_NAMES, DesignSpace, band_response, dynamics_from_config, optimize
-from jaxgear._design._screening import Horizon, evaluate_designs, screen
+from jaxgear._design._screening import ScreeningHorizon, evaluate_designs, screen
 from jaxgear._solve._periodic import STABILITY_LABELS
 from jaxgear.plot import design_figure
 
@@ -58,9 +58,9 @@ SPEEDS = jnp.asarray([10000.0, 11000.0]) if QUICK else jnp.linspace(8000.0, 1200
 SAMPLES = 8 if QUICK else 256
 STEPS = 1 if QUICK else 25
 HORIZON = (
-    Horizon(transient=120, kept=12, samples_per_period=8, lyapunov=8, lyapunov_transient=2)
+    ScreeningHorizon(transient=120, kept=12, samples_per_period=8, lyapunov=8, lyapunov_transient=2)
     if QUICK
-    else Horizon()
+    else ScreeningHorizon()
 )
 OPTIONS = dict(transient_periods=100 if QUICK else 300, samples_per_period=8 if QUICK else 32)
 # Points per compiled chunk of the screening: quick, one design's speeds, the shape of the

@@ -148,9 +148,15 @@ plt.show()
 # %%
 n = 4 if QUICK else 120
 kw = (
-    dict(transient_periods=2, kept_periods=3, samples_per_period=130, lyapunov_periods=2)
+    dict(
+        horizon=jg.Horizon(jg.FixedTransient(2), kept_periods=3, samples_per_period=130),
+        lyapunov_periods=2,
+    )
     if QUICK
-    else dict(transient_periods=8, kept_periods=8, samples_per_period=260, lyapunov_periods=4)
+    else dict(
+        horizon=jg.Horizon(jg.FixedTransient(8), kept_periods=8, samples_per_period=260),
+        lyapunov_periods=4,
+    )
 )
 ds = jg.sweep(
     train, "speed", np.linspace(3000, 16000, n), outputs=("y_p1",), lyapunov_transient=1, **kw

@@ -191,8 +191,9 @@ def main(argv: list[str]) -> int:
         PAGE.write_text(text[:start] + "\n" + generated + "\n" + text[stop:])
     elif "--check" in argv:
         if page_table() != generated:
-            print(f"{PAGE}: the claims table is out of date; run {__file__} --write",
-                  file=sys.stderr)
+            print(
+                f"{PAGE}: the claims table is out of date; run {__file__} --write", file=sys.stderr
+            )
             return 1
     else:
         print(generated)

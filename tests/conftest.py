@@ -91,9 +91,7 @@ def hysteresis_sweeps(preset_v0):
         mode="continuation",
         direction="up",  # through the values in the order given
         chains=1,
-        transient_periods=300,
-        kept_periods=20,
-        samples_per_period=8,
+        horizon=jg.Horizon(jg.FixedTransient(300), kept_periods=20, samples_per_period=8),
         lyapunov_periods=0,
         max_period=8,
     )

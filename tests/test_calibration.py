@@ -27,11 +27,11 @@ from jaxgear._design._calibration import (  # noqa: E402
     problem_from_dict,
     score_points,
 )
-from jaxgear._design._screening import DesignPoints, Horizon  # noqa: E402
+from jaxgear._design._screening import DesignPoints, ScreeningHorizon  # noqa: E402
 from jaxgear._sweep._point import MOTION_CHAOTIC, MOTION_PERIODIC, MOTION_QUASI_PERIODIC  # noqa: E402
 
 
-SHORT = Horizon(transient=150, kept=40, samples_per_period=16, lyapunov=20)
+SHORT = ScreeningHorizon(transient=150, kept=40, samples_per_period=16, lyapunov=20)
 SPEEDS = (3000.0, 5000.0, 7000.0)
 TRUE_TORQUE = 30.0
 
@@ -266,7 +266,7 @@ def test_the_gradient_stage_calibrates_a_two_stage_train():
     truth, speeds = 5e-6, (9000.0, 11000.0)
     search = CalibrationSearch(
         gradient_steps=2,
-        horizon=Horizon(transient=100, kept=8, samples_per_period=16, lyapunov=0),
+        horizon=ScreeningHorizon(transient=100, kept=8, samples_per_period=16, lyapunov=0),
         lanes=4,
         chunk_size=4,
     )

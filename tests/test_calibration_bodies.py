@@ -24,10 +24,10 @@ from jaxgear._design._calibration import (  # noqa: E402
     assess,
     evaluate_candidates,
 )
-from jaxgear._design._screening import Horizon  # noqa: E402
+from jaxgear._design._screening import ScreeningHorizon  # noqa: E402
 
 
-SHORT = Horizon(transient=100, kept=16, samples_per_period=8, lyapunov=0)
+SHORT = ScreeningHorizon(transient=100, kept=16, samples_per_period=8, lyapunov=0)
 SHAFT = ["pinion.body=shaft", "pinion.bore_radius=10.5e-3"]
 
 

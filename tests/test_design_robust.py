@@ -136,9 +136,14 @@ def test_a_screening_integrates_each_member_from_its_own_start(space):
     motion from its own initial state (the static equilibrium first, then the box's draws),
     as `simulate` from that state gives it; `WorstAttractor` ranks a design by its loudest
     member, `FromRest` by the first."""
-    from jaxgear._design._screening import Horizon, _drawn_starts, band_score, evaluate_designs
+    from jaxgear._design._screening import (
+        ScreeningHorizon,
+        _drawn_starts,
+        band_score,
+        evaluate_designs,
+    )
 
-    horizon = Horizon(transient=200, kept=16, lyapunov=0)  # the RMS needs no exponent
+    horizon = ScreeningHorizon(transient=200, kept=16, lyapunov=0)  # the RMS needs no exponent
     design = np.asarray([[0.05]])
     points = evaluate_designs(space, design, [SPEED], members=4, horizon=horizon)
     dte = np.asarray(points.dte_rms)

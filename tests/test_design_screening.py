@@ -24,7 +24,7 @@ from jaxgear._design._optimise import (
 )
 from jaxgear._design._robust import SingleOrbit
 from jaxgear._design._screening import (
-    Horizon,
+    ScreeningHorizon,
     band_score,
     evaluate_designs,
     grid_designs,
@@ -36,7 +36,9 @@ from jaxgear._design._screening import (
 NAMES = ("helix_angle", "backlash", "mesh_damping_ratio")
 LOWER = (np.radians(15.0), 5e-6, 0.03)
 UPPER = (np.radians(30.0), 30e-6, 0.15)
-SHORT = Horizon(transient=120, kept=12, samples_per_period=8, lyapunov=8, lyapunov_transient=2)
+SHORT = ScreeningHorizon(
+    transient=120, kept=12, samples_per_period=8, lyapunov=8, lyapunov_transient=2
+)
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
 import pytest
 
@@ -20,12 +21,11 @@ ROOT = Path(__file__).parents[1]
 SPEEDS = np.linspace(3000.0, 16000.0, 8)
 OPTIONS = dict(
     chunk_size=2,
-    transient_periods=10,
-    kept_periods=12,
-    samples_per_period=4,
+    horizon=jg.Horizon(jg.FixedTransient(10), kept_periods=12, samples_per_period=4),
     lyapunov_periods=3,
     lyapunov_transient=1,
 )
+SOURCE = eqx.tree_pformat(OPTIONS, width=10**6)  # on one line: the worker's source
 WORKER = textwrap.dedent(
     f"""
     import sys
@@ -38,12 +38,13 @@ WORKER = textwrap.dedent(
     jax.config.update("jax_enable_x64", True)
     import numpy as np
     import jaxgear as jg
+    from jaxgear import FixedTransient, Horizon
 
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
     computed = []
     ds = jg.sweep(
         model, "speed", np.array({SPEEDS.tolist()}), store=store,
-        progress=lambda done, total: computed.append(done), **{OPTIONS!r}
+        progress=lambda done, total: computed.append(done), **{SOURCE}
     )
     jg.save_sweep(ds, out)
     index, count = jax.process_index(), jax.process_count()

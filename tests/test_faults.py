@@ -209,7 +209,9 @@ def test_stiffness_falls_with_depth_and_a_partial_crack_costs_less():
             {"crack_depth": 1.2e-3, "crack_extent": 20e-3},
             "crack_depth",
             1.2e-3,
-            marks=pytest.mark.slow(repeats="test_faults.py::test_derivatives_in_fault_sizes_match_central_differences"),
+            marks=pytest.mark.slow(
+                repeats="test_faults.py::test_derivatives_in_fault_sizes_match_central_differences"
+            ),
         ),
         ({"crack_depth": 1.2e-3, "crack_extent": 20e-3}, "crack_extent", 20e-3),
         (

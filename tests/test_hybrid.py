@@ -14,9 +14,7 @@ import jaxgear as jg
 # the hybrid's chunk shape (32 values, chunk_size 32), so it is not compiled again.
 SETTINGS = dict(
     outputs=("y1", "dte"),
-    transient_periods=400,
-    kept_periods=8,
-    samples_per_period=8,
+    horizon=jg.Horizon(jg.FixedTransient(400), kept_periods=8, samples_per_period=8),
     lyapunov_periods=0,
     max_period=4,
     solver=diffrax.Dopri5(),
@@ -309,9 +307,7 @@ def test_sweep_command_writes_a_hybrid_diagram(tmp_path):
 # where its period-1 branch folds twice near 11,060 rpm (a jump up and a jump down).
 TRAIN_SETTINGS = dict(
     outputs=("y_p1", "dte"),
-    transient_periods=100,
-    kept_periods=8,
-    samples_per_period=16,
+    horizon=jg.Horizon(jg.FixedTransient(100), kept_periods=8, samples_per_period=16),
     lyapunov_periods=0,
     max_period=4,
 )
@@ -419,9 +415,7 @@ def test_the_two_stage_presets_shot_points_are_its_sweeps_orbits():
     speeds = np.linspace(11000.0, 12000.0, 5)
     kw = dict(
         outputs=("y_p1", "dte"),
-        transient_periods=8,
-        kept_periods=3,
-        samples_per_period=130,
+        horizon=jg.Horizon(jg.FixedTransient(8), kept_periods=3, samples_per_period=130),
         lyapunov_periods=0,
         max_period=2,
         chunk_size=2,

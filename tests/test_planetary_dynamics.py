@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.integrate
-from helpers import stage_member
+from helpers import fixed_horizon, stage_member
 
 import jaxgear as jg
 from jaxgear._solve._periodic import periodic_response
@@ -230,7 +230,7 @@ def test_speed_sweep_equals_simulate_point_by_point():
         outputs=("s_u", "mesh_force"),
         lyapunov_periods=0,
         max_period=2,
-        **kw,
+        horizon=fixed_horizon(**kw),
     )
     assert ds.poincare_mesh_force.dims == ("speed", "poincare_sample", "mesh")
     assert ds.sizes["mesh"] == 6
@@ -257,9 +257,7 @@ def test_speed_sweep_engines_agree_on_the_stage():
     model = _model(31, 23, 77, 3)
     speeds = np.array([1500.0, 2000.0, 2600.0])
     kw = dict(
-        transient_periods=30,
-        kept_periods=6,
-        samples_per_period=16,
+        horizon=jg.Horizon(jg.FixedTransient(30), kept_periods=6, samples_per_period=16),
         outputs=("s_u",),
         lyapunov_periods=4,
         lyapunov_transient=1,
@@ -333,9 +331,7 @@ def test_a_hybrid_diagram_of_the_stage_shoots_the_sweeps_orbits():
     speeds = np.linspace(1500.0, 2600.0, 7)
     kw = dict(
         outputs=("s_u", "dte"),
-        transient_periods=400,
-        kept_periods=6,
-        samples_per_period=16,
+        horizon=jg.Horizon(jg.FixedTransient(400), kept_periods=6, samples_per_period=16),
         lyapunov_periods=0,
         max_period=2,
         chunk_size=4,

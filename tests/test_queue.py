@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 from _dynamics_reference import preset_model
 
-from jaxgear import Diffrax, Queue, sweep
+from jaxgear import Diffrax, FixedTransient, Horizon, Queue, SettledTransient, sweep
 from jaxgear._solve._queue import STATUS_MAX_STEPS, QueueLoop, solve_queue, tableau_of
 
 
@@ -167,7 +167,9 @@ def test_the_two_sweep_engines_agree():
     same Poincare samples on robust (periodic) points, the same exponents and statistics."""
     model = preset_model()
     speeds = np.array([3000.0, 4500.0, 6000.0])
-    kw = dict(transient_periods=150, kept_periods=40, max_period=8, outputs=("y1", "dte"))
+    kw = dict(
+        horizon=Horizon(FixedTransient(150), kept_periods=40), max_period=8, outputs=("y1", "dte")
+    )
     q = sweep(model, "speed", speeds, engine=Queue(lanes=2), **kw)
     d = sweep(model, "speed", speeds, engine=Diffrax(), **kw)
     np.testing.assert_array_equal(q.motion.values, d.motion.values)
@@ -178,3 +180,92 @@ def test_the_two_sweep_engines_agree():
     for key in ("dte_rms", "dte_peak_to_peak", "dte_max_abs", "mesh_force_rms", "mesh_force_mean"):
         np.testing.assert_allclose(q[key].values, d[key].values, rtol=1e-6, err_msg=key)
     np.testing.assert_allclose(q.final_state.values, d.final_state.values, rtol=1e-6, atol=1e-12)
+
+
+@pytest.mark.claim(
+    "a settling transient ends once the Poincare sequence has reached its orbit, and only then",
+    reference="the damped oscillator's closed-form periodic solution and free decay",
+    tolerance="samples within the settling tolerance (1e-9) of the exact orbit; the "
+    "transient at most the least periods after the free vibration has decayed below it",
+)
+def test_a_settling_transient_stops_where_the_free_vibration_has_decayed():
+    """From rest, `x'' + 2 zeta x' + x = cos(omega tau)` leaves its periodic orbit as a free
+    vibration of amplitude about `|(A, B omega)|` decaying as `exp(-zeta tau)`. With
+    `SettledTransient(400)` each damped point ends its transient within the test's least
+    periods (`2 max_order + returns`) of the periods that decay takes to reach the
+    tolerance, and not before it; its kept samples are on the exact orbit to the
+    tolerance. The undamped point, forced at an irrational frequency ratio, never repeats
+    at the section and runs the full 400 periods."""
+    omega = np.array([(np.sqrt(5.0) - 1) / 2, 0.6, 0.9, 1.3, 2.0, 3.1])
+    zeta = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
+    settled = SettledTransient(400, tolerance=1e-9)
+    r = solve_queue(
+        _oscillator,
+        (jnp.asarray(zeta), jnp.asarray(omega)),
+        jnp.zeros((omega.size, 2)),
+        jnp.zeros(omega.size),
+        jnp.asarray(2 * np.pi / omega),
+        lanes=2,
+        transient=settled,
+        kept=5,
+        samples_per_period=4,
+        observe=_observe,
+        tableau=TABLEAU,
+        rtol=1e-11,
+        atol=1e-13,
+        max_steps=1_000_000,
+    )
+    assert np.all(np.asarray(r.status) == 0)
+    periods = np.asarray(r.transient)
+    assert periods[0] == 400
+    a, b = _steady(omega[1:], zeta[1:])
+    amplitude = np.hypot(a, b * omega[1:])
+    decay = zeta[1:] * 2 * np.pi / omega[1:]  # the free vibration's log decrement a period
+    needed = np.log(amplitude / settled.tolerance) / decay
+    left = amplitude * np.exp(-decay * periods[1:])
+    assert np.all(left < settled.tolerance), left
+    assert np.all(periods[1:] <= needed + settled.least_periods), (periods, needed)
+    error = np.abs(np.asarray(r.samples[1:, :, 0]) - a[:, None]).max(1)
+    assert np.all(error < settled.tolerance * (1 + np.abs(a))), error
+    # the kept window starts on the section: its first sample is the state after a whole
+    # number of periods, as the fixed transient's is
+    fixed = solve_queue(
+        _oscillator,
+        (jnp.asarray(zeta[1:]), jnp.asarray(omega[1:])),
+        jnp.zeros((omega.size - 1, 2)),
+        jnp.zeros(omega.size - 1),
+        jnp.asarray(2 * np.pi / omega[1:]),
+        lanes=2,
+        transient=int(periods[1]),
+        kept=5,
+        samples_per_period=4,
+        observe=_observe,
+        tableau=TABLEAU,
+        rtol=1e-11,
+        atol=1e-13,
+        max_steps=1_000_000,
+    )
+    np.testing.assert_allclose(r.samples[1], fixed.samples[0], rtol=0, atol=1e-12)
+
+
+def test_a_settling_transient_of_no_periods_is_the_fixed_one():
+    fixed, settled = _solve(lanes=2, transient=0), _solve(lanes=2, transient=SettledTransient(0))
+    np.testing.assert_array_equal(np.asarray(settled.transient), 0)
+    np.testing.assert_allclose(settled.samples, fixed.samples, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda: SettledTransient(400, tolerance=0.0), "tolerance"),
+        (lambda: SettledTransient(400, max_order=0), "max_order"),
+        (lambda: SettledTransient(400, returns=1.5), "returns"),
+        (lambda: FixedTransient(-1), "periods"),
+        (lambda: Horizon(FixedTransient(10), kept_periods=1), "kept_periods"),
+        (lambda: Horizon(FixedTransient(10), samples_per_period=0), "samples_per_period"),
+        (lambda: Horizon("400"), "transient"),
+    ],
+)
+def test_a_bad_horizon_is_refused_by_its_field(make, field):
+    with pytest.raises(ValueError, match=field):
+        make()

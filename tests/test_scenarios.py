@@ -5,6 +5,7 @@ figures' scenarios share every input but their held values."""
 from pathlib import Path
 
 import pytest
+from helpers import fixed_horizon
 
 import jaxgear as jg
 from jaxgear._cli._sweep import DirectionChoice, _scenario
@@ -154,7 +155,13 @@ def test_the_backlash_route_of_fig07_comes_with_back_flank_impacts():
     which the preset's own 10 um of error never does: there the backlash cannot act."""
     horizon = dict(transient_periods=300, kept_periods=64, samples_per_period=16)
     model = jg.dynamics_from_config(_scenario_config("fig07"))
-    ds = jg.sweep(model, "backlash", [1e-5, 1.8e-5, 3e-5, 4.5e-5], lyapunov_periods=50, **horizon)
+    ds = jg.sweep(
+        model,
+        "backlash",
+        [1e-5, 1.8e-5, 3e-5, 4.5e-5],
+        lyapunov_periods=50,
+        horizon=fixed_horizon(**horizon),
+    )
     assert _labels(ds) == ["period-1", "chaotic", "period-2", "chaotic"]
     import equinox as eqx
     import jax.numpy as jnp

@@ -11,6 +11,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -28,10 +29,8 @@ from jaxgear._sweep._sweeps import load_sweep, save_sweep, sweep
 
 
 QUICK = dict(
-    transient_periods=10,
-    kept_periods=12,
+    horizon=jg.Horizon(jg.FixedTransient(10), kept_periods=12, samples_per_period=4),
     max_period=8,
-    samples_per_period=4,
     lyapunov_periods=3,
     lyapunov_transient=1,
     chunk_size=4,
@@ -127,7 +126,13 @@ def test_numbers_that_size_nothing_share_the_compiled_chunk(speed_sweep, model):
     before = _sweep.TRACE_COUNT[0]
     speeds = np.linspace(3000.0, 16000.0, 5)
     run = lambda **kw: sweep(model, "speed", speeds, outputs=("y1", "dte", "dx"), **kw)
-    longer = run(**dict(QUICK, transient_periods=14, chaos_threshold=0.02))
+    longer = run(
+        **dict(
+            QUICK,
+            horizon=jg.Horizon(jg.FixedTransient(14), kept_periods=12, samples_per_period=4),
+            chaos_threshold=0.02,
+        )
+    )
     starved = run(max_steps=50, **QUICK)
     loose = run(period_tolerance=10.0, **QUICK)
     assert _sweep.TRACE_COUNT[0] == before
@@ -374,7 +379,11 @@ def test_store_refuses_another_sweep(model, tmp_path):
             "speed",
             [3000.0, 4000.0],
             store=store,
-            **{**QUICK, "lyapunov_periods": 0, "transient_periods": 11},
+            **{
+                **QUICK,
+                "lyapunov_periods": 0,
+                "horizon": jg.Horizon(jg.FixedTransient(11), kept_periods=12, samples_per_period=4),
+            },
         )
     # the sweeps, finished or refused, released the store's lock
     other = SweepStore(store.path)
@@ -456,6 +465,7 @@ def test_cli_sweep_and_plot(tmp_path):
     assert result.exit_code == 0, result.output
     ds = load_sweep(out)
     assert ds.sizes["backlash"] == 3 and float(ds.attrs["model.speed"]) == 10000.0
+    assert ds.attrs["transient"] == "SettledTransient"  # the command's default
     assert png.stat().st_size > 10_000
     assert not (tmp_path / "b.nc.chunks").exists()
     result = CliRunner().invoke(app, ["plot", str(out), "--out", str(tmp_path / "c.png")])
@@ -485,6 +495,11 @@ def test_cli_sweep_and_plot(tmp_path):
         (["sweep", "speed", "1", "2", "--preset", "zhang2025_v0"], "--out is required"),
         (["plot", str(tmp_path / "missing.nc"), "--out", str(png)], "no such file"),
         (["plot", str(out)], "--out is required"),
+        (
+            [*["sweep", "speed", "1", "2", "--preset", "zhang2025_v0", "--out", d]]
+            + ["--engine", "diffrax", "--transient", "settled"],
+            "FixedTransient",
+        ),
     ):
         assert_refused(CliRunner().invoke(app, bad), message)
         assert not (tmp_path / "d.nc").exists()
@@ -501,8 +516,8 @@ SHARDED = textwrap.dedent(
     from jaxgear._sweep._sweeps import sweep
     assert len(jax.devices()) == 2, jax.devices()
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
-    kw = dict(transient_periods=10, kept_periods=12, samples_per_period=4, lyapunov_periods=3,
-              lyapunov_transient=1, chunk_size=4)
+    kw = dict(horizon=jg.Horizon(jg.FixedTransient(10), kept_periods=12, samples_per_period=4),
+              lyapunov_periods=3, lyapunov_transient=1, chunk_size=4)
     values = np.linspace(3000.0, 16000.0, 4)
     one = sweep(model, "speed", values, devices=1, **kw)
     t, c = time.perf_counter(), time.process_time()
@@ -538,7 +553,8 @@ SHARDED_POINTS = textwrap.dedent(
     from jaxgear._sweep._sweeps import save_sweep, sweep
     assert len(jax.devices()) == 2, jax.devices()
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
-    options = {options!r}
+    from jaxgear import FixedTransient, Horizon
+    options = {options}
     ds = sweep(model, "speed", np.linspace(3000.0, 16000.0, 7), devices=2,
                outputs=("y1",), **options)
     save_sweep(ds, sys.argv[1])
@@ -558,7 +574,7 @@ def test_sharded_sweep_in_a_subprocess_equals_simulate_at_every_point(model, tmp
     the dataset has all 7 points, and each equals `simulate` here at that speed."""
     script, out = tmp_path / "sharded.py", tmp_path / "sharded.nc"
     options = {**QUICK, "chunk_size": 2}
-    script.write_text(SHARDED_POINTS.format(options=options))
+    script.write_text(SHARDED_POINTS.format(options=eqx.tree_pformat(options, width=10**6)))
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     proc = subprocess.run(
         [sys.executable, str(script), str(out)],
@@ -649,6 +665,7 @@ def test_motion_codes_from_period_and_exponent():
             status=0,
             num_steps=0,
             final_state=jnp.zeros(10),
+            transient=jnp.asarray(400),
         )
         codes.append(_sweep.MOTION_NAMES[int(out["motion"])])
     assert codes == ["periodic", "chaotic", "unsettled", "quasi-periodic", "failed"]
@@ -668,15 +685,72 @@ def test_dte_order_amplitudes_match_a_fourier_transform_in_both_engines():
     model = jg.dynamics_from_config(jg.load_config("zhang2025_v0"))
     options = dict(transient_periods=60, kept_periods=24, samples_per_period=16)
     r = jg.simulate(at_speed(model, 3000.0), **options)
+    horizon = jg.Horizon(jg.FixedTransient(60), kept_periods=24, samples_per_period=16)
     dte = np.asarray(mesh_deflection_and_force(r)[0])[:-1]
     spectrum = np.abs(np.fft.rfft(dte)) / dte.size * 2
     reference = [spectrum[24 * k] for k in (1, 2, 3)]
     for engine in (jg.Queue(), jg.Diffrax()):
         ds = jg.sweep(
-            model, "speed", [3000.0], engine=engine, lyapunov_periods=0, dte_orders=True, **options
+            model,
+            "speed",
+            [3000.0],
+            engine=engine,
+            lyapunov_periods=0,
+            dte_orders=True,
+            horizon=horizon,
         )
         found = [float(ds[f"dte_order_{k}"][0]) for k in (1, 2, 3)]
         np.testing.assert_allclose(found, reference, rtol=1e-5, atol=1e-12)
         assert ds["dte_order_1"].attrs["units"] == "m"
-    plain = jg.sweep(model, "speed", [3000.0], engine=jg.Diffrax(), lyapunov_periods=0, **options)
+    plain = jg.sweep(
+        model, "speed", [3000.0], engine=jg.Diffrax(), lyapunov_periods=0, horizon=horizon
+    )
     assert "dte_order_1" not in plain and plain.dte_rms.item() == ds.dte_rms.item()
+
+
+@pytest.mark.claim(
+    "a settling transient changes no label and no periodic orbit of a sweep, and ends "
+    "early only where the motion has settled",
+    reference="the same sweep with the fixed transient (the reference horizon)",
+    tolerance="labels and periods equal; period-1 Poincare samples rtol 1e-6; chaotic "
+    "points run the full transient",
+)
+def test_a_settled_sweep_keeps_the_fixed_sweeps_labels_and_orbits(model):
+    """Three speeds of the v0 preset: two period-1 points (3,000 and 6,000 rpm) and a
+    chaotic one (10,400 rpm), at most 400 periods of transient. The settled sweep labels
+    them as the fixed one does, its period-1 samples agree to 1e-6 of their largest, and
+    it runs fewer periods at the period-1 points and all 400 at the chaotic one, whose
+    Poincare samples are another stretch of the same attractor."""
+    speeds = np.array([3000.0, 6000.0, 10400.0])
+    options = dict(lyapunov_periods=10, lyapunov_transient=1, max_period=8, chunk_size=3)
+    runs = {
+        kind: sweep(
+            model,
+            "speed",
+            speeds,
+            horizon=jg.Horizon(kind(400), kept_periods=24, samples_per_period=4),
+            **options,
+        )
+        for kind in (jg.FixedTransient, jg.SettledTransient)
+    }
+    fixed, settled = runs[jg.FixedTransient], runs[jg.SettledTransient]
+    assert list(fixed.motion.values) == [1, 1, 3]  # periodic, periodic, chaotic
+    np.testing.assert_array_equal(settled.motion.values, fixed.motion.values)
+    np.testing.assert_array_equal(settled.period.values, fixed.period.values)
+    a, b = settled.poincare_y1.values[:2], fixed.poincare_y1.values[:2]
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-6 * np.abs(b).max())
+    assert list(fixed.transient_length.values) == [400] * 3
+    length = settled.transient_length.values
+    assert length[0] < 400 and length[1] < 400 and length[2] == 400, length
+    assert settled.attrs["transient"] == "SettledTransient"
+
+
+def test_the_diffrax_engine_refuses_a_settling_transient(model):
+    with pytest.raises(ValueError, match="FixedTransient"):
+        sweep(
+            model,
+            "speed",
+            [3000.0],
+            engine=jg.Diffrax(),
+            horizon=jg.Horizon(jg.SettledTransient(10), kept_periods=4),
+        )

@@ -24,8 +24,6 @@ SPEC = {"parameters": ["speed"], "values": [[3000.0, 4000.0]], "mode": "independ
 SWEEP = ["sweep", "speed", "3000", "4000", "--points", "2", "--preset", "zhang2025_v0"]
 
 
-
-
 @pytest.mark.parametrize(
     "args, option",
     [

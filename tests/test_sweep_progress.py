@@ -9,6 +9,7 @@ import sys
 import textwrap
 from pathlib import Path
 
+import equinox as eqx
 import numpy as np
 import pytest
 import xarray as xr
@@ -20,10 +21,8 @@ from jaxgear._sweep._sweeps import sweep
 
 ROOT = Path(__file__).parents[1]
 OPTIONS = dict(
-    transient_periods=10,
-    kept_periods=12,
+    horizon=jg.Horizon(jg.FixedTransient(10), kept_periods=12, samples_per_period=4),
     max_period=8,
-    samples_per_period=4,
     lyapunov_periods=3,
     lyapunov_transient=1,
     outputs=("y1", "dte"),
@@ -110,10 +109,10 @@ SHARDED = textwrap.dedent(
     import numpy as np, xarray as xr
     import jaxgear as jg
     from jaxgear._config._dynamics_config import dynamics_from_config
-    from jaxgear import Queue
+    from jaxgear import FixedTransient, Horizon, Queue
     from jaxgear._sweep._sweeps import sweep
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
-    kw = {options!r}
+    kw = {options}
     speeds = np.linspace(5000.0, 12000.0, 8)
     whole = sweep(model, "speed", speeds, chunk_size=8, **kw)
     calls = []
@@ -132,7 +131,7 @@ SHARDED = textwrap.dedent(
 def test_progress_within_a_chunk_sharded_over_two_devices(tmp_path):
     """The CLI's case: the stages under `shard_map` over two host devices."""
     script = tmp_path / "sharded.py"
-    script.write_text(SHARDED.format(options=OPTIONS))
+    script.write_text(SHARDED.format(options=eqx.tree_pformat(OPTIONS, width=10**6)))
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     run = subprocess.run(
         [sys.executable, str(script)],

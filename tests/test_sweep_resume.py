@@ -32,8 +32,9 @@ SCRIPT = textwrap.dedent(
     store, out, mode, action = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
     kill_after_first = action == ["kill-after-first-chunk"]
     model = dynamics_from_config(jg.load_config("zhang2025_v0"))
-    kw = dict(transient_periods=10, kept_periods=12, samples_per_period=4, lyapunov_periods=2,
-              lyapunov_transient=1, chunk_size=2, chains=1, chunk_steps=1, overlap=1)
+    horizon = jg.Horizon(jg.FixedTransient(10), kept_periods=12, samples_per_period=4)
+    kw = dict(horizon=horizon, lyapunov_periods=2, lyapunov_transient=1, chunk_size=2,
+              chains=1, chunk_steps=1, overlap=1)
     if mode == "continuation":
         kw.update(mode="continuation", direction="both")
     done = []

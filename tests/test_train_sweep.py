@@ -8,6 +8,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import fixed_horizon
 
 import jaxgear as jg
 from jaxgear._sweep._point import parse_parameter
@@ -33,9 +34,7 @@ def test_one_mesh_train_sweeps_like_the_pair(engine):
     train = jg.GearTrain.from_pair(pair)
     speeds = np.linspace(3000.0, 14000.0, 6)
     kw = dict(
-        transient_periods=100,
-        kept_periods=40,
-        samples_per_period=8,
+        horizon=jg.Horizon(jg.FixedTransient(100), kept_periods=40, samples_per_period=8),
         lyapunov_periods=10 if engine == jg.Diffrax() else 0,
         lyapunov_transient=2,
         max_period=16,
@@ -56,9 +55,7 @@ def test_one_mesh_train_sweeps_like_the_pair(engine):
 
 TWO_STAGE = dict(
     outputs=("y_p1", "dte"),
-    transient_periods=2,
-    kept_periods=3,
-    samples_per_period=130,
+    horizon=jg.Horizon(jg.FixedTransient(2), kept_periods=3, samples_per_period=130),
     lyapunov_periods=2,
     lyapunov_transient=0,
     max_period=2,
@@ -174,7 +171,7 @@ def _assert_queue_sweep_equals_simulate(train, speeds, kw, controller, *, atol, 
         max_period=2,
         stepsize_controller=controller,
         max_steps=max_steps,
-        **kw,
+        horizon=fixed_horizon(**kw),
     )
     for i, v in enumerate(speeds):
         r = jg.simulate(

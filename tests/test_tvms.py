@@ -209,7 +209,15 @@ def test_vmap_over_helix_angles_equals_loop_and_compiles_once():
 
 
 ISO_Q_CONSTANTS = (
-    0.04723, 0.15551, 0.25791, -0.00635, -0.11654, -0.00193, -0.24188, 0.00529, 0.00182
+    0.04723,
+    0.15551,
+    0.25791,
+    -0.00635,
+    -0.11654,
+    -0.00193,
+    -0.24188,
+    0.00529,
+    0.00182,
 )
 """C1 ... C9 of ISO 6336-1 method B's `q'` (the standard's table, copied from it)."""
 

@@ -155,7 +155,7 @@ def _design_model(preset, config, overrides, names: list[str]):
     **Raises:** `ValueError` for a model without the smooth dead zone that derivatives
     need."""
     from .._config._train_config import is_train_file
-    from .._design._screening import Horizon
+    from .._design._screening import ScreeningHorizon
     from .._stiffness._modifications import MODIFICATION_KEYS
     from ._options import load_source
 
@@ -175,7 +175,7 @@ def _design_model(preset, config, overrides, names: list[str]):
     transient = int(cfg.get("transient_periods", 8))
     kept = int(cfg.get("kept_periods", 8))
     samples = int(cfg.get("samples_per_period", 16 * model.section_mesh_periods))
-    horizon = Horizon(
+    horizon = ScreeningHorizon(
         transient=transient,
         kept=kept,
         samples_per_period=samples,

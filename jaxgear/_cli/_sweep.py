@@ -42,6 +42,24 @@ class EngineChoice(str, enum.Enum):
         return Queue(lanes) if self is EngineChoice.queue else Diffrax()
 
 
+class TransientChoice(str, enum.Enum):
+    settled = "settled"
+    fixed = "fixed"
+
+    def horizon(self, options: dict):
+        """The `Horizon` of the sweep, its periods taken out of `options` (the preset's and
+        the command line's `transient_periods`, `kept_periods`, `samples_per_period`)."""
+        from .._solve._horizon import FixedTransient, Horizon, SettledTransient
+
+        periods = options.pop("transient_periods", 400)
+        kind = SettledTransient if self is TransientChoice.settled else FixedTransient
+        return Horizon(
+            kind(periods),
+            options.pop("kept_periods", 200),
+            options.pop("samples_per_period", 16),
+        )
+
+
 class MethodChoice(str, enum.Enum):
     brute_force = "brute-force"
     continuation = "continuation"
@@ -129,7 +147,16 @@ def sweep(
         typer.Option(help="Continuation up, down or both (default: independent points)."),
     ] = None,
     transient_periods: Annotated[
-        int | None, typer.Option(min=0, help="Mesh periods discarded.")
+        int | None, typer.Option(min=0, help="Mesh periods discarded (at most, when settled).")
+    ] = None,
+    transient: Annotated[
+        TransientChoice | None,
+        typer.Option(
+            help="settled: a point's transient ends once its Poincare sequence has settled "
+            "on a period-1 to 4 orbit (default with the queue engine); fixed: always "
+            "--transient-periods (the diffrax engine's only choice).",
+            show_default=False,
+        ),
     ] = None,
     kept_periods: Annotated[int | None, typer.Option(min=2, help="Mesh periods kept.")] = None,
     samples_per_period: Annotated[
@@ -258,6 +285,12 @@ def sweep(
     ):
         if value is not None:
             options[key] = value
+    if transient is None:
+        transient = (
+            TransientChoice.fixed if engine is EngineChoice.diffrax else TransientChoice.settled
+        )
+    attractor_options = dict(options)
+    horizon = transient.horizon(options)
     parameter, start, stop, points, direction = _scenario(
         cfg, parameter, start, stop, points, direction
     )
@@ -271,7 +304,15 @@ def sweep(
         )
     if attractors is not None:
         _attractor_diagram(
-            model, parameter, values, attractors, options, lyapunov_periods, cfg, out, plot
+            model,
+            parameter,
+            values,
+            attractors,
+            attractor_options,
+            lyapunov_periods,
+            cfg,
+            out,
+            plot,
         )
         return
     if hybrid:
@@ -294,6 +335,7 @@ def sweep(
             devices=devices,
             progress=not quiet,
             branches=branches is not False,
+            horizon=horizon,
             **options,
         )
         elapsed = time.perf_counter() - t0
@@ -337,6 +379,7 @@ def sweep(
         store=store,
         progress=not quiet,
         progress_steps=progress_steps,
+        horizon=horizon,
         **options,
     )
     elapsed = time.perf_counter() - t0

@@ -55,8 +55,8 @@ if TYPE_CHECKING:
     )
     from ._screening import (
         DesignPoints as DesignPoints,
-        Horizon as Horizon,
         Screening as Screening,
+        ScreeningHorizon as ScreeningHorizon,
         evaluate_designs as evaluate_designs,
         evaluate_points as evaluate_points,
         grid_designs as grid_designs,

@@ -53,7 +53,7 @@ from .._sweep._point import (
 )
 from ._bodies import GearBodies
 from ._objectives import band_response, combine_meshes
-from ._screening import DesignPoints, Horizon, Queue, evaluate_points
+from ._screening import DesignPoints, Queue, ScreeningHorizon, evaluate_points
 
 
 CURVE_OUTPUTS = (
@@ -80,7 +80,7 @@ MOTIONS = ("periodic", "period-N", "quasi-periodic", "chaotic", "aperiodic", "un
 mesh periods, `periodic` any period, `aperiodic` any motion that is not periodic (quasi-
 periodic, chaotic, unsettled or unclassified), the others as in `sweep`."""
 
-CALIBRATION_HORIZON = Horizon(transient=400, kept=64, samples_per_period=16, lyapunov=50)
+CALIBRATION_HORIZON = ScreeningHorizon(transient=400, kept=64, samples_per_period=16, lyapunov=50)
 """400 + 64 mesh periods: the transient of the sweeps' default, and enough kept periods
 to detect periods up to 32 and average the Lyapunov exponent over 50."""
 
@@ -326,7 +326,7 @@ class CalibrationSearch:
     sensitivity_step: float = 0.05
     polish_passes: int = 4
     include_base: bool = True
-    horizon: Horizon = CALIBRATION_HORIZON
+    horizon: ScreeningHorizon = CALIBRATION_HORIZON
     lanes: int = 32
     chunk_size: int = 256
 
@@ -402,7 +402,7 @@ class CalibrationProblem:
 _UNKNOWN_KEYS = {"name", "low", "high", "scale"}
 _LANDMARK_KEYS = {"name", "motion", "set", "parameter", "from", "to", "points", "weight"}
 _CURVE_KEYS = {"name", "parameter", "values", "measured", "output", "weights", "set", "weight"}
-_HORIZON_KEYS = {f.name for f in dataclasses.fields(Horizon)}
+_HORIZON_KEYS = {f.name for f in dataclasses.fields(ScreeningHorizon)}
 _SEARCH_KEYS = {f.name for f in dataclasses.fields(CalibrationSearch)} - {"horizon"}
 
 
@@ -497,7 +497,7 @@ def load_problem(path: str | Path) -> CalibrationProblem:
 
         [search]                  # optional: fields of `CalibrationSearch`
         samples = 64
-        [search.horizon]          # optional: fields of `Horizon`
+        [search.horizon]          # optional: fields of `ScreeningHorizon`
         transient = 400
         [[unknown]]               # one table per unknown input
         name = "torque"

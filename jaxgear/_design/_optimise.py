@@ -50,7 +50,7 @@ from ._objectives import (
     band_response,
 )
 from ._robust import AbstractAttractorChoice, WorstAttractor, flatten_slots, stack
-from ._screening import DEFAULT_HORIZON, Horizon, Screening, evaluate_designs, screen
+from ._screening import DEFAULT_HORIZON, Screening, ScreeningHorizon, evaluate_designs, screen
 
 
 class DesignSpace(eqx.Module):
@@ -829,7 +829,7 @@ def optimize(
     screen_samples: int | Screening = 0,
     refine: int = 2,
     seed: int = 0,
-    horizon: Horizon = DEFAULT_HORIZON,
+    horizon: ScreeningHorizon = DEFAULT_HORIZON,
     store=None,
     max_gradient_norm: float = 1e6,
     warm_start: bool = True,

@@ -28,6 +28,7 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
 from .._analysis._response import CHAOS_THRESHOLD, MAX_PERIOD
+from .._solve._horizon import FixedTransient, Horizon
 from .._solve._simulate import DEFAULT_SOLVER, STEPS_PER_PERIOD_LIMIT
 from .._sweep._chunk import Queue
 from .._sweep._plans import _independent_plan
@@ -37,7 +38,7 @@ from ._objectives import combine_meshes
 
 
 @dataclasses.dataclass(frozen=True)
-class Horizon:
+class ScreeningHorizon:
     """The finite horizon of a screening point, in mesh periods: `transient` discarded,
     `kept` averaged (RMS DTE) and searched for a period, `lyapunov` averaged for the
     largest Lyapunov exponent after `lyapunov_transient` to align the tangent;
@@ -53,7 +54,7 @@ class Horizon:
     atol: float = 1e-9
 
 
-DEFAULT_HORIZON = Horizon()
+DEFAULT_HORIZON = ScreeningHorizon()
 """200 + 32 mesh periods: at the zhang2025 preset's 3 % bearing damping the slowest mode
 decays by `0.97^200 = 2e-3` over the transient; the band mean RMS DTE of the preset from
 this horizon differs from the 400 + 200-period sweep's by under 1 %."""
@@ -99,7 +100,7 @@ def evaluate_designs(
     *,
     members: int = 1,
     seed: int = 0,
-    horizon: Horizon = DEFAULT_HORIZON,
+    horizon: ScreeningHorizon = DEFAULT_HORIZON,
     engine: Queue = Queue(lanes=32),
     chunk_size: int | None = None,
     store=None,
@@ -180,7 +181,7 @@ def evaluate_points(
     names: Sequence[str],
     table: Float[ArrayLike, "point name"],
     *,
-    horizon: Horizon = DEFAULT_HORIZON,
+    horizon: ScreeningHorizon = DEFAULT_HORIZON,
     engine: Queue = Queue(lanes=32),
     chunk_size: int | None = None,
     store=None,
@@ -200,7 +201,7 @@ def evaluate_points(
     - `model`: a `HelicalPairDynamics` or a `GearTrain`.
     - `names`: sweep parameter names (`jaxgear.parameter_names()`, or a train's paths).
     - `table`: shape `(point, len(names))`.
-    - `horizon`: a `Horizon`. `engine`: a `Queue`.
+    - `horizon`: a `ScreeningHorizon`. `engine`: a `Queue`.
     - `chunk_size`: points per compiled chunk (default all points, at most 512).
     - `store`: a `SweepStore` or a directory: finished chunks are kept there and a rerun
       of the same evaluation resumes from them.
@@ -243,9 +244,9 @@ def evaluate_points(
     controller = diffrax.PIDController(rtol=horizon.rtol, atol=horizon.atol)
     total = horizon.transient + horizon.kept
     numerics = _Numerics(
-        transient_periods=horizon.transient,
-        kept_periods=horizon.kept,
-        samples_per_period=horizon.samples_per_period,
+        horizon=Horizon(
+            FixedTransient(horizon.transient), horizon.kept, horizon.samples_per_period
+        ),
         outputs=(model.state_names()[0],),
         lyapunov_periods=horizon.lyapunov,
         lyapunov_transient=horizon.lyapunov_transient,
@@ -436,7 +437,7 @@ def screen(
     margin: float = 0.01,
     irregular_weight: float = 1.0,
     robust=None,
-    horizon: Horizon = DEFAULT_HORIZON,
+    horizon: ScreeningHorizon = DEFAULT_HORIZON,
     engine: Queue = Queue(lanes=32),
     chunk_size: int | None = None,
     store=None,

@@ -1,5 +1,5 @@
-"""Solving: diffrax time responses, the work-queue engine, periodic orbits by shooting,
-operating profiles.
+"""Solving: the time horizon of steady-state runs, diffrax time responses, the work-queue
+engine, periodic orbits by shooting, operating profiles.
 
 The public names are imported on first use (`jaxgear._lazy`)."""
 
@@ -9,6 +9,12 @@ from .._lazy import lazy_exports
 
 
 if TYPE_CHECKING:
+    from ._horizon import (
+        AbstractTransient as AbstractTransient,
+        FixedTransient as FixedTransient,
+        Horizon as Horizon,
+        SettledTransient as SettledTransient,
+    )
     from ._periodic import (
         STABILITY_LABELS as STABILITY_LABELS,
         PeriodicOrbit as PeriodicOrbit,

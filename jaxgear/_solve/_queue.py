@@ -30,6 +30,8 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int, PyTree
 
+from ._horizon import AbstractTransient, FixedTransient
+
 
 STATUS_SUCCESSFUL = int(diffrax.RESULTS.successful._value)
 STATUS_MAX_STEPS = int(diffrax.RESULTS.max_steps_reached._value)
@@ -74,13 +76,16 @@ class QueueResult(NamedTuple):
     kept)`, with `tangent=True`); `stats (point, k, 5)` the mean, mean square, maximum,
     minimum and largest magnitude of each observed signal over the `kept *
     samples_per_period + 1` samples; `steps (point,)` steps taken (rejected included);
-    `status (point,)` 0 successful, else a diffrax `RESULTS` code."""
+    `status (point,)` 0 successful, else a diffrax `RESULTS` code; `transient (point,)`
+    the periods integrated before the kept window (fewer than the transient's `periods`
+    where a `SettledTransient` ended it)."""
 
     final: Float[Array, "point n"]
     samples: Float[Array, "point kept ..."]
     stats: Float[Array, "point k 5"]
     steps: Int[Array, " point"]
     status: Int[Array, " point"]
+    transient: Int[Array, " point"]
 
 
 Field = Callable[[PyTree, Array, Array], Array]
@@ -112,10 +117,11 @@ def solve_queue(
     tau0: Float[Array, " point"],
     period: Float[Array, " point"],
     *,
-    transient: int | Array,
+    transient: AbstractTransient | int | Array,
     kept: int,
     samples_per_period: int,
     observe: Observe | None = None,
+    whole_periods: int = 0,
     tangent: bool = False,
     tableau: Tableau,
     rtol: float,
@@ -133,11 +139,17 @@ def solve_queue(
     - `params`: the points' parameters, a PyTree with leading point axis.
     - `y0 (point, n)`, `tau0 (point,)`, `period (point,)`: initial state, initial time and
       mesh period of each point (nondimensional time).
-    - `transient`, `kept`, `samples_per_period`: mesh periods before the kept window, in
-      it, and samples a period in it. `transient` sizes no array and may be a traced
-      integer, so one compiled program serves every transient length.
+    - `transient`, `kept`, `samples_per_period`: the transient before the kept window (an
+      `AbstractTransient`; a number of periods is a `FixedTransient`), periods in the
+      window, and samples a period in it. The transient's `periods` sizes no array and
+      may be a traced integer, so one compiled program serves every transient length. A
+      `SettledTransient` makes each lane land on every period of its transient, keep its
+      last returns and end its transient once they pass the settling test.
     - `observe(params, tau, y) -> (signals (k, lane), values (m, lane))`: what is
       accumulated at every sample and stored on the stroboscopic ones.
+    - `whole_periods`: the last `whole_periods` signals are accumulated over the samples
+      of whole periods (the window's last sample, the phase of its first again, is left
+      out), as Fourier sums need.
     - `tangent`: the state is `(u, v)` with `v` a tangent vector (see the module).
     - `tableau`, `rtol`, `atol`: the Runge-Kutta pair and tolerances.
     - `lanes`: the pool size; `max_steps`: steps a point may take before it fails (may
@@ -160,6 +172,7 @@ def solve_queue(
         kept=kept,
         samples_per_period=samples_per_period,
         observe=observe,
+        whole_periods=whole_periods,
         tangent=tangent,
         tableau=tableau,
         rtol=rtol,
@@ -190,7 +203,7 @@ class QueueLoop:
     values, since each step does the same operations on the same carried values."""
 
     field: Field
-    transient: int | Array
+    transient: AbstractTransient | int | Array
     kept: int
     samples_per_period: int
     tableau: Tableau
@@ -199,8 +212,14 @@ class QueueLoop:
     lanes: int
     max_steps: int | Array
     observe: Observe | None = None
+    whole_periods: int = 0
     tangent: bool = False
     next_jump: Callable[[PyTree, Array], Array] | None = None
+
+    @property
+    def _transient(self) -> AbstractTransient:
+        t = self.transient
+        return t if isinstance(t, AbstractTransient) else FixedTransient(t)
 
     def start(
         self,
@@ -217,7 +236,7 @@ class QueueLoop:
         dtype = y0.dtype
         lanes = max(1, min(self.lanes, n_points))
         table = _lane_major(params)
-        duration = jnp.asarray(self.transient + self.kept, dtype) * period
+        duration = jnp.asarray(self._transient.periods + self.kept, dtype) * period
         if active is None:
             active = jnp.ones(n_points, bool)
         duration = jnp.where(active, duration, -jnp.inf)  # inactive points last
@@ -242,6 +261,7 @@ class QueueLoop:
             stats=jnp.zeros((n_points + 1, parts.n_sig, 5), dtype),
             steps=jnp.zeros(n_points + 1, jnp.int32),
             status=jnp.zeros(n_points + 1, jnp.int32),
+            transient=jnp.zeros(n_points + 1, jnp.int32),
         )
         return dict(const=const, carry=carry)
 
@@ -287,11 +307,15 @@ class QueueLoop:
             stats=out["stats"][:n_points],
             steps=out["steps"][:n_points],
             status=out["status"][:n_points],
+            transient=out["transient"][:n_points],
         )
 
     def _parts(self, const, n_points, n, dtype, lanes) -> _Parts:
         """The lane start and the step of the loop, over the batch constants `const`."""
-        transient, kept, samples_per_period = self.transient, self.kept, self.samples_per_period
+        settling = self._transient
+        transient, kept, samples_per_period = settling.periods, self.kept, self.samples_per_period
+        history = settling.history  # 0: a fixed transient, the lanes keep no returns
+        open_rows = self.whole_periods
         tableau, rtol, atol, max_steps = self.tableau, self.rtol, self.atol, self.max_steps
         tangent, next_jump = self.tangent, self.next_jump
         # Traced once and called at every stage (the jaxpr is reused; XLA inlines it):
@@ -329,7 +353,7 @@ class QueueLoop:
             """Lane state for points `point (lane,)`."""
             tau = tau0[point]
             y = y0t[:, point]
-            return dict(
+            lane = dict(
                 tau=tau,
                 h=period[point] / 64,
                 y=y,
@@ -337,9 +361,35 @@ class QueueLoop:
                 j=jnp.zeros(lanes, jnp.int32),
                 steps=jnp.zeros(lanes, jnp.int32),
                 stats=stats0,
+                stop=jnp.broadcast_to(jnp.asarray(transient, jnp.int32), (lanes,)),
             )
+            if history:  # returns to the section so far, passes in a row, the last returns
+                zeros = jnp.zeros(lanes, jnp.int32)
+                lane.update(returns=zeros, run=zeros, hist=jnp.zeros((history, n, lanes), dtype))
+            return lane
 
         c, a, b, e = (jnp.asarray(x, dtype) for x in tableau[:4])
+
+        def _unsettled(lane):
+            keys = ("returns", "run", "hist", "stop")
+            return dict({k: lane[k] for k in keys}, opens=jnp.zeros(lanes, bool))
+
+        def _settle(lane, back, y):
+            """The settling test at the lanes `back` on the section: their returns, passes
+            in a row, last returns, and whether their kept window opens (`stop`: the
+            returns before it)."""
+            returns = lane["returns"] + back.astype(jnp.int32)
+            passes = settling.passes(lane["hist"], y)
+            run = jnp.where(back, jnp.where(passes, lane["run"] + 1, 0), lane["run"])
+            settled = (returns >= settling.least_periods) & (run >= settling.streak)
+            stop = lane["stop"]
+            opens = back & ((returns >= stop) | settled)
+            hist = jnp.where(
+                back[None, None], jnp.concatenate([lane["hist"][1:], y[None]]), lane["hist"]
+            )
+            # a transient of 0 periods opens on its start, counted as a return
+            stop = jnp.where(opens, jnp.minimum(returns, stop), stop)
+            return dict(returns=returns, run=run, hist=hist, stop=stop, opens=opens)
 
         def step(carry):
             point, lane, p = carry["point"], carry["lane"], carry["p"]
@@ -347,7 +397,17 @@ class QueueLoop:
             tau, h, y, k1, j = lane["tau"], lane["h"], lane["y"], lane["k1"], lane["j"]
             per = period[jnp.maximum(point, 0)] / samples_per_period
             start_tau = tau0[jnp.maximum(point, 0)]
-            target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
+            if history:  # the transient lands on every return to the section
+                stop = lane["stop"]
+                in_transient = j == 0
+                to_return = jnp.minimum(lane["returns"] + 1, stop).astype(dtype)
+                target = jnp.where(
+                    in_transient,
+                    start_tau + to_return * period[jnp.maximum(point, 0)],
+                    start_tau + (stop * samples_per_period + j).astype(dtype) * per,
+                )
+            else:
+                target = start_tau + (transient * samples_per_period + j).astype(dtype) * per
             if next_jump is not None:
                 jump = next_jump(p, tau)
                 to_sample = target <= jump
@@ -383,6 +443,14 @@ class QueueLoop:
             tau = jnp.where(accept, tau1, tau)
             y = jnp.where(accept[None], y1, y)
             k1 = jnp.where(accept[None], ks[-1], k1)
+            settle = {}
+            if history:  # a return of the transient: the window starts if it has settled
+                back = hit & in_transient
+                settle = jax.lax.cond(  # a few lanes return at a step, at most
+                    jnp.any(back), _settle, lambda *_: _unsettled(lane), lane, back, y
+                )
+                opens = settle.pop("opens")
+                hit = jnp.where(in_transient, opens, hit)
             if next_jump is not None:  # the far side of the jump, a rounding past it
                 past = jnp.maximum(tau, jump)
                 past = past + 4 * jnp.finfo(dtype).eps * jnp.maximum(jnp.abs(past), 1.0)
@@ -412,7 +480,11 @@ class QueueLoop:
                         jnp.maximum(stats[4], jnp.abs(signals)),
                     ]
                 )
-                stats = jnp.where(hit[None, None], upd, stats)
+                counted = hit[None, None]
+                if open_rows:  # whole periods: not the window's last sample
+                    row = jnp.arange(n_sig)[None, :, None] >= n_sig - open_rows
+                    counted = counted & ~(row & (j == n_samples)[None, None])
+                stats = jnp.where(counted, upd, stats)
                 store = stroboscopic & (j < n_samples)
                 column = jnp.where(store, column, n_points * kept)
                 samples = samples.at[:, column].set(values, mode="drop")
@@ -427,7 +499,9 @@ class QueueLoop:
                 STATUS_SUCCESSFUL,
                 jnp.where(too_many, STATUS_MAX_STEPS, STATUS_STEP_SIZE),
             )
-            lane = dict(tau=tau, h=h_new, y=y, k1=k1, j=j, steps=steps, stats=stats)
+            lane = dict(
+                dict(lane, tau=tau, h=h_new, y=y, k1=k1, j=j, steps=steps, stats=stats), **settle
+            )
             rest = {k: v for k, v in carry.items() if k != "samples"}
             rest = jax.lax.cond(
                 jnp.any(done), _finish, lambda c, *_: c, dict(rest, lane=lane), done, status
@@ -458,6 +532,7 @@ class QueueLoop:
                 stats=carry["stats"].at[where].set(jnp.transpose(stats, (2, 1, 0)), mode="drop"),
                 steps=carry["steps"].at[where].set(carry["lane"]["steps"], mode="drop"),
                 status=carry["status"].at[where].set(status, mode="drop"),
+                transient=carry["transient"].at[where].set(carry["lane"]["stop"], mode="drop"),
             )
 
         return _Parts(start=start, step=step, n_sig=n_sig, n_store=n_store)

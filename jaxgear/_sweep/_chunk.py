@@ -56,8 +56,9 @@ class AbstractEngine:
     leaves_out_padding: typing.ClassVar[bool]
     segments: typing.ClassVar[bool]
 
-    def check(self, solver, stepsize_controller) -> None:
-        """Refuse a solver or step-size controller this engine cannot run (`ValueError`)."""
+    def check(self, solver, stepsize_controller, horizon) -> None:
+        """Refuse a solver, step-size controller or horizon this engine cannot run
+        (`ValueError`)."""
 
     def traced(self, numerics: _Numerics) -> _Numerics:
         """`numerics` as this engine's compiled chunk takes them (unchanged here)."""
@@ -86,7 +87,7 @@ class Queue(AbstractEngine):
         if not (isinstance(self.lanes, int | np.integer) and self.lanes >= 1):
             raise ValueError(f"lanes must be a positive integer, got {self.lanes!r}")
 
-    def check(self, solver, stepsize_controller) -> None:
+    def check(self, solver, stepsize_controller, horizon) -> None:
         tableau_of(solver)  # refuses a solver the queue engine cannot run
         if not isinstance(stepsize_controller, diffrax.PIDController):
             raise ValueError("the queue engine takes a diffrax.PIDController (its rtol, atol)")
@@ -94,9 +95,14 @@ class Queue(AbstractEngine):
     def traced(self, numerics: _Numerics) -> _Numerics:
         """The numbers that size no array as arrays, so that sweeps differing only in them
         share one compiled program."""
+        transient = eqx.tree_at(
+            lambda t: t.periods,
+            numerics.horizon.transient,
+            jnp.asarray(numerics.transient_periods, jnp.int32),
+        )
         return dataclasses.replace(
             numerics,
-            transient_periods=jnp.asarray(numerics.transient_periods, jnp.int32),
+            horizon=eqx.tree_at(lambda h: h.transient, numerics.horizon, transient),
             max_steps=jnp.asarray(numerics.max_steps, jnp.int32),
             period_tolerance=jnp.asarray(numerics.period_tolerance, jnp.float64),
             chaos_threshold=jnp.asarray(numerics.chaos_threshold, jnp.float64),
@@ -117,6 +123,14 @@ class Diffrax(AbstractEngine):
     default_chunk_size = 32
     leaves_out_padding = False
     segments = False
+
+    def check(self, solver, stepsize_controller, horizon) -> None:
+        if horizon.transient.history:
+            raise ValueError(
+                "horizon: the diffrax engine integrates a fixed transient; give "
+                f"Horizon(FixedTransient({int(horizon.transient_periods)}), ...) or use the "
+                "queue engine"
+            )
 
     def solve_lanes(self, base, parameters, numerics, values, y_start, restart, active, y0, has_y0):
         del active  # every lane is integrated
@@ -170,8 +184,7 @@ class _QueueStages:
 
     def _main(self, systems) -> QueueLoop:
         numerics = self.numerics
-        T, K, S = numerics.transient_periods, numerics.kept_periods, numerics.samples_per_period
-        section = self.base.mesh_periods_per_section  # (input) mesh periods a section
+        K, S = numerics.kept_periods, numerics.samples_per_period
 
         def observe(p, tau, u):
             delta, force = p.mesh(tau, u)  # (lane,) for a pair, (mesh, lane) otherwise
@@ -181,19 +194,19 @@ class _QueueStages:
             if not numerics.dte_orders:
                 return values, values
             rate = p.mesh_rates  # (mesh, lane) mesh cycles per unit tau
-            # the queue samples the kept window with both ends; the Fourier sums leave out
-            # the end (the start's phase again), so they cover whole periods exactly
-            sample = jnp.round(tau * rate[0] * S / section)
-            inside = sample < jnp.asarray((T + K) * S, sample.dtype) - 0.5
-            products = jnp.where(inside, _order_products(delta, rate * tau[None]), 0.0)
+            products = _order_products(delta, rate * tau[None])
             return jnp.concatenate([values, products.reshape(rows)]), values
 
+        # the queue samples the kept window with both ends; the Fourier sums leave out the
+        # end (the start's phase again), so that they cover whole periods exactly
+        n_products = 2 * len(DTE_ORDERS) * self.base.n_meshes if numerics.dte_orders else 0
         return QueueLoop(
             _vector_field,
-            transient=T,
+            transient=numerics.horizon.transient,
             kept=K,
             samples_per_period=S,
             observe=observe,
+            whole_periods=n_products,
             max_steps=numerics.max_steps,
             **self._options(systems),
         )
@@ -262,13 +275,13 @@ class _QueueStages:
             return out
         n = self.base.n_states
         systems, _, tau_period, _ = self._setup(state)
-        final = self._main(systems).result(state["stage"]).final
-        T, K = self.numerics.transient_periods, self.numerics.kept_periods
-        v0 = jnp.full_like(final, 1 / math.sqrt(n))
+        main = self._main(systems).result(state["stage"])
+        v0 = jnp.full_like(main.final, 1 / math.sqrt(n))
+        ends = (main.transient + self.numerics.kept_periods).astype(tau_period.dtype)
         out["stage"] = self._tangent(systems).start(
             systems,
-            jnp.concatenate([final, v0], 1),
-            jnp.asarray(T + K, tau_period.dtype) * tau_period,
+            jnp.concatenate([main.final, v0], 1),
+            ends * tau_period,
             tau_period,
             state["active"],
         )
@@ -342,6 +355,7 @@ class _QueueStages:
             status=main.status,
             num_steps=main.steps,
             final_state=final_state,
+            transient=main.transient,
         )
         return out, final_state, ok
 

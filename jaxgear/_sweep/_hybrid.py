@@ -1,8 +1,8 @@
 """Hybrid bifurcation diagrams: brute force where the motion is irregular, batched shooting
 where it is period-1.
 
-A brute-force sweep point integrates `transient_periods + kept_periods` mesh periods (and
-the Lyapunov periods) to find its attractor. Where that attractor is a stable period-1
+A brute-force sweep point integrates its horizon's transient and kept periods (and the
+Lyapunov periods) to find its attractor. Where that attractor is a stable period-1
 orbit, a few Newton iterations on the stroboscopic map find it from a nearby state for
 about 3 x 11 trajectories of one period (the orbit and its tangents). `hybrid_diagram`:
 
@@ -19,8 +19,9 @@ about 3 x 11 trajectories of one period (the orbit and its tangents). `hybrid_di
 
 A shooting point's sweep variables come from its orbit: the Poincare samples are its state
 at the section, its DTE and mesh-force statistics are over the same `kept_periods *
-samples_per_period + 1` samples that the sweep takes, and its Lyapunov exponent is `log
-|mu_1|` per mesh period (exact for a periodic orbit; the sweep's is a 50-period estimate).
+samples_per_period + 1` samples of the horizon that the sweep takes, and its Lyapunov
+exponent is `log |mu_1|` per mesh period (exact for a periodic orbit; the sweep's is a
+50-period estimate).
 
 With `branches=True` the period-1 branches through the diagram's period-1 stretches are
 continued by pseudo-arclength (`continue_orbits` on the model's family, through folds),
@@ -43,6 +44,7 @@ import numpy as np
 from jaxtyping import ArrayLike
 
 from .._dynamics._model import AbstractGearModel
+from .._solve._horizon import Horizon
 from .._solve._queue import solve_queue, tableau_of
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
 from ._continuation import (
@@ -87,9 +89,7 @@ def hybrid_diagram(
     every: int = 5,
     batch: int = 64,
     outputs: Sequence[str] | None = None,
-    transient_periods: int = 400,
-    kept_periods: int = 200,
-    samples_per_period: int = 16,
+    horizon: Horizon = Horizon(),
     lyapunov_periods: int = 50,
     stability_tolerance: float = 1e-3,
     max_newton_steps: int = 8,
@@ -119,10 +119,10 @@ def hybrid_diagram(
     - `every`: the coarse brute-force pass takes every `every`-th value (and the last).
     - `batch`: orbits corrected side by side (one compiled shape; rounded up to a
       multiple of the devices).
-    - `outputs`, `transient_periods`, `kept_periods`, `samples_per_period`,
-      `lyapunov_periods`, `solver`, `stepsize_controller`, `devices`, `progress` and
-      `sweep_options`: of the brute-force sweeps (`jaxgear.sweep`, independent points);
-      the solver and controller also integrate the period map.
+    - `outputs`, `horizon`, `lyapunov_periods`, `solver`, `stepsize_controller`,
+      `devices`, `progress` and `sweep_options`: of the brute-force sweeps
+      (`jaxgear.sweep`, independent points); the solver and controller also integrate
+      the period map.
     - `stability_tolerance`: a shot orbit is kept when every multiplier has modulus below
       `1 - stability_tolerance`.
     - `max_newton_steps`, `newton_rtol`, `newton_atol`: Newton stops when `max|P(u) - u|
@@ -172,9 +172,7 @@ def hybrid_diagram(
     outputs = (model.state_names()[0],) if outputs is None else tuple(outputs)
     kw = dict(
         outputs=outputs,
-        transient_periods=transient_periods,
-        kept_periods=kept_periods,
-        samples_per_period=samples_per_period,
+        horizon=horizon,
         lyapunov_periods=lyapunov_periods,
         solver=solver,
         stepsize_controller=stepsize_controller,
@@ -205,7 +203,7 @@ def hybrid_diagram(
         guesses,
         batch=-(-batch // n_devices) * n_devices,
         n_devices=n_devices,
-        samples=samples_per_period,
+        samples=horizon.samples_per_period,
         solver=solver,
         controller=stepsize_controller,
         max_newton_steps=max_newton_steps,
@@ -230,8 +228,8 @@ def hybrid_diagram(
         accepted,
         sampled,
         outputs,
-        kept_periods,
-        samples_per_period,
+        horizon.kept_periods,
+        horizon.samples_per_period,
         every,
     )
     if branches:
@@ -242,8 +240,8 @@ def hybrid_diagram(
                 ds,
                 found,
                 outputs,
-                kept_periods,
-                samples_per_period,
+                horizon.kept_periods,
+                horizon.samples_per_period,
                 settings=dict(solver=solver, controller=stepsize_controller, n_devices=n_devices),
                 batch=-(-batch // n_devices) * n_devices,
             )
@@ -654,6 +652,7 @@ def _assemble(model, family, values, parts, accepted, shot, outputs, kept, sampl
             "lyapunov_per_period": per_period,
             "status": 0,
             "num_steps": 0,
+            "transient_length": 0,
             "final_state": shot["state"],
         }
         for i, signal in enumerate(DERIVED_OUTPUTS):  # dte, mesh_force

@@ -22,6 +22,7 @@ from .._analysis._response import (
     poincare_period,
     signal_stats,
 )
+from .._solve._horizon import Horizon
 from .._solve._simulate import landing_on_jumps, simulate
 
 
@@ -108,14 +109,12 @@ def set_parameters(model, parameters, values):
 
 class _Numerics(eqx.Module):
     """Options of the per-point computation. The static ones are part of the jit key; the
-    other four (transient periods, step limit, period tolerance, chaos threshold) are too
-    while they are Python numbers (as the vmap engine needs them), and are traced once
-    `traced` has made them arrays (the queue engine). `engine`: the engine object
+    other four (the horizon's transient periods, step limit, period tolerance, chaos
+    threshold) are too while they are Python numbers (as the vmap engine needs them), and
+    are traced once `traced` has made them arrays (the queue engine). `engine`: the engine object
     (`jaxgear._sweep._chunk.AbstractEngine`) that solves the lanes."""
 
-    transient_periods: int | Array
-    kept_periods: int = eqx.field(static=True)
-    samples_per_period: int = eqx.field(static=True)
+    horizon: Horizon
     outputs: tuple[str, ...] = eqx.field(static=True)
     lyapunov_periods: int = eqx.field(static=True)
     lyapunov_transient: int = eqx.field(static=True)
@@ -128,6 +127,19 @@ class _Numerics(eqx.Module):
     engine: Any = eqx.field(static=True)
     # also the DTE amplitudes at the mesh orders `DTE_ORDERS`
     dte_orders: bool = eqx.field(static=True, default=False)
+
+    @property
+    def transient_periods(self) -> int | Array:
+        """The most periods before the kept window."""
+        return self.horizon.transient_periods
+
+    @property
+    def kept_periods(self) -> int:
+        return self.horizon.kept_periods
+
+    @property
+    def samples_per_period(self) -> int:
+        return self.horizon.samples_per_period
 
     def traced(self) -> _Numerics:
         """The numerics as the engine's compiled chunk takes them (`engine.traced`)."""
@@ -244,6 +256,7 @@ def _solve_point(base, parameters, numerics: _Numerics, values, y_start, restart
         status=r.result._value,
         num_steps=r.num_steps,
         final_state=r.final_state,
+        transient=numerics.transient_periods,
     )
     return out, r.final_state, ok
 
@@ -284,10 +297,12 @@ def _point_outputs(
     status,
     num_steps,
     final_state,
+    transient,
     dte_orders=None,
 ):
     """The result variables of one sweep point (`ok` false: NaN and motion code 0);
-    `dte_orders` (order axis first) adds `dte_order_1`, ... when given."""
+    `transient`: the periods integrated before the kept window; `dte_orders` (order axis
+    first) adds `dte_order_1`, ... when given."""
     if numerics.lyapunov_periods > 0:
         aperiodic = jnp.where(
             per_period > numerics.chaos_threshold,
@@ -317,6 +332,7 @@ def _point_outputs(
         "mesh_force_max_abs": mesh_force.max_abs,
         "status": jnp.asarray(status).astype(jnp.int32),
         "num_steps": jnp.asarray(num_steps).astype(jnp.int64),
+        "transient_length": jnp.asarray(transient).astype(jnp.int32),
         "final_state": final_state,
     }
     if dte_orders is not None:

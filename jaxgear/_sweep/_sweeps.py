@@ -38,6 +38,7 @@ from jaxtyping import Array, ArrayLike, Float
 
 from .._analysis._response import CHAOS_THRESHOLD, MAX_PERIOD
 from .._dynamics._model import AbstractGearModel
+from .._solve._horizon import Horizon
 from .._solve._simulate import DEFAULT_SOLVER, DEFAULT_STEPSIZE_CONTROLLER, STEPS_PER_PERIOD_LIMIT
 from ._chunk import AbstractEngine, Queue, _run_chunk, _run_chunk_in_segments
 from ._plans import Progress, _continuation_plan, _independent_plan
@@ -121,9 +122,7 @@ def sweep(
     y0: Float[Array, " state"] | None = None,
     outputs: Sequence[str] | None = None,
     dte_orders: bool = False,
-    transient_periods: int = 400,
-    kept_periods: int = 200,
-    samples_per_period: int = 16,
+    horizon: Horizon = Horizon(),
     lyapunov_periods: int = 50,
     lyapunov_transient: int = 10,
     max_period: int | None = None,
@@ -169,7 +168,14 @@ def sweep(
       amplitudes at 1, 2 and 3 times the mesh frequency over the kept window (of each mesh
       at its own frequency in a train); off by default, since the queue engine then sums
       six more signals at every step (the benchmark sweep: 2.79 s against 2.10 s).
-    - `transient_periods`, `kept_periods`, `samples_per_period`: as in `simulate`.
+    - `horizon`: the transient, then the kept window and its samples a mesh period (of a
+      section, for a train). Default `Horizon()`: a `SettledTransient` of at most 400
+      periods, which ends a point's transient once its Poincare sequence has settled on a
+      period-1 to period-4 orbit (the queue engine; see `jaxgear.Horizon`), then 200 kept
+      periods of 16 samples. `Horizon(FixedTransient(n), ...)` (or `Horizon(n, ...)`)
+      always integrates `n` periods first, as `simulate` does; the diffrax engine takes
+      only this one. The `transient_length` variable gives the periods each point
+      integrated before its kept window.
     - `lyapunov_periods`, `lyapunov_transient`: mesh periods averaged (and first run to
       align the tangent) for the largest Lyapunov exponent, from the end of the kept
       window; 0 skips it (aperiodic points are then code 4, "aperiodic").
@@ -253,12 +259,13 @@ def sweep(
         raise ValueError(f"mode must be 'independent' or 'continuation', got {mode!r}")
     if direction not in ("up", "down", "both"):
         raise ValueError(f"direction must be 'up', 'down' or 'both', got {direction!r}")
-    if transient_periods < 0 or kept_periods < 2 or samples_per_period < 1:
-        raise ValueError("need transient_periods >= 0, kept_periods >= 2, samples_per_period >= 1")
+    if not isinstance(horizon, Horizon):
+        raise ValueError(f"horizon must be a jaxgear.Horizon, got {type(horizon).__name__}")
+    kept_periods = horizon.kept_periods
     if lyapunov_periods < 0 or lyapunov_transient < 0:
         raise ValueError("lyapunov_periods and lyapunov_transient must be >= 0")
     engine = _check_engine(engine)
-    engine.check(solver, stepsize_controller)
+    engine.check(solver, stepsize_controller, horizon)
     if chunk_size is None:
         chunk_size = engine.default_chunk_size
     if chunk_size < 1 or chunk_steps < 1 or overlap < 0:
@@ -284,7 +291,7 @@ def sweep(
         )
     if max_steps is None:  # per mesh period; a train's section period holds several
         per_period = STEPS_PER_PERIOD_LIMIT * model.section_mesh_periods
-        max_steps = per_period * (transient_periods + kept_periods)
+        max_steps = per_period * int(horizon.periods)
     n_local = len(jax.local_devices())
     n_devices = n_local if devices is None else int(devices)
     if not 1 <= n_devices <= n_local:
@@ -312,9 +319,7 @@ def sweep(
         plan = _continuation_plan(n1, n2, directions, chains, overlap, chunk_steps, n_devices)
 
     numerics = _Numerics(
-        transient_periods=int(transient_periods),
-        kept_periods=int(kept_periods),
-        samples_per_period=int(samples_per_period),
+        horizon=horizon,
         outputs=outputs,
         lyapunov_periods=int(lyapunov_periods),
         lyapunov_transient=int(lyapunov_transient),
@@ -339,9 +344,7 @@ def sweep(
         "direction": direction if mode == "continuation" else None,
         "outputs": list(outputs),
         "dte_orders": numerics.dte_orders,
-        "transient_periods": numerics.transient_periods,
-        "kept_periods": numerics.kept_periods,
-        "samples_per_period": numerics.samples_per_period,
+        **horizon.describe(),
         "lyapunov_periods": numerics.lyapunov_periods,
         "lyapunov_transient": numerics.lyapunov_transient,
         "max_period": numerics.max_period,
@@ -562,6 +565,11 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
             }
         if k == "status":
             attrs = {"long_name": "diffrax RESULTS code (0 successful)"}
+        if k == "transient_length":
+            attrs = {
+                "long_name": "periods of the section (a pair's mesh periods) integrated "
+                "before the kept window"
+            }
         variables[k] = (lead + dims + extra, arr, attrs)
     attrs = {
         "title": "jaxgear sweep",
@@ -571,6 +579,7 @@ def _assemble(model, spec, axes, plan, chunks, directions, numerics):
         "mode": spec["mode"],
         "direction": spec["direction"] or "none",
         "outputs": " ".join(spec["outputs"]),
+        "transient": spec["transient"],
         "transient_periods": spec["transient_periods"],
         "kept_periods": spec["kept_periods"],
         "chaos_threshold": spec["chaos_threshold"],
