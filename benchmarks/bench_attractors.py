@@ -62,9 +62,11 @@ def main(argv=None) -> None:
         devices=1,
     )
     settling = jg.Settling(
-        transient_periods=args.transient,
-        kept_periods=args.kept,
-        samples_per_period=args.samples,
+        jg.Horizon(
+            jg.FixedTransient(args.transient),
+            kept_periods=args.kept,
+            samples_per_period=args.samples,
+        ),
         lyapunov_periods=0,
     )
     search = lambda: jg.find_attractors(

@@ -17,7 +17,8 @@ ALPHA, ZETA, FORCE = 0.1, 0.02, 0.1
 balance: folds at drive 1.0785 and 1.1615)."""
 
 DUFFING_SETTLING = jg.Settling(
-    transient_periods=300, kept_periods=24, samples_per_period=4, lyapunov_periods=0
+    jg.Horizon(jg.FixedTransient(300), kept_periods=24, samples_per_period=4),
+    lyapunov_periods=0,
 )
 """300 forcing periods settle every member to the period test's 1e-3 (the slowest
 decay, near the folds, is about 7 periods per e-fold); no Lyapunov run (every member found
@@ -117,7 +118,8 @@ def test_gear_pair_attractors_include_both_branches_of_its_hysteresis(preset_v0,
     speeds, up, down = hysteresis_sweeps
     state = lambda ds, v: ds["final_state"].values[int(np.argmin(np.abs(ds["speed"].values - v)))]
     settling = jg.Settling(
-        transient_periods=300, kept_periods=24, samples_per_period=8, lyapunov_periods=0
+        jg.Horizon(jg.FixedTransient(300), kept_periods=24, samples_per_period=8),
+        lyapunov_periods=0,
     )
     for speed, both in ((8772.5, True), (8777.5, True), (8790.0, False)):
         extra = [state(ds, speed + d) for ds in (up, down) for d in (-2.5, 2.5)]

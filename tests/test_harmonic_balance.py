@@ -295,7 +295,8 @@ def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0):
     states, stable = np.asarray(at.state), np.asarray(at.stable)
     assert states.shape[0] == 3 and stable.sum() == 2
     settling = jg.Settling(
-        transient_periods=300, kept_periods=24, samples_per_period=8, lyapunov_periods=0
+        jg.Horizon(jg.FixedTransient(300), kept_periods=24, samples_per_period=8),
+        lyapunov_periods=0,
     )
     extra = [*states, states[0]]  # four, as test_attractors.py's search gives (one program)
     found = jg.find_attractors(

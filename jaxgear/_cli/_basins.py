@@ -16,6 +16,7 @@ from ._options import (
     ConfigOption,
     PresetOption,
     SetOption,
+    TransientChoice,
     check_writable,
     load_model,
     required_out,
@@ -47,8 +48,19 @@ def basins(
         str, typer.Option(help="The two states the grid spans, comma-separated (x,dx).")
     ] = "x,dx",
     transient_periods: Annotated[
-        int, typer.Option(min=1, help="Mesh (section) periods each state settles over.")
+        int,
+        typer.Option(
+            min=1,
+            help="Mesh (section) periods each state settles over (at most, when settled).",
+        ),
     ] = 400,
+    transient: Annotated[
+        TransientChoice,
+        typer.Option(
+            help="settled: a state's transient ends once its Poincare sequence has settled; "
+            "fixed: always --transient-periods."
+        ),
+    ] = TransientChoice.settled,
     kept_periods: Annotated[
         int, typer.Option(min=3, help="Periods kept for the period test and the figures.")
     ] = 32,
@@ -110,7 +122,8 @@ def basins(
         coordinates=(names[0], names[1]),
         grid=shape,
         settling=Settling(
-            transient_periods=transient_periods, kept_periods=kept_periods, lyapunov_periods=0
+            transient.horizon(dict(transient_periods=transient_periods, kept_periods=kept_periods)),
+            lyapunov_periods=0,
         ),
         grouping=Grouping(max_period=max_period),
         chunk_size=chunk_size,

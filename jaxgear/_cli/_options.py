@@ -1,5 +1,6 @@
 """Command-line options shared by every `jaxgear` command that reads a configuration."""
 
+import enum
 from pathlib import Path
 from typing import Annotated
 
@@ -130,3 +131,24 @@ def write_replacing(out: Path, write) -> None:
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     write(tmp)
     os.replace(tmp, out)
+
+
+class TransientChoice(str, enum.Enum):
+    settled = "settled"
+    fixed = "fixed"
+
+    """`--transient`: a settling or a fixed transient (`SettledTransient`,
+    `FixedTransient`)."""
+
+    def horizon(self, options: dict):
+        """The `Horizon` of the run, its periods taken out of `options` (the preset's and
+        the command line's `transient_periods`, `kept_periods`, `samples_per_period`)."""
+        from .._solve._horizon import FixedTransient, Horizon, SettledTransient
+
+        periods = options.pop("transient_periods", 400)
+        kind = SettledTransient if self is TransientChoice.settled else FixedTransient
+        return Horizon(
+            kind(periods),
+            options.pop("kept_periods", 200),
+            options.pop("samples_per_period", 16),
+        )

@@ -23,6 +23,7 @@ from ._options import (
     ConfigOption,
     PresetOption,
     SetOption,
+    TransientChoice,
     check_writable,
     load_source,
     required_out,
@@ -40,24 +41,6 @@ class EngineChoice(str, enum.Enum):
         from .._sweep._chunk import Diffrax, Queue
 
         return Queue(lanes) if self is EngineChoice.queue else Diffrax()
-
-
-class TransientChoice(str, enum.Enum):
-    settled = "settled"
-    fixed = "fixed"
-
-    def horizon(self, options: dict):
-        """The `Horizon` of the sweep, its periods taken out of `options` (the preset's and
-        the command line's `transient_periods`, `kept_periods`, `samples_per_period`)."""
-        from .._solve._horizon import FixedTransient, Horizon, SettledTransient
-
-        periods = options.pop("transient_periods", 400)
-        kind = SettledTransient if self is TransientChoice.settled else FixedTransient
-        return Horizon(
-            kind(periods),
-            options.pop("kept_periods", 200),
-            options.pop("samples_per_period", 16),
-        )
 
 
 class MethodChoice(str, enum.Enum):
@@ -309,6 +292,7 @@ def sweep(
             values,
             attractors,
             attractor_options,
+            transient,
             lyapunov_periods,
             cfg,
             out,
@@ -448,7 +432,7 @@ def plot(
 
 
 def _attractor_diagram(
-    model, parameter, values, members, options, lyapunov_periods, cfg, out, plot
+    model, parameter, values, members, options, transient, lyapunov_periods, cfg, out, plot
 ) -> None:
     """`sweep --attractors K`: `jaxgear.attractor_diagram` over `values` (ascending), the
     dataset written to `out` and its figure to `plot`."""
@@ -460,9 +444,7 @@ def _attractor_diagram(
         raise ValueError("--attractors: START below STOP and --points at least 2")
     kept = int(options.get("kept_periods", 64))
     settling = Settling(
-        transient_periods=int(options.get("transient_periods", 400)),
-        kept_periods=kept,
-        samples_per_period=int(options.get("samples_per_period", 16)),
+        transient.horizon(dict(options, kept_periods=kept)),
         lyapunov_periods=lyapunov_periods
         if lyapunov_periods is not None
         else int(cfg.get("lyapunov_periods", 50)),

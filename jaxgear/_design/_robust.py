@@ -33,6 +33,7 @@ import numpy as np
 
 from .._multistability._attractors import Attractors, Ensemble, Grouping, find_attractors
 from .._multistability._settle import Settling
+from .._solve._horizon import FixedTransient, Horizon
 from ._objectives import combine_meshes
 
 
@@ -62,7 +63,7 @@ class AttractorSearch:
     slots: int = 3
     seed: int = 0
     settling: Settling = Settling(
-        transient_periods=300, kept_periods=32, samples_per_period=16, lyapunov_periods=0
+        Horizon(FixedTransient(300), kept_periods=32, samples_per_period=16), lyapunov_periods=0
     )
     grouping: Grouping = Grouping(max_period=8)
     screening_members: int = 8

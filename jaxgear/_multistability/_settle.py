@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from .._solve._horizon import Horizon, SettledTransient
 from .._solve._queue import QueueLoop, tableau_of
 from .._solve._simulate import DEFAULT_SOLVER, STEPS_PER_PERIOD_LIMIT
 
@@ -23,8 +24,9 @@ from .._solve._simulate import DEFAULT_SOLVER, STEPS_PER_PERIOD_LIMIT
 class Settling:
     """Static settings of the batch (hashable: part of the compiled program's key).
 
-    - `transient_periods`, `kept_periods`, `samples_per_period`: forcing periods run
-      before the kept window, in it, and samples a period in it.
+    - `horizon`: the transient before the kept window (by default each member's ends once
+      its Poincare sequence has settled, at most 400 forcing periods), the periods in the
+      window and the samples a period in it.
     - `lyapunov_periods`, `lyapunov_transient`: periods of the tangent run after the
       kept window that the exponent is fitted over (0: no exponent), and periods run
       before them and discarded.
@@ -32,15 +34,26 @@ class Settling:
       vector field's state and the engine's pool of lanes.
     """
 
-    transient_periods: int = 400
-    kept_periods: int = 64
-    samples_per_period: int = 16
+    horizon: Horizon = Horizon(SettledTransient(400), kept_periods=64, samples_per_period=16)
     lyapunov_periods: int = 50
     lyapunov_transient: int = 10
     solver: diffrax.AbstractSolver = DEFAULT_SOLVER
     rtol: float = 1e-8
     atol: float = 1e-10
     lanes: int = 32
+
+    @property
+    def transient_periods(self) -> int:
+        """The most forcing periods before the kept window."""
+        return int(self.horizon.transient_periods)
+
+    @property
+    def kept_periods(self) -> int:
+        return self.horizon.kept_periods
+
+    @property
+    def samples_per_period(self) -> int:
+        return self.horizon.samples_per_period
 
 
 class Settled(NamedTuple):
@@ -102,7 +115,7 @@ def settle(family, settings: Settling, parameter, u0: Float[Array, "member state
     T, K = settings.transient_periods, settings.kept_periods
     main = QueueLoop(
         field,
-        transient=T,
+        transient=settings.horizon.transient,
         kept=K,
         samples_per_period=settings.samples_per_period,
         observe=observe,
@@ -130,9 +143,8 @@ def settle(family, settings: Settling, parameter, u0: Float[Array, "member state
             **common,
         )
         v0 = jnp.full_like(out.final, 1 / math.sqrt(n))
-        start = tangent.start(
-            systems, jnp.concatenate([out.final, v0], 1), (T + K) * periods, periods
-        )
+        ends = (out.transient + K).astype(u0.dtype)  # the kept window's ends
+        start = tangent.start(systems, jnp.concatenate([out.final, v0], 1), ends * periods, periods)
         grown = tangent.result(tangent.advance(start))
         log_growth = grown.samples
         status = jnp.where(status == 0, grown.status, status)
