@@ -84,6 +84,40 @@ def test_grouping_is_relative_to_the_orbit_and_labels_every_member(duffing):
         assert a.section.shape == (1, 2)
 
 
+def test_a_settling_search_finds_the_fixed_searchs_attractors_for_less(duffing):
+    """At a drive inside the band, the search with each member's transient ended once it
+    has settled (`SettledTransient`, at most the same 300 periods) puts every member on the
+    attractor the fixed search does, and integrates fewer steps (measured: 0.56 of them)."""
+    import dataclasses
+
+    import jax.numpy as jnp
+
+    from jaxgear._multistability._settle import settle
+
+    (lower, upper), inside, _ = duffing
+    w = float(np.linspace(lower, upper, 5)[2])
+    fixed = inside[w]
+    settling = dataclasses.replace(
+        DUFFING_SETTLING,
+        horizon=jg.Horizon(jg.SettledTransient(300), kept_periods=24, samples_per_period=4),
+    )
+    family = duffing_family(ALPHA, zeta=ZETA, force=FORCE)
+    ensemble = jg.Ensemble(members=64, box=jg.StateBox([0.0, 0.0], [3.0, 3.0]))
+    found = jg.find_attractors(family, w, ensemble=ensemble, settling=settling)
+    assert found.count == fixed.count == 2
+    np.testing.assert_array_equal(found.initial, fixed.initial)
+    np.testing.assert_array_equal(found.labels, fixed.labels)
+    for a, b in zip(found.attractors, fixed.attractors, strict=True):
+        assert a.members == b.members
+        np.testing.assert_allclose(a.orbit_state, b.orbit_state, rtol=1e-6, atol=1e-9)
+    u0 = jnp.asarray(found.initial)
+    steps = [
+        int(np.sum(settle(family, s, jnp.asarray(w), u0).steps))
+        for s in (DUFFING_SETTLING, settling)
+    ]
+    assert steps[1] < 0.8 * steps[0], steps
+
+
 def test_wilson_interval_against_its_formula():
     """The Wilson score interval at 95 %: 8 of 64 gives [0.06472, 0.22775] (Wilson 1927's
     formula, evaluated by hand with z = 1.95996); the ends at 0 and n of n stay in [0,
