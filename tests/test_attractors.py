@@ -182,6 +182,7 @@ def test_gear_pair_attractors_include_both_branches_of_its_hysteresis(preset_v0,
         (lambda: jg.StateBox([0.0, 0.0], [1.0, 1.0]).grid((0, 1), (1, 5)), "grid"),
         (lambda: jg.StateBox([0.0, 0.0], [1.0, 1.0]).grid((0, 2), (5, 5)), "coordinates"),
         (lambda: jg.Grouping(tolerance=0.0), "tolerance"),
+        (lambda: jg.Settling(300), "horizon"),
         (
             lambda: jg.find_attractors(duffing_family(ALPHA), 1.0, ensemble=jg.Ensemble()),
             "box",

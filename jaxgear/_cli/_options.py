@@ -134,11 +134,11 @@ def write_replacing(out: Path, write) -> None:
 
 
 class TransientChoice(str, enum.Enum):
-    settled = "settled"
-    fixed = "fixed"
-
     """`--transient`: a settling or a fixed transient (`SettledTransient`,
     `FixedTransient`)."""
+
+    settled = "settled"
+    fixed = "fixed"
 
     def horizon(self, options: dict):
         """The `Horizon` of the run, its periods taken out of `options` (the preset's and

@@ -42,6 +42,12 @@ class Settling:
     atol: float = 1e-10
     lanes: int = 32
 
+    def __post_init__(self):
+        if not isinstance(self.horizon, Horizon):
+            raise ValueError(
+                f"horizon must be a jaxgear.Horizon, got {type(self.horizon).__name__}"
+            )
+
     @property
     def transient_periods(self) -> int:
         """The most forcing periods before the kept window."""
