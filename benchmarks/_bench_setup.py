@@ -33,12 +33,7 @@ def sweep_options(cfg) -> dict:
     from jaxgear._config._dynamics_config import simulate_options
 
     options = simulate_options(cfg)
-    horizon = jg.Horizon(
-        jg.FixedTransient(options.pop("transient_periods", 400)),
-        kept_periods=options.pop("kept_periods", 200),
-        samples_per_period=options.pop("samples_per_period", 16),
-    )
-    return dict(horizon=horizon, **options)
+    return dict(horizon=jg.Horizon.pop_from(options), **options)
 
 
 def preset_pair(preset: str, outputs=("y1",)):

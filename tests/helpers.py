@@ -183,13 +183,8 @@ def traced_functions():
         jax.monitoring.unregister_event_duration_listener(on_duration)
 
 
-def fixed_horizon(
-    transient_periods: int = 400, kept_periods: int = 200, samples_per_period: int = 16
-) -> jg.Horizon:
-    """The sweep horizon of `simulate`'s keywords: a fixed transient, so that a sweep and
-    `simulate` given the same keywords integrate the same periods."""
-    return jg.Horizon(
-        jg.FixedTransient(transient_periods),
-        kept_periods=kept_periods,
-        samples_per_period=samples_per_period,
-    )
+def fixed_horizon(**simulate_keywords) -> jg.Horizon:
+    """The sweep horizon of `simulate`'s `transient_periods`, `kept_periods` and
+    `samples_per_period`: a fixed transient, so that a sweep and `simulate` given the same
+    keywords integrate the same periods."""
+    return jg.Horizon.pop_from(dict(simulate_keywords))

@@ -16,7 +16,6 @@ from _duffing_reference import (
     harmonic_balance_folds,
     two_well_family,
 )
-from helpers import fixed_horizon
 
 import jaxgear as jg
 from jaxgear._sweep._continuation import (
@@ -610,8 +609,7 @@ def test_fold_curve_lies_on_the_boundary_of_the_brute_force_map():
     y0 = at.state[pick] + row.static_equilibrium() - model.static_equilibrium()
     speeds = np.concatenate([np.arange(8750.0, 8530.0, -20.0), np.arange(8530.0, 8475.0, -10.0)])
     solution = simulate_options(cfg)  # the preset's periods and tolerances
-    keys = ("transient_periods", "kept_periods", "samples_per_period")
-    horizon = {k: solution.pop(k) for k in keys if k in solution}
+    horizon = jg.Horizon.pop_from(solution)
     ds = jg.sweep(
         row,
         "speed",
@@ -621,7 +619,7 @@ def test_fold_curve_lies_on_the_boundary_of_the_brute_force_map():
         chains=1,
         y0=y0,
         lyapunov_periods=0,
-        horizon=fixed_horizon(**horizon),
+        horizon=horizon,
         **solution,
     ).isel(direction=0)
     periodic = (ds["motion"].values == 1) & (ds["period"].values == 1)

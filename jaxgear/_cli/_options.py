@@ -145,10 +145,5 @@ class TransientChoice(str, enum.Enum):
         the command line's `transient_periods`, `kept_periods`, `samples_per_period`)."""
         from .._solve._horizon import FixedTransient, Horizon, SettledTransient
 
-        periods = options.pop("transient_periods", 400)
         kind = SettledTransient if self is TransientChoice.settled else FixedTransient
-        return Horizon(
-            kind(periods),
-            options.pop("kept_periods", 200),
-            options.pop("samples_per_period", 16),
-        )
+        return Horizon.pop_from(options, kind)

@@ -158,6 +158,18 @@ class Horizon(eqx.Module):
                 f"samples_per_period must be a positive integer, got {self.samples_per_period!r}"
             )
 
+    @classmethod
+    def pop_from(cls, options: dict, kind: type[AbstractTransient] = FixedTransient) -> "Horizon":
+        """The horizon of `simulate`-style keywords, taken out of the dict `options`:
+        `transient_periods` (as a `kind` transient, default 400), `kept_periods` and
+        `samples_per_period` (this class's defaults where absent)."""
+        defaults = cls()
+        return cls(
+            kind(options.pop("transient_periods", 400)),
+            options.pop("kept_periods", defaults.kept_periods),
+            options.pop("samples_per_period", defaults.samples_per_period),
+        )
+
     @property
     def transient_periods(self) -> int | Array:
         """The most periods before the kept window."""
