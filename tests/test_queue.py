@@ -35,15 +35,16 @@ def _observe(params, tau, y):
     return y, y
 
 
-def _on_orbit():
+def _on_orbit(omega=OMEGA, zeta=ZETA):
     """States `(point, 2)` on the periodic orbit at tau = 0."""
-    a, b = _steady(OMEGA, ZETA)
-    return np.stack([a, b * OMEGA], 1)
+    a, b = _steady(omega, zeta)
+    return np.stack([a, b * omega], 1)
 
 
-def _solve(lanes, *, field=_oscillator, y0=None, periods=None, **kw):
-    """`solve_queue` on the oscillators (defaults: from the orbit, 3 + 5 periods, 4 samples
-    a period, rtol 1e-11); `kw` overrides the options."""
+def _solve(lanes, *, field=_oscillator, omega=OMEGA, zeta=ZETA, y0=None, periods=None, **kw):
+    """`solve_queue` on the oscillators `omega`, `zeta` (defaults: the five of the module,
+    from the orbit, 3 + 5 periods, 4 samples a period, rtol 1e-11); `kw` overrides the
+    options."""
     options = dict(
         transient=3,
         kept=5,
@@ -57,10 +58,10 @@ def _solve(lanes, *, field=_oscillator, y0=None, periods=None, **kw):
     options.update(kw)
     return solve_queue(
         field,
-        (jnp.asarray(ZETA), jnp.asarray(OMEGA)),
-        jnp.asarray(_on_orbit() if y0 is None else y0),
-        jnp.zeros(OMEGA.size),
-        jnp.asarray(2 * np.pi / OMEGA if periods is None else periods),
+        (jnp.asarray(zeta), jnp.asarray(omega)),
+        jnp.asarray(_on_orbit(omega, zeta) if y0 is None else y0),
+        jnp.zeros(omega.size),
+        jnp.asarray(2 * np.pi / omega if periods is None else periods),
         lanes=lanes,
         **options,
     )
@@ -199,22 +200,8 @@ def test_a_settling_transient_stops_where_the_free_vibration_has_decayed():
     omega = np.array([(np.sqrt(5.0) - 1) / 2, 0.6, 0.9, 1.3, 2.0, 3.1])
     zeta = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
     settled = SettledTransient(400, tolerance=1e-9)
-    r = solve_queue(
-        _oscillator,
-        (jnp.asarray(zeta), jnp.asarray(omega)),
-        jnp.zeros((omega.size, 2)),
-        jnp.zeros(omega.size),
-        jnp.asarray(2 * np.pi / omega),
-        lanes=2,
-        transient=settled,
-        kept=5,
-        samples_per_period=4,
-        observe=_observe,
-        tableau=TABLEAU,
-        rtol=1e-11,
-        atol=1e-13,
-        max_steps=1_000_000,
-    )
+    from_rest = dict(lanes=2, y0=np.zeros((omega.size, 2)), max_steps=1_000_000)
+    r = _solve(omega=omega, zeta=zeta, transient=settled, **from_rest)
     assert np.all(np.asarray(r.status) == 0)
     periods = np.asarray(r.transient)
     assert periods[0] == 400
@@ -229,23 +216,8 @@ def test_a_settling_transient_stops_where_the_free_vibration_has_decayed():
     assert np.all(error < settled.tolerance * (1 + np.abs(a))), error
     # the kept window starts on the section: its first sample is the state after a whole
     # number of periods, as the fixed transient's is
-    fixed = solve_queue(
-        _oscillator,
-        (jnp.asarray(zeta[1:]), jnp.asarray(omega[1:])),
-        jnp.zeros((omega.size - 1, 2)),
-        jnp.zeros(omega.size - 1),
-        jnp.asarray(2 * np.pi / omega[1:]),
-        lanes=2,
-        transient=int(periods[1]),
-        kept=5,
-        samples_per_period=4,
-        observe=_observe,
-        tableau=TABLEAU,
-        rtol=1e-11,
-        atol=1e-13,
-        max_steps=1_000_000,
-    )
-    np.testing.assert_allclose(r.samples[1], fixed.samples[0], rtol=0, atol=1e-12)
+    fixed = _solve(omega=omega, zeta=zeta, transient=int(periods[1]), **from_rest)
+    np.testing.assert_allclose(r.samples[1], fixed.samples[1], rtol=0, atol=1e-12)
 
 
 def test_a_settling_transient_of_no_periods_is_the_fixed_one():

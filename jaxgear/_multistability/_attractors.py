@@ -231,10 +231,10 @@ def find_attractors(
 
 def _operating_point(model, value, parameter: str, settling: Settling, grouping: Grouping):
     """`(family, value as an array, value)` of a search, its inputs checked."""
-    if not 1 <= grouping.max_period < settling.kept_periods:
+    if not 1 <= grouping.max_period < settling.horizon.kept_periods:
         raise ValueError(
             f"grouping.max_period ({grouping.max_period}) must lie in [1, "
-            f"settling.kept_periods) = [1, {settling.kept_periods})"
+            f"settling.horizon.kept_periods) = [1, {settling.horizon.kept_periods})"
         )
     family, own = _as_family(model, parameter)
     if value is None:

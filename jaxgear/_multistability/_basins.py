@@ -177,8 +177,8 @@ def _dataset(found: Attractors, names, coordinates, axis1, axis2, grid, settling
             "value": found.value,
             "grid_coordinates": f"{a},{b}",
             "failed": int(np.sum(labels < 0)),
-            "transient_periods": settling.transient_periods,
-            "kept_periods": settling.kept_periods,
+            "transient_periods": int(settling.horizon.transient_periods),
+            "kept_periods": settling.horizon.kept_periods,
             "jaxgear_version": jaxgear_version(),
         },
     )

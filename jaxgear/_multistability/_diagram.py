@@ -146,8 +146,8 @@ def attractor_diagram(
             "parameter": dims[0],
             "members": int(ensemble.members),
             "seed": int(ensemble.seed),
-            "transient_periods": settling.transient_periods,
-            "kept_periods": settling.kept_periods,
+            "transient_periods": int(settling.horizon.transient_periods),
+            "kept_periods": settling.horizon.kept_periods,
         },
     )
 

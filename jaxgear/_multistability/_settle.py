@@ -48,19 +48,6 @@ class Settling:
                 f"horizon must be a jaxgear.Horizon, got {type(self.horizon).__name__}"
             )
 
-    @property
-    def transient_periods(self) -> int:
-        """The most forcing periods before the kept window."""
-        return int(self.horizon.transient_periods)
-
-    @property
-    def kept_periods(self) -> int:
-        return self.horizon.kept_periods
-
-    @property
-    def samples_per_period(self) -> int:
-        return self.horizon.samples_per_period
-
 
 class Settled(NamedTuple):
     """Per member: `section (member, kept, state)` the state at the kept window's
@@ -118,12 +105,13 @@ def settle(family, settings: Settling, parameter, u0: Float[Array, "member state
         lanes=settings.lanes,
         next_jump=family.next_jump(vector_field),
     )
-    T, K = settings.transient_periods, settings.kept_periods
+    horizon = settings.horizon
+    T, K = horizon.transient_periods, horizon.kept_periods
     main = QueueLoop(
         field,
         transient=settings.horizon.transient,
         kept=K,
-        samples_per_period=settings.samples_per_period,
+        samples_per_period=horizon.samples_per_period,
         observe=observe,
         max_steps=per_section * (T + K),
         **common,
