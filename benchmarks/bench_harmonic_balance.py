@@ -1,22 +1,23 @@
 """Benchmark and check: the branch of period-1 orbits of `zhang2025_v0` in speed by
 harmonic balance against the same branch by shooting.
 
-    python benchmarks/bench_harmonic_balance.py                   # 8,000-11,000 rpm, H = 16
+    python benchmarks/bench_harmonic_balance.py                   # 8,000-11,000 rpm, H = 8
     python benchmarks/bench_harmonic_balance.py --quick           # 8,000-8,800 rpm
-    python benchmarks/bench_harmonic_balance.py --harmonics 24 --hill-harmonics 8
+    python benchmarks/bench_harmonic_balance.py --start 3000 --stop 16000
+    python benchmarks/bench_harmonic_balance.py --harmonics 16 --stability hill
     python benchmarks/bench_harmonic_balance.py --convergence 8000 9500 10000
 
 Both follow the branch from the same settled state at the first speed with the same
 `ContinuationOptions` (`jaxgear continue`'s defaults): by shooting (`Shooting()`, Dopri8 at
 rtol 1e-10, the reference) and by harmonic balance (`HarmonicBalance(harmonics,
-hill_harmonics)`). Each is run twice and timed twice (wall clock on this machine's cores:
-the first run compiles). Then it compares them:
+stability)`, the monodromy along the series by default). Each is run twice and timed
+twice (wall clock on this machine's cores: the first run compiles). Then it compares them:
 
 - the folds and period doublings each locates, paired by speed (rpm apart);
 - at `--compare` speeds across the range, every orbit of each branch there (`orbits_at`):
   the largest difference of the section states relative to the largest state, and
-  whether the stability labels (Floquet multipliers by shooting, Hill's by harmonic
-  balance) agree, orbit by orbit.
+  whether the stability labels (Floquet multipliers by shooting, by the `--stability`
+  option for harmonic balance) agree, orbit by orbit.
 
 `--convergence SPEED ...` instead solves the orbit at each speed (from the state after 600
 mesh periods) by shooting at rtol 1e-12 and by harmonic balance with 4 to 128 harmonics,
@@ -124,8 +125,13 @@ def main(argv=None) -> None:
     parser.add_argument("--start", type=float, default=8000.0)
     parser.add_argument("--stop", type=float, default=11000.0)
     parser.add_argument("--quick", action="store_true", help="8,000-8,800 rpm")
-    parser.add_argument("--harmonics", type=int, default=16)
-    parser.add_argument("--hill-harmonics", type=int, default=None)
+    parser.add_argument("--harmonics", type=int, default=8)
+    parser.add_argument(
+        "--stability",
+        choices=("hill", "monodromy"),
+        default="monodromy",
+        help="the harmonic balance's multipliers: Hill's method or the monodromy along the series",
+    )
     parser.add_argument("--compare", type=int, default=31, help="speeds compared")
     parser.add_argument("--convergence", type=float, nargs="+", default=None, metavar="SPEED")
     args = parser.parse_args(argv)
@@ -140,7 +146,8 @@ def main(argv=None) -> None:
     at_start = family.at(args.start)
     guess = jg.simulate(at_start, transient_periods=300, kept_periods=1, samples_per_period=1)
     guess = guess.poincare_ys[0]
-    balance = jg.HarmonicBalance(harmonics=args.harmonics, hill_harmonics=args.hill_harmonics)
+    stability = {"hill": jg.HillStability(), "monodromy": jg.MonodromyStability()}
+    balance = jg.HarmonicBalance(harmonics=args.harmonics, stability=stability[args.stability])
     branches = {}
     seconds = {}
     for name, method in (("shooting", jg.Shooting()), ("harmonic balance", balance)):

@@ -426,6 +426,11 @@ def test_orbits_at_in_batches_equals_one_at_a_time(duffing):
             "--aft-samples: 16 time samples cannot resolve 8 harmonics",
         ),
         (["speed", "8000", "9000", "--harmonics", "8"], "--harmonics: only with --method"),
+        (["speed", "8000", "9000", "--stability", "hill"], "--stability: only with --method"),
+        (
+            ["speed", "8000", "9000", "--method", "harmonic-balance", "--stability", "floquet"],
+            "--stability 'floquet': expected one of hill, monodromy",
+        ),
     ],
 )
 def test_continue_command_refuses_bad_input(args, message, tmp_path):

@@ -190,12 +190,68 @@ def test_gear_pair_by_the_command_agrees_with_shooting_in_contact(preset_v0, tmp
     [
         (dict(harmonics=0), "harmonics: need at least 1"),
         (dict(harmonics=8, samples=16), "samples: 16 time samples cannot resolve 8"),
-        (dict(harmonics=8, hill_harmonics=9), "hill_harmonics"),
+        (dict(harmonics=8, stability=jg.HillStability(9)), "stability: a Hill matrix of 9"),
+        (dict(harmonics=8, stability="hill"), "stability: need HillStability"),
     ],
 )
 def test_bad_settings_are_refused_naming_the_field(fields, message):
     with pytest.raises(ValueError, match=message):
         jg.HarmonicBalance(**fields)
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: jg.HillStability(0), "harmonics: need at least 1"),
+        (lambda: jg.MonodromyStability(steps=0), "steps: need at least 1"),
+    ],
+)
+def test_bad_stability_settings_are_refused_naming_the_field(make, message):
+    with pytest.raises(ValueError, match=message):
+        make()
+
+
+def test_batched_expm_is_scipys_expm():
+    """One scaling for the whole batch, then a Taylor polynomial: against SciPy's Pade
+    `expm` of each member, for norms from 1e-3 to 40 in one batch."""
+    from scipy.linalg import expm
+
+    from jaxgear._sweep._series_stability import batched_expm
+
+    rng = np.random.default_rng(7)
+    matrices = rng.normal(size=(6, 5, 5)) * np.logspace(-3, np.log10(8), 6)[:, None, None]
+    ours = np.asarray(batched_expm(jnp.asarray(matrices)))
+    for a, e in zip(matrices, ours, strict=True):
+        reference = expm(a)
+        assert np.max(np.abs(e - reference)) < 1e-12 * np.max(np.abs(reference))
+
+
+@pytest.mark.claim(
+    "the monodromy along a harmonic-balance series gives its Floquet multipliers",
+    reference="shooting's multipliers at the same Duffing orbits (Dopri8, rtol 1e-10)",
+    tolerance="2e-6 at the default steps (measured 7.7e-7); the error falls as h^4 (Magnus)",
+)
+def test_monodromy_along_the_series_agrees_with_shooting(duffing_pair):
+    family, shooting, balance = duffing_pair
+    values = [0.85, 1.0205, 1.1]  # three orbits at 1.0205: the middle one unstable
+    tight = eqx.tree_at(lambda o: (o.rtol, o.atol), CURVE, (1e-12, 1e-13))
+    reference = jg.orbits_at(family, shooting, values, options=tight)
+    mu = np.sort_complex(np.asarray(reference.multipliers))
+
+    def errors(steps):
+        stability = jg.MonodromyStability(steps=steps)
+        method = jg.HarmonicBalance(harmonics=9, stability=stability)
+        at = jg.orbits_at(
+            family, eqx.tree_at(lambda b: b.method, balance, method), values, options=tight
+        )
+        assert np.array_equal(np.asarray(at.stable), np.asarray(reference.stable))
+        return np.max(np.abs(np.sort_complex(np.asarray(at.multipliers)) - mu))
+
+    # 76 steps (the AFT samples): measured 7.7e-7, at the orbit nearest the fold (its
+    # multipliers 0.875 and 1.0105); 2e-11 at the others, where the series' error is left.
+    assert errors(None) < 2e-6
+    coarse, fine = errors(8), errors(16)
+    assert 10 < coarse / fine < 24  # halving h divides a fourth-order error by 16 (17.1)
 
 
 def test_a_train_without_a_common_period_in_the_harmonic_set_is_refused(tmp_path):
@@ -236,6 +292,27 @@ def test_the_convergence_test_chooses_the_harmonics_and_reports_them(duffing_pai
     assert orbit.stable == bool(at.stable[0])
     given = jg.harmonic_balance(family, 1.0, at.state[0], method=jg.HarmonicBalance(harmonics=6))
     assert given.harmonics == 6 and np.isnan(given.change) and given.coefficients.shape == (13, 2)
+
+
+def test_gear_pair_monodromy_multipliers_agree_with_shooting_in_contact(preset_v0):
+    """At 8,000 rpm, with the 8 harmonics that the convergence study finds enough in
+    contact: every multiplier by the monodromy along the series against shooting's."""
+    one = ContinuationOptions(max_points=1, samples=0)
+    shooting = jg.continue_response(preset_v0, "speed", 8000.0, 9000.0, options=one)
+    method = jg.HarmonicBalance(harmonics=8, stability=jg.MonodromyStability())
+    guess = shooting.state[0]
+    balance = jg.continue_response(
+        preset_v0, "speed", 8000.0, 9000.0, guess, options=one, method=method
+    )
+    a, b = np.asarray(shooting.state[0]), np.asarray(balance.state[0])
+    assert np.max(np.abs(b - a)) / np.max(np.abs(a)) < 1e-4
+    # Measured 4e-9.
+    np.testing.assert_allclose(
+        np.sort_complex(np.asarray(balance.multipliers[0])),
+        np.sort_complex(np.asarray(shooting.multipliers[0])),
+        atol=1e-7,
+    )
+    assert bool(balance.stable[0]) == bool(shooting.stable[0])
 
 
 @pytest.mark.claim(

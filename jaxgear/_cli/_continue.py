@@ -3,7 +3,8 @@ orbits of a pair or train in one parameter by pseudo-arclength continuation, wit
 stability and bifurcation points. A leaf of the package.
 
 `jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]
-[--method shooting|harmonic-balance --harmonics H] [--fold PARAM2 START2 STOP2]
+[--method shooting|harmonic-balance --harmonics H --stability hill|monodromy]
+[--fold PARAM2 START2 STOP2]
 [--flip PARAM2 START2 STOP2]`
 """
 
@@ -51,7 +52,7 @@ def continue_branch(
         str,
         typer.Option(
             help="How each orbit is solved for: shooting (the period map) or harmonic-balance "
-            "(a Fourier series balanced by AFT, stability by Hill's method)."
+            "(a Fourier series balanced by AFT; its stability by --stability)."
         ),
     ] = "shooting",
     harmonics: Annotated[
@@ -64,6 +65,14 @@ def continue_branch(
         int | None,
         typer.Option(
             help="AFT time samples a period (harmonic-balance; default 4 (2 H + 1)).",
+            show_default=False,
+        ),
+    ] = None,
+    stability: Annotated[
+        str | None,
+        typer.Option(
+            help="The series' Floquet multipliers (harmonic-balance): hill (the balance's "
+            "Jacobian, the default) or monodromy (integrated along the series; faster).",
             show_default=False,
         ),
     ] = None,
@@ -108,7 +117,7 @@ def continue_branch(
             raise ValueError(f"{option} {value!r}: must be > 0")
     if step > max_step:
         raise ValueError(f"--step {step!r}: larger than --max-step {max_step!r}")
-    orbit_method = _orbit_method(method, harmonics, aft_samples)
+    orbit_method = _orbit_method(method, harmonics, aft_samples, stability)
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -199,25 +208,37 @@ def continue_branch(
 
 
 METHODS = ("shooting", "harmonic-balance")
+STABILITIES = ("hill", "monodromy")
 
 
-def _orbit_method(name: str, harmonics: int | None, samples: int | None):
-    """The `AbstractOrbitMethod` that `--method`, `--harmonics` and `--aft-samples` name.
+def _orbit_method(name: str, harmonics: int | None, samples: int | None, stability: str | None):
+    """The `AbstractOrbitMethod` that `--method`, `--harmonics`, `--aft-samples` and
+    `--stability` name.
 
     **Raises:** `ValueError` naming the option at fault."""
     if name not in METHODS:
         raise ValueError(f"--method {name!r}: expected one of {', '.join(METHODS)}")
     if name == "shooting":
-        for option, value in (("--harmonics", harmonics), ("--aft-samples", samples)):
+        for option, value in (
+            ("--harmonics", harmonics),
+            ("--aft-samples", samples),
+            ("--stability", stability),
+        ):
             if value is not None:
                 raise ValueError(f"{option}: only with --method harmonic-balance")
         from .._sweep._orbit_method import Shooting
 
         return Shooting()
     from .._sweep._harmonic_balance import HarmonicBalance
+    from .._sweep._series_stability import HillStability, MonodromyStability
 
+    if stability is not None and stability not in STABILITIES:
+        raise ValueError(f"--stability {stability!r}: expected one of {', '.join(STABILITIES)}")
+    option = MonodromyStability() if stability == "monodromy" else HillStability()
     try:
-        return HarmonicBalance(harmonics=16 if harmonics is None else harmonics, samples=samples)
+        return HarmonicBalance(
+            harmonics=16 if harmonics is None else harmonics, samples=samples, stability=option
+        )
     except ValueError as error:  # the field's message, named by its option
         field, _, why = str(error).partition(": ")
         option = {"harmonics": "--harmonics", "samples": "--aft-samples"}.get(field, field)

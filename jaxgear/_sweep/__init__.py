@@ -59,6 +59,11 @@ if TYPE_CHECKING:
         simulate_runup as simulate_runup,
         simulate_runups as simulate_runups,
     )
+    from ._series_stability import (
+        AbstractSeriesStability as AbstractSeriesStability,
+        HillStability as HillStability,
+        MonodromyStability as MonodromyStability,
+    )
     from ._sweeps import load_sweep as load_sweep, save_sweep as save_sweep, sweep as sweep
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, __file__)

@@ -47,7 +47,6 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
 from jaxtyping import Array, ArrayLike, Complex, Float, Int
 
@@ -373,34 +372,63 @@ def _encoded(family, numerics, parameter, u):
     return numerics.method.encode(family, parameter, numerics.t0, numerics.n_periods, u)
 
 
+class _Corrected(typing.NamedTuple):
+    """What the compiled corrector returns: the point `x`, the Jacobian `(m, m + 1)` of
+    the residual there, the residual's size, the Jacobian evaluations, whether Newton
+    converged, the unit tangent at `x` and the method's `multiplier_source` there."""
+
+    x: Array
+    jacobian: Array
+    residual: Array
+    steps: Array
+    converged: Array
+    tangent: Array
+    stability: Array
+
+
 @eqx.filter_jit
-def _correct(family, numerics: _Numerics, predicted: Array, tangent: Array):
+def _correct(family, numerics: _Numerics, predicted: Array, border: Array, orient: Array):
     """Newton on the bordered system from `predicted` with the arclength equation
-    `tangent . (x - predicted) = 0`. Returns `(x, jacobian (m, m + 1) of the residual at
-    x, residual, evaluations, converged)`."""
+    `border . (x - predicted) = 0`, then the analysis that needs the converged point's
+    Jacobian: the tangent (the null vector of the Jacobian, from the same LU
+    factorisation as the last Newton step, oriented along `orient`) and the method's
+    stability matrix. Returns a `_Corrected`."""
     m = predicted.shape[0] - 1
+    last = jnp.zeros(m + 1, predicted.dtype).at[m].set(1.0)
 
     def body(carry):
-        x, _, _, k, _, _ = carry
+        x, _, _, _, k, _, _ = carry
         g, jacobian = _linearised(family, numerics, x)
         residual = jnp.max(jnp.abs(g))
         finite = jnp.all(jnp.isfinite(jacobian)) & jnp.all(jnp.isfinite(g))
         converged = finite & (residual <= numerics.atol + numerics.rtol * jnp.max(jnp.abs(x[:m])))
-        matrix = jnp.concatenate([jacobian, tangent[None]], 0)
-        rhs = jnp.concatenate([g, jnp.dot(tangent, x - predicted)[None]])
-        operator = lx.MatrixLinearOperator(jnp.where(finite, matrix, jnp.eye(m + 1)))
-        dx = lx.linear_solve(operator, -jnp.where(finite, rhs, 0), lx.LU(), throw=False).value
-        x_new = jnp.where(converged | ~finite, x, x + dx)
-        return x_new, jacobian, residual, k + 1, converged, ~finite
+        matrix = jnp.concatenate([jacobian, border[None]], 0)
+        rhs = jnp.concatenate([g, jnp.dot(border, x - predicted)[None]])
+        factors = jax.scipy.linalg.lu_factor(jnp.where(finite, matrix, jnp.eye(m + 1)))
+        solved = jax.scipy.linalg.lu_solve(
+            factors, jnp.stack([-jnp.where(finite, rhs, 0), last], 1)
+        )
+        x_new = jnp.where(converged | ~finite, x, x + solved[:, 0])
+        return x_new, jacobian, solved[:, 1], residual, k + 1, converged, ~finite
 
     def cond(carry):
-        _, _, _, k, converged, failed = carry
+        *_, k, converged, failed = carry
         return (~converged) & (~failed) & (k < numerics.max_newton_steps)
 
     zero = jnp.zeros((), predicted.dtype)
-    init = (predicted, jnp.zeros((m, m + 1), predicted.dtype), zero, 0, False, False)
-    x, jacobian, residual, k, converged, _ = jax.lax.while_loop(cond, body, init)
-    return x, jacobian, residual * numerics.sigma, k, converged
+    init = (predicted, jnp.zeros((m, m + 1), predicted.dtype), last, zero, 0, False, False)
+    x, jacobian, null, residual, k, converged, _ = jax.lax.while_loop(cond, body, init)
+    tangent = null / jnp.linalg.norm(null)
+    tangent = jnp.where(jnp.dot(tangent, orient) < 0, -tangent, tangent)
+    stability = numerics.method.multiplier_source(
+        family,
+        numerics.parameter(x[m]),
+        numerics.t0,
+        numerics.n_periods,
+        x[:m] * numerics.sigma,
+        jacobian[:, :m],
+    )
+    return _Corrected(x, jacobian, residual * numerics.sigma, k, converged, tangent, stability)
 
 
 def _tests(mu: np.ndarray, tangent: np.ndarray) -> np.ndarray:
@@ -423,12 +451,8 @@ def _point(family, numerics, predicted, tangent, orient=None) -> _Point | None:
     """Correct `predicted` with the border `tangent` and analyse it: the new tangent
     (oriented along `orient`, default `tangent`), multipliers and test functions; `None`
     if Newton fails."""
-    x, jacobian, residual, k, converged = _correct(
-        family, numerics, jnp.asarray(predicted), jnp.asarray(tangent)
-    )
-    if not bool(converged):
-        return None
-    return _analyse(numerics, x, jacobian, residual, k, tangent if orient is None else orient)
+    orient = tangent if orient is None else orient
+    return _analyse(numerics, _correct(family, numerics, predicted, tangent, orient))
 
 
 def _at_fixed_parameter(family, numerics, x) -> _Point | None:
@@ -438,19 +462,21 @@ def _at_fixed_parameter(family, numerics, x) -> _Point | None:
     return _point(family, numerics, x, border)
 
 
-def _analyse(numerics, x, jacobian, residual, k, orient) -> _Point | None:
-    x, jacobian = np.asarray(x), np.asarray(jacobian)
-    m = x.shape[0] - 1
-    matrix = np.concatenate([jacobian, orient[None]], 0)
-    rhs = np.zeros(m + 1)
-    rhs[-1] = 1.0
-    try:
-        new = np.linalg.solve(matrix, rhs)
-    except np.linalg.LinAlgError:
+def _analyse(numerics, corrected: _Corrected) -> _Point | None:
+    """The host's part of a point: its multipliers and test functions; `None` if Newton
+    failed or the tangent is not finite."""
+    tangent = np.asarray(corrected.tangent)
+    if not bool(corrected.converged) or not np.all(np.isfinite(tangent)):
         return None
-    new = new / np.linalg.norm(new)
-    mu = numerics.method.multipliers(jacobian[:, :m], numerics.n_states)
-    return _Point(x, new, mu, _tests(mu, new), float(residual), int(k))
+    mu = numerics.method.multipliers(np.asarray(corrected.stability), numerics.n_states)
+    return _Point(
+        np.asarray(corrected.x),
+        tangent,
+        mu,
+        _tests(mu, tangent),
+        float(corrected.residual),
+        int(corrected.steps),
+    )
 
 
 @eqx.filter_jit
@@ -459,21 +485,24 @@ def _correct_many(family, numerics: _Numerics, starts, predicted, tangent):
     side (`vmap`)."""
 
     def one(start, x):
-        return _correct(family, eqx.tree_at(lambda m: m.start, numerics, start), x, tangent)
+        return _correct(
+            family, eqx.tree_at(lambda m: m.start, numerics, start), x, tangent, tangent
+        )
 
     return jax.vmap(one)(starts, predicted)
 
 
-def _confirmed(kind: int, mu: np.ndarray) -> bool:
-    """Whether the multipliers at a located root show the bifurcation: a multiplier near
-    +1 for a fold (not a bound of the range), near -1 for a period doubling, a complex
-    pair on the circle for Neimark-Sacker (not a neutral saddle)."""
+def _confirmed(kind: int, mu: np.ndarray, tolerance: float) -> bool:
+    """Whether the multipliers at a located root show the bifurcation, to `tolerance` (the
+    method's `bifurcation_tolerance`): a multiplier near +1 for a fold (not a bound of the
+    range), near -1 for a period doubling, a complex pair on the circle for
+    Neimark-Sacker (not a neutral saddle)."""
     if kind == 0:
-        return bool(np.min(np.abs(mu - 1)) < 1e-3)
+        return bool(np.min(np.abs(mu - 1)) < tolerance)
     if kind == 1:
-        return bool(np.min(np.abs(mu + 1)) < 1e-3)
+        return bool(np.min(np.abs(mu + 1)) < tolerance)
     pair = np.abs(mu.imag) > 1e-6
-    return bool(np.any(pair & (np.abs(np.abs(mu) - 1) < 1e-3)))
+    return bool(np.any(pair & (np.abs(np.abs(mu) - 1) < tolerance)))
 
 
 def _locate(family, numerics, a: _Point, b: _Point, kind: int, options) -> _Point | None:
@@ -610,7 +639,8 @@ def _follow(family, numerics, first: _Point, options, end: float):
         for kind in range(3):
             if np.sign(a.tests[kind]) != np.sign(b.tests[kind]):
                 located = _locate(family, numerics, a, b, kind, options)
-                if located is not None and _confirmed(kind, located.multipliers):
+                tolerance = numerics.method.bifurcation_tolerance
+                if located is not None and _confirmed(kind, located.multipliers, tolerance):
                     found.append((kind, len(points) - 1, located))
         arclength.append(arclength[-1] + float(np.linalg.norm(b.x - a.x)))
         points.append(b)
@@ -684,10 +714,9 @@ def switch_period_doubling(
     )
     x_flip = _encode(family, doubled, start, u)
     m = x_flip.shape[0] - 1
-    e_s = np.zeros(m + 1)
-    e_s[m] = 1.0
+    e_s = jnp.zeros(m + 1, dtype).at[m].set(1.0)
     # The flip's mode: the null vector of the doubled orbit's Jacobian there.
-    _, jacobian, _, _, _ = _correct(family, doubled, jnp.asarray(x_flip), jnp.asarray(e_s))
+    jacobian = _correct(family, doubled, jnp.asarray(x_flip), e_s, e_s).jacobian
     v = np.linalg.svd(np.asarray(jacobian)[:, :m])[2][-1]
     border = np.append(v, 0.0)
     first = None
@@ -752,7 +781,8 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
     and `g` the last entry of the solution of `[[A, b], [c^T, 0]] (w, g) = (0, 1)` with
     `A = dG/dz + shift I` (`M - I` or `M + I` for shooting; zero exactly where `A` is
     singular), its Jacobian `(m + 1, m + 2)` (the derivative of `g` by `-psi^T d(A w)`, a
-    second derivative of the residual in forward mode) and `dG/dz`."""
+    second derivative of the residual in forward mode), `dG/dz` and the method's
+    stability matrix."""
     m = x.shape[0] - 2
 
     def residual(x):
@@ -773,7 +803,15 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
     second_derivative = jax.jacfwd(lambda y: jax.jvp(residual, (y,), (w,))[1])(x)
     dg = -psi[:m] @ second_derivative
     full = jnp.concatenate([jacobian, dg[None]], 0)
-    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m]
+    stability = numerics.method.multiplier_source(
+        second(family, start2 + scale2 * x[m + 1]),
+        numerics.parameter(x[m]),
+        numerics.t0,
+        numerics.n_periods,
+        x[:m] * numerics.sigma,
+        jacobian[:, :m],
+    )
+    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m], stability
 
 
 def continue_fold(
@@ -903,7 +941,7 @@ def _continue_curve(
     n = x.shape[0] - 2  # the unknowns
     # Borders: the right and left null vectors of A at the first point.
     guess = jnp.asarray(np.ones(n) / math.sqrt(n))
-    _, _, square = _curve_system(*args, jnp.asarray(x), guess, guess, shift)
+    _, _, square, _ = _curve_system(*args, jnp.asarray(x), guess, guess, shift)
     left, _, right = np.linalg.svd(np.asarray(square) + shift * np.eye(n))
     b, c = jnp.asarray(left[:, -1]), jnp.asarray(right[-1])
 
@@ -911,7 +949,7 @@ def _continue_curve(
         """Newton on (the augmented system, tangent . (x - predicted) = 0)."""
         y = predicted
         for k in range(options.max_newton_steps):
-            residual, jacobian, square = (
+            residual, jacobian, _, stability = (
                 np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, shift)
             )
             if not np.all(np.isfinite(jacobian)):
@@ -919,7 +957,7 @@ def _continue_curve(
             size = np.max(np.abs(residual[:n]))
             if k and size <= options.atol + options.rtol * np.max(np.abs(y[:n])):
                 if abs(residual[n]) < 1e-8:
-                    return y, jacobian, square
+                    return y, jacobian, stability
             matrix = np.concatenate([jacobian, tangent[None]], 0)
             rhs = np.concatenate([residual, [np.dot(tangent, y - predicted)]])
             y = y - np.linalg.solve(matrix, rhs)
@@ -935,12 +973,12 @@ def _continue_curve(
     if found is None:
         raise RuntimeError(f"Newton did not converge on the {kind} at {p1:g}")
 
-    def multipliers(square):
-        return numerics.method.multipliers(square, numerics.n_states)
+    def multipliers(stability):
+        return numerics.method.multipliers(stability, numerics.n_states)
 
-    x, jacobian, square = found
+    x, jacobian, stability = found
     tangent = tangent_at(jacobian, e2)
-    points = [(x, multipliers(square))]
+    points = [(x, multipliers(stability))]
     h, status = options.step, "max_points"
     cos_turn = math.cos(options.max_turn)
     while len(points) < options.max_points:
@@ -958,9 +996,9 @@ def _continue_curve(
             on_bound = solve(x + fraction * (found[0] - x), e2)
             found = on_bound if on_bound is not None else found
             status = "reached stop" if bound == 1 else "returned to start"
-        x, jacobian, square = found
+        x, jacobian, stability = found
         tangent = new
-        points.append((x, multipliers(square)))
+        points.append((x, multipliers(stability)))
         if status != "max_points":
             break
         h = min(h * options.growth, options.max_step)
@@ -1167,14 +1205,14 @@ def orbits_at(
         v = jnp.asarray([j[0] for j in pad], dtype)
         z = jnp.asarray(np.stack([j[3] for j in pad]), dtype) / options.state_scale
         x0 = jnp.concatenate([z, jnp.zeros((batch, 1), dtype)], 1)
+        border = jnp.asarray(e_s)
         if batch == 1:
             at = eqx.tree_at(lambda m: m.start, numerics, v[0])
-            out = [np.asarray(a)[None] for a in _correct(family, at, x0[0], jnp.asarray(e_s))]
+            out = jax.tree.map(lambda a: a[None], _correct(family, at, x0[0], border, border))
         else:
-            out = [np.asarray(a) for a in _correct_many(family, numerics, v, x0, jnp.asarray(e_s))]
+            out = _correct_many(family, numerics, v, x0, border)
         for j, (value, k, i, _) in enumerate(chunk):
-            x, jacobian, residual, steps, converged = (a[j] for a in out)
-            point = _analyse(numerics, x, jacobian, residual, steps, e_s) if converged else None
+            point = _analyse(numerics, jax.tree.map(lambda a, j=j: a[j], out))
             if point is not None:
                 rows.append((value, k, i, point))
     si = _to_si(

@@ -1,4 +1,5 @@
-"""Harmonic balance with alternating frequency-time evaluation (AFT), and Hill's method.
+"""Harmonic balance with alternating frequency-time evaluation (AFT), and the stability of
+its orbits.
 
 A periodic orbit of `du/dt = f(t, u)` with base period `T` (a multiple `n_periods` of the
 forcing period; 2 for an orbit born in a period doubling) is approximated by a truncated
@@ -21,19 +22,10 @@ zone is not a polynomial, and the convergence test in `H` (`converged_harmonics`
 bounds the error that remains. Newton's method solves `R = 0`, its Jacobian by
 `jax.jacfwd`.
 
-**Hill's method.** A perturbation `exp(lambda t) p(t)` with `p` of period `T` satisfies
-`(D - dF/dc) p = -lambda p` in the same basis, so the eigenvalues of the residual's
-Jacobian `dR/dc` are `-lambda / omega`, and the Floquet multipliers are
-`mu = exp(lambda T) = exp(-2 pi eig(dR/dc))`. The Jacobian has `(2H + 1) n` eigenvalues:
-each physical exponent `lambda` appears with its copies `lambda + i k omega` (the same
-multiplier), and the truncation adds spurious ones. For a large matrix the `n` exponents of
-the strip `|Im| <= 1/2` are taken, found by shift-invert Arnoldi near the origin
-(`_strip_exponents`); otherwise, or when the strip does not hold exactly `n`, the dense
-eigenproblem's `n` physical ones are chosen by their eigenvectors (the symmetry criterion):
-written in the complex basis `exp(i k omega t)`, a copy shifted by `i j omega` has its
-harmonic content shifted by `j`, so the `n` whose content is centred nearest `k = 0` are
-taken, a copy of an exponent already chosen (a difference of `i k omega`, `k != 0`) passed
-over.
+**Stability.** The Floquet multipliers come from a `stability` option
+(`jaxgear._sweep._series_stability`): Hill's method, the eigenvalues of the balance's own
+Jacobian (`HillStability`, the default), or the monodromy matrix of the variational
+equation integrated along the series (`MonodromyStability`).
 """
 
 import diffrax
@@ -44,16 +36,12 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
-from ._orbit_method import AbstractOrbitMethod, largest_first, sampled_period
+from ._orbit_method import AbstractOrbitMethod, sampled_period
+from ._series_stability import AbstractSeriesStability, HillStability
 
 
 SAMPLES_PER_TERM = 4
 """The default AFT samples per term of the series: `N = 4 (2H + 1)`."""
-COPY_TOLERANCE = 1e-3
-"""Two Hill exponents (in units of `omega`) closer than this to a difference of `i k`,
-`k != 0`, are one physical exponent: a negative real multiplier appears as the conjugate
-pair `sigma +- i / 2`, which truncation leaves only nearly a copy of each other (the one
-kept is taken as the real multiplier `-exp(2 pi sigma)`)."""
 
 
 def fourier_basis(harmonics: int, phases: np.ndarray) -> np.ndarray:
@@ -79,26 +67,25 @@ def projection(harmonics: int, samples: int) -> np.ndarray:
 
 class HarmonicBalance(AbstractOrbitMethod):
     """The orbit as a truncated Fourier series, solved by harmonic balance with AFT, its
-    stability by Hill's method (module docstring).
+    stability by Hill's method or the monodromy along the series (module docstring).
 
     **Fields:**
 
     - `harmonics`: `H`, the harmonics of the base period kept (static, >= 1).
     - `samples`: `N`, the AFT time samples per base period (static); default
       `4 (2H + 1)`. Must exceed `2H`.
-    - `hill_harmonics`: the harmonics of the Hill matrix whose eigenvalues give the
-      multipliers (static); default all `H`. The Hill matrix of fewer harmonics is the
-      leading block of the Jacobian; its physical exponents converge fast in its size,
-      and its eigenvalues cost the cube of it.
+    - `stability`: how the Floquet multipliers are found, an `AbstractSeriesStability`:
+      `HillStability(harmonics=None)` (the default) or `MonodromyStability(steps=None)`.
     - `solver`, `stepsize_controller`, `max_steps`: of the one period integrated to turn
       a state into a first series (`encode`); defaults those of `periodic_orbit`.
 
-    **Raises:** `ValueError` for `harmonics < 1` or `samples <= 2 harmonics`.
+    **Raises:** `ValueError` for `harmonics < 1`, `samples <= 2 harmonics`, or a Hill
+    matrix of more harmonics than the series.
     """
 
     harmonics: int = eqx.field(static=True, default=16)
     samples: int | None = eqx.field(static=True, default=None)
-    hill_harmonics: int | None = eqx.field(static=True, default=None)
+    stability: AbstractSeriesStability = HillStability()
     solver: diffrax.AbstractSolver = eqx.field(static=True, default=ORBIT_SOLVER)
     stepsize_controller: diffrax.AbstractStepSizeController = eqx.field(
         static=True, default=ORBIT_STEPSIZE_CONTROLLER
@@ -114,11 +101,11 @@ class HarmonicBalance(AbstractOrbitMethod):
                 f"samples: {self.samples} time samples cannot resolve {self.harmonics} "
                 f"harmonics (need more than 2 x harmonics = {2 * self.harmonics})"
             )
-        if self.hill_harmonics is not None and not 1 <= self.hill_harmonics <= self.harmonics:
+        if not isinstance(self.stability, AbstractSeriesStability):
             raise ValueError(
-                f"hill_harmonics: need 1 to harmonics = {self.harmonics}, got "
-                f"{self.hill_harmonics!r}"
+                f"stability: need HillStability() or MonodromyStability(), got {self.stability!r}"
             )
+        self.stability.check(self.harmonics)
 
     @property
     def terms(self) -> int:
@@ -212,10 +199,20 @@ class HarmonicBalance(AbstractOrbitMethod):
         size = self.terms * n
         return g, jnp.reshape(derivative.astype(z.dtype) - forcing, (size, size))
 
-    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
-        harmonics = self.hill_harmonics or self.harmonics
-        size = (2 * harmonics + 1) * n
-        return hill_multipliers(jacobian[:size, :size], n, harmonics)
+    @property
+    def bifurcation_tolerance(self) -> float:
+        return self.stability.bifurcation_tolerance
+
+    def multiplier_source(self, family, parameter, t0, n_periods, z, jacobian):
+        return self.stability.source(self, family, parameter, t0, n_periods, z, jacobian)
+
+    def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
+        return self.stability.multipliers(source, n, self.harmonics)
+
+    def series_at(self, z: Array, n: int, phases: np.ndarray) -> Float[Array, "phase state"]:
+        """The series' states at the `phases` (fractions of the base period from `t0`)."""
+        basis = jnp.asarray(fourier_basis(self.harmonics, phases), z.dtype)
+        return basis @ self.coefficients(z, n)
 
     def section_state(self, z, n):
         c = self.coefficients(z, n)
@@ -223,16 +220,14 @@ class HarmonicBalance(AbstractOrbitMethod):
 
     def orbit(self, family, parameter, t0, n_periods, z, samples):
         del family, parameter, t0, n_periods
-        n = z.shape[0] // self.terms
-        basis = jnp.asarray(fourier_basis(self.harmonics, np.arange(samples) / samples), z.dtype)
-        return basis @ self.coefficients(z, n)
+        return self.series_at(z, z.shape[0] // self.terms, np.arange(samples) / samples)
 
     def doubled(self) -> "HarmonicBalance":
         """Twice the harmonics (and samples) over twice the period: the same resolution."""
         return HarmonicBalance(
             harmonics=2 * self.harmonics,
             samples=None if self.samples is None else 2 * self.samples,
-            hill_harmonics=None if self.hill_harmonics is None else 2 * self.hill_harmonics,
+            stability=self.stability.doubled(),
             solver=self.solver,
             stepsize_controller=self.stepsize_controller,
             max_steps=self.max_steps,
@@ -267,7 +262,11 @@ class HarmonicBalance(AbstractOrbitMethod):
         return jax.lax.custom_root(residual, z, newton, tangent_solve)
 
     def dataset_attributes(self) -> dict:
-        return {"harmonics": self.harmonics, "aft_samples": self.n_samples}
+        return {
+            "harmonics": self.harmonics,
+            "aft_samples": self.n_samples,
+            "stability": self.stability.describe(),
+        }
 
     def dataset_variables(self, branch) -> dict:
         """The series of each orbit, `harmonic_coefficients (point, term, state)` (SI; term
@@ -321,87 +320,6 @@ def _derivative_matrix(harmonics: int) -> np.ndarray:
     return matrix
 
 
-def hill_multipliers(jacobian: np.ndarray, n: int, harmonics: int) -> np.ndarray:
-    """The `n` Floquet multipliers of an orbit from the Jacobian of its harmonic-balance
-    residual (module docstring: the eigenvalues whose eigenvectors' harmonic content is
-    centred nearest zero, copies `lambda + i k omega` passed over), largest modulus
-    first."""
-    jacobian = np.asarray(jacobian)
-    if jacobian.shape[0] > DENSE_HILL_SIZE:
-        exponents = _strip_exponents(jacobian, n)
-        if exponents is not None:
-            return _multipliers(exponents)
-    sigma, vectors = np.linalg.eig(jacobian)
-    return _multipliers(-sigma[_physical(sigma, vectors, n, harmonics)])
-
-
-def _strip_exponents(jacobian: np.ndarray, n: int) -> np.ndarray | None:
-    """The `n` exponents `lambda / omega` of the strip `|Im| <= 1/2`, found among the
-    `2n + 4` eigenvalues nearest `HILL_SHIFT` by shift-invert Arnoldi; `None` unless exactly
-    `n` distinct ones are there. Each physical exponent has one copy in the strip (its
-    multiplier is the same), and the poorly resolved copies that truncation spoils lie
-    about `H` units away; a heavily damped exponent can lie beyond the eigenvalues found,
-    and then the dense eigenproblem decides."""
-    from scipy.sparse.linalg import ArpackError, ArpackNoConvergence, eigs
-
-    try:
-        sigma = eigs(jacobian, k=2 * n + 4, sigma=HILL_SHIFT, return_eigenvectors=False)
-    except (ArpackError, ArpackNoConvergence, RuntimeError):
-        return None
-    exponents = -sigma[np.abs(sigma.imag) <= 0.5 + COPY_TOLERANCE]
-    kept = _distinct(exponents, np.argsort(np.abs(exponents.imag), kind="stable"))
-    return exponents[kept] if len(kept) == n else None
-
-
-def _distinct(exponents: np.ndarray, order: np.ndarray, count: int | None = None) -> list[int]:
-    """Indices, taken in `order`, of the `exponents` that are not copies of one taken
-    before (a difference of `i k`, `k != 0`, to `COPY_TOLERANCE`); the first `count` of them
-    (all when `None`)."""
-    kept: list[int] = []
-    for i in order:
-        difference = exponents[kept] - exponents[i]
-        shift = np.round(difference.imag)
-        if np.any((shift != 0) & (np.abs(difference - 1j * shift) < COPY_TOLERANCE)):
-            continue
-        kept.append(int(i))
-        if len(kept) == count:
-            break
-    return kept
-
-
-DENSE_HILL_SIZE = 120
-"""Hill matrices of more rows than this have their exponents taken from the strip
-`|Im| <= 1/2` by shift-invert Arnoldi (`_strip_exponents`) rather than from the dense
-eigenproblem, whose cost grows as the cube of the size."""
-HILL_SHIFT = 0.01
-"""The shift of the Arnoldi iteration, in units of `omega`: off zero, where the Jacobian is
-singular at a fold."""
-
-
-def _physical(sigma, vectors, n, harmonics) -> list[int]:
-    """Indices of the `n` physical exponents among the eigenpairs `(sigma, vectors)` of a
-    Hill matrix, by the symmetry criterion."""
-    blocks = vectors.reshape(2 * harmonics + 1, n, -1)
-    # The eigenvectors in the complex basis exp(i k omega t), k = -H .. H: harmonic k of
-    # the real basis, (a cos + b sin), is (a - i b) / 2 at +k and (a + i b) / 2 at -k.
-    cos, sin = blocks[1::2], blocks[2::2]
-    plus = (np.abs(cos - 1j * sin) ** 2).sum(1) / 4  # (harmonic, eigenvalue)
-    minus = (np.abs(cos + 1j * sin) ** 2).sum(1) / 4
-    k = np.arange(1, harmonics + 1)[:, None]
-    total = (np.abs(blocks[0]) ** 2).sum(0) + plus.sum(0) + minus.sum(0)
-    centroid = np.abs((k * (plus - minus)).sum(0) / total)
-    return _distinct(-sigma, np.argsort(centroid, kind="stable"), n)  # -sigma: lambda / omega
-
-
-def _multipliers(exponents):
-    """Multipliers of the exponents `lambda / omega`, largest modulus first."""
-    mu = np.exp(2 * np.pi * exponents)
-    # An exponent at i / 2 (its conjugate, the copy passed over) is a negative real
-    # multiplier; truncation leaves it only nearly there.
-    half = np.abs(np.abs(exponents.imag) - 0.5) < COPY_TOLERANCE
-    return largest_first(np.where(half, -np.exp(2 * np.pi * exponents.real), mu))
-
-
 # ----------------------------------------------------------------------------------------
 # One orbit, and the number of harmonics by a convergence test
 # ----------------------------------------------------------------------------------------
@@ -418,7 +336,8 @@ class HarmonicOrbit(eqx.Module):
     - `coefficients`: `(2H + 1, state)`, the series in the vector field's units (row 0 the
       mean, rows `2k - 1`, `2k` the cosine and sine of harmonic `k` of the base period).
     - `state`: the orbit's state at the section time `t0` (reported units: SI for a model).
-    - `multipliers`: its Floquet multipliers by Hill's method, largest modulus first.
+    - `multipliers`: its Floquet multipliers (the method's `stability`), largest modulus
+      first.
     - `residual`: the largest entry of the balance residual (state units).
     - `method`: the `HarmonicBalance` it was solved with.
     - `change`: the largest change of the orbit over a period, relative to its largest
@@ -456,8 +375,8 @@ def harmonic_balance(
     options=None,
 ) -> HarmonicOrbit:
     """The periodic orbit of `family` at `parameter` by harmonic balance, near the state
-    `guess` (the vector field's units, at `t0`), with its Floquet multipliers by Hill's
-    method.
+    `guess` (the vector field's units, at `t0`), with its Floquet multipliers (by Hill's
+    method unless `method` says otherwise).
 
     With `method=None` the number of harmonics is chosen by a convergence test: the orbit
     is solved with 4, 6, 8, 12, 16, ... harmonics (`HARMONIC_LADDER`), each from the last,

@@ -1,5 +1,5 @@
 """How a periodic orbit is represented when it is solved for and continued: its unknowns,
-their residual, and the stability read from the residual's Jacobian.
+their residual, and its stability.
 
 `continue_orbits` is one pseudo-arclength code over any such representation. Two implement
 it:
@@ -8,8 +8,8 @@ it:
   `P(u) - u` (the stroboscopic map over the orbit's period), and the Floquet multipliers are
   the eigenvalues of `dP/du = I + dG/du`.
 - `jaxgear.HarmonicBalance`: the unknowns are the orbit's Fourier coefficients, the
-  residual their Galerkin balance, and the multipliers come from Hill's method
-  (`jaxgear._sweep._harmonic_balance`).
+  residual their Galerkin balance, and the multipliers come from Hill's method or from the
+  monodromy along the series (`jaxgear._sweep._harmonic_balance`).
 """
 
 import abc
@@ -38,6 +38,13 @@ class AbstractOrbitMethod(eqx.Module):
     follows_period_doubling_curves: typing.ClassVar[bool] = False
     """Whether a curve of period doublings (`continue_period_doubling`) can be followed on a
     branch of this method: it needs the monodromy matrix of the doubled orbit's map."""
+
+    @property
+    def bifurcation_tolerance(self) -> float:
+        """How near the multipliers at a located root of a test function must come to the
+        bifurcation's (+1, -1, the unit circle) to confirm it: 1e-3 here, for multipliers
+        from the Jacobian that the root is located on."""
+        return 1e-3
 
     def check(self, family, n_periods: int) -> None:
         """Refuse a family that this representation cannot hold (`ValueError`); any here."""
@@ -68,10 +75,17 @@ class AbstractOrbitMethod(eqx.Module):
         (dz, dp), g = jax.jacfwd(residual, argnums=(0, 1), has_aux=True)(z, parameter)
         return g, dz, dp
 
+    def multiplier_source(self, family, parameter, t0, n_periods, z, jacobian) -> Array:
+        """The array that `multipliers` reads, built inside the compiled corrector at the
+        converged unknowns `z` from the residual's square Jacobian `jacobian` (`dG/dz`):
+        here that Jacobian itself."""
+        del family, parameter, t0, n_periods, z
+        return jacobian
+
     @abc.abstractmethod
-    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
-        """The `n` Floquet multipliers, largest modulus first, from the square Jacobian
-        `d residual / dz` at an orbit (host arrays)."""
+    def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
+        """The `n` Floquet multipliers, largest modulus first, from the `multiplier_source`
+        at an orbit (a host array)."""
 
     @abc.abstractmethod
     def section_state(self, z: Array, n: int) -> Array:
@@ -136,8 +150,8 @@ class Shooting(AbstractOrbitMethod):
         )
         return u - z
 
-    def multipliers(self, jacobian: np.ndarray, n: int) -> np.ndarray:
-        return sorted_eigenvalues(jacobian + np.eye(n))
+    def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
+        return sorted_eigenvalues(source + np.eye(n))
 
     def section_state(self, z, n):
         return z[:n]
