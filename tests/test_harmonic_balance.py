@@ -185,6 +185,52 @@ def test_gear_pair_by_the_command_agrees_with_shooting_in_contact(preset_v0, tmp
     assert bool(ds["stable"].values[0]) == bool(shooting.stable[0])
 
 
+def test_the_displacements_alone_give_the_whole_series_orbits(duffing_pair):
+    """A family that declares its displacements (`ForcedFamily(second_order=1)`: `x' = v`)
+    is solved for the displacement's coefficients alone, the velocity's then `omega D c_x`:
+    the same orbits, multipliers (Hill's, from the whole Jacobian) and folds as the
+    balance of both states, with half the unknowns."""
+    family, _, balance = duffing_pair
+    second_order = jg.ForcedFamily(
+        family.vector_field, family.where, family.period, family.unit, second_order=1
+    )
+    method = jg.HarmonicBalance(harmonics=9)
+    reduced = continue_orbits(second_order, 0.8, 1.2, jnp.zeros(2), options=CURVE, method=method)
+    assert np.asarray(reduced.unknowns).shape[1] == 19 == np.asarray(balance.unknowns).shape[1] // 2
+    np.testing.assert_allclose(
+        [p for _, p, _ in reduced.bifurcations()],
+        [p for _, p, _ in balance.bifurcations()],
+        atol=1e-7,
+    )
+    tight = eqx.tree_at(lambda o: (o.rtol, o.atol), CURVE, (1e-12, 1e-13))
+    values = [0.85, 1.0205, 1.1]
+    a = jg.orbits_at(family, balance, values, options=tight)
+    b = jg.orbits_at(second_order, reduced, values, options=tight)
+    assert np.array_equal(np.asarray(a.value_index), np.asarray(b.value_index))
+    # Measured: states 3e-11 apart, multipliers 2e-11.
+    np.testing.assert_allclose(np.asarray(b.state), np.asarray(a.state), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(np.asarray(b.multipliers)),
+        np.sort_complex(np.asarray(a.multipliers)),
+        atol=1e-9,
+    )
+
+
+@pytest.mark.parametrize("preset", ["zhang2025_v0", "ev_reducer_2stage"])
+def test_a_gear_models_first_rates_are_its_velocities(preset):
+    """What `ModelFamily.displacements` declares, and harmonic balance relies on: the
+    first half of the system's rates equal the second half of the state, exactly."""
+    from jaxgear._cli._options import load_model
+
+    family = jg.ModelFamily(load_model(preset, None, [], None), "speed")
+    field, period = family(jnp.asarray(family.own_value()))
+    n = 2 * family.displacements()
+    u = jnp.asarray(np.random.default_rng(1).normal(size=n)) * 1e-3
+    for t in np.linspace(0.0, 1.0, 5) * float(period):
+        rates = field(jnp.asarray(t), u, None)
+        assert np.array_equal(np.asarray(rates[: n // 2]), np.asarray(u[n // 2 :]))
+
+
 @pytest.mark.parametrize(
     "fields, message",
     [

@@ -117,6 +117,13 @@ class AbstractForcedFamily(eqx.Module):
         """Mesh periods in one forcing period (the section), which sizes step budgets."""
         return 1
 
+    def displacements(self) -> int:
+        """How many leading states are displacements whose rates are the trailing states
+        (`du_i/dt = u_{i + m}` for `i < m`, the `2m` states of a second-order system in
+        first-order form), which harmonic balance uses to solve for the displacements
+        alone; 0 when the vector field declares no such structure (here)."""
+        return 0
+
 
 class ForcedFamily(AbstractForcedFamily):
     """A vector field with one of its array fields as the parameter.
@@ -128,12 +135,15 @@ class ForcedFamily(AbstractForcedFamily):
     - `period`: the forcing period, a number, or a function of the vector field (static),
       `lambda f: 2 * jnp.pi / f.drive`, when it depends on the parameter.
     - `unit`: the parameter's unit, for datasets and figures.
+    - `second_order`: `m`, when the first `m` of the `2m` states are displacements whose
+      rates are the last `m` (`displacements`); default 0, no such structure.
     """
 
     vector_field: eqx.Module
     where: Callable[[Any], Array] = eqx.field(static=True)
     period: Any = eqx.field(static=True)
     unit: str = eqx.field(static=True, default="")
+    second_order: int = eqx.field(static=True, default=0)
 
     def __call__(self, parameter: Scalar) -> tuple[Callable[..., Array], Scalar]:
         old = self.where(self.vector_field)
@@ -144,6 +154,9 @@ class ForcedFamily(AbstractForcedFamily):
 
     def parameter_unit(self) -> str:
         return self.unit
+
+    def displacements(self) -> int:
+        return self.second_order
 
 
 class ModelFamily(AbstractForcedFamily):
@@ -250,6 +263,11 @@ class ModelFamily(AbstractForcedFamily):
 
     def mesh_periods_per_section(self) -> int:
         return int(self.base.section_mesh_periods)
+
+    def displacements(self) -> int:
+        """Half the states: a gear model's states are its displacements, then their
+        velocities, and its system's first rates are those velocities."""
+        return self.base.n_states // 2
 
 
 def _quasi_static_box(system, period, u_static, clearance, displacements: int):

@@ -30,7 +30,8 @@ class AbstractGearModel(eqx.Module):
     - `static_equilibrium()`: the SI state of static equilibrium, `(n_states,)`.
     - `checked()`: the model, its values checked on the host (`ValueError` naming a field).
     - `state_names()`, `n_states`, `n_meshes`: the states' names (displacements, then
-      velocities) and counts.
+      velocities) and counts. The first half of the system's rates are the velocities,
+      the second half of the state (`ModelFamily.displacements`).
     - `mesh_period`: the period of the forcing at the Poincare section, s;
       `mesh_frequencies`: each mesh's frequency, Hz, `(mesh,)`; `forcing_periodic`,
       `section_mesh_periods`, `mesh_periods_per_section`: whether the forcing repeats at

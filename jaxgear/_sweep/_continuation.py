@@ -39,6 +39,7 @@ the orbit's Fourier coefficients, its residual their balance and `M`'s eigenvalu
 Hill multipliers (`jaxgear._sweep._harmonic_balance`).
 """
 
+import functools
 import math
 import typing
 from collections.abc import Callable
@@ -433,9 +434,15 @@ def _correct(family, numerics: _Numerics, predicted: Array, border: Array, orien
 
 def _tests(mu: np.ndarray, tangent: np.ndarray) -> np.ndarray:
     """Fold, period-doubling and Neimark-Sacker test functions at a point."""
-    i, j = np.triu_indices(mu.shape[0], 1)
+    i, j = _pairs(mu.shape[0])
     ns = np.prod(mu[i] * mu[j] - 1).real if i.size else 1.0
     return np.asarray([tangent[-1], np.prod(mu + 1).real, ns])
+
+
+@functools.cache
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The index pairs `i < j` of `n` multipliers."""
+    return np.triu_indices(n, 1)
 
 
 class _Point(typing.NamedTuple):
@@ -1074,7 +1081,9 @@ def _to_si(family, numerics, parameter, unknowns) -> np.ndarray:
 
 @eqx.filter_jit
 def _si_state(family, numerics, parameter, unknowns):
-    u = numerics.method.section_state(jnp.asarray(unknowns), numerics.n_states)
+    u = numerics.method.section_state(
+        family, parameter, numerics.t0, numerics.n_periods, jnp.asarray(unknowns), numerics.n_states
+    )
     return family.to_si(jnp.asarray(parameter), numerics.t0, u)[1]
 
 

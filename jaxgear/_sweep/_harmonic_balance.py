@@ -117,9 +117,6 @@ class HarmonicBalance(AbstractOrbitMethod):
         """`N`, the AFT samples per period."""
         return self.samples if self.samples is not None else SAMPLES_PER_TERM * self.terms
 
-    def size(self, n: int) -> int:
-        return self.terms * n
-
     def check(self, family, n_periods: int) -> None:
         """A base period of `n_periods` sections of `m` mesh periods each has the mesh
         frequency as its harmonic `n_periods m`: a series of fewer harmonics cannot hold
@@ -135,13 +132,26 @@ class HarmonicBalance(AbstractOrbitMethod):
                 f"{self.harmonics} harmonics asked (no common period within the harmonic set)"
             )
 
-    def coefficients(self, z: Array, n: int) -> Float[Array, "term state"]:
-        """The unknowns as a `(2H + 1, n)` array: row 0 the mean, rows `2k - 1` and `2k`
-        the cosine and sine of harmonic `k`."""
-        return jnp.reshape(z, (self.terms, n))
+    def series(self, family, parameter, n_periods, z) -> Float[Array, "term state"]:
+        """The series of every state as a `(2H + 1, n)` array (row 0 the mean, rows `2k - 1`
+        and `2k` the cosine and sine of harmonic `k`) from the unknowns `z`: the states'
+        coefficients, or, for a family that declares `m` displacements
+        (`family.displacements()`), theirs alone, the velocities' then `omega` times the
+        derivative of the displacements' series."""
+        c = jnp.reshape(z, (self.terms, -1))
+        if not self._reduced(family, c.shape[1]):
+            return c
+        _, period = family(parameter)
+        omega = 2 * jnp.pi / (n_periods * period)
+        return jnp.concatenate([c, omega * _derivative(c)], 1)
+
+    def _reduced(self, family, width: int) -> bool:
+        """Whether unknowns of `width` coefficients a term hold the displacements alone."""
+        return width == family.displacements() > 0
 
     def encode(self, family, parameter, t0, n_periods, u):
-        """The series of one base period integrated from `u`, projected on the harmonics."""
+        """The series of one base period integrated from `u`, projected on the harmonics
+        (the displacements' alone for a family that declares them)."""
         vector_field, period = family(parameter)
         us = sampled_period(
             vector_field,
@@ -154,7 +164,7 @@ class HarmonicBalance(AbstractOrbitMethod):
             self.max_steps,
         )
         matrix = jnp.asarray(projection(self.harmonics, self.n_samples), u.dtype)
-        return jnp.reshape(matrix @ us, -1)
+        return jnp.reshape((matrix @ us)[:, : family.displacements() or u.shape[0]], -1)
 
     def residual(self, family, parameter, t0, n_periods, z):
         return self._balance(family, parameter, t0, n_periods, z, jacobian=False)[0]
@@ -172,12 +182,21 @@ class HarmonicBalance(AbstractOrbitMethod):
         )
         return g, dz, dp
 
-    def _balance(self, family, parameter, t0, n_periods, z, *, jacobian: bool):
+    def _balance(self, family, parameter, t0, n_periods, z, *, jacobian: bool, whole=False):
+        """The residual and (with `jacobian`) its Jacobian in the unknowns. With the
+        displacements alone as unknowns (`series`), the residual is the balance of the
+        velocities' rows over `omega`, `R = D^2 c_q - P a(t_s) / omega^2` (`a` the
+        velocities' rates), since the displacements' rows hold exactly; its Jacobian
+        `D^2 - P (A_q E + omega A_v E D) / omega^2`. `whole` gives the balance of every
+        state's rows instead, its Jacobian in every state's coefficients (Hill's
+        matrix)."""
         vector_field, period = family(parameter)
         period = n_periods * period
         omega = 2 * jnp.pi / period
-        n = z.shape[0] // self.terms
-        c = self.coefficients(z, n)
+        c = self.series(family, parameter, n_periods, z)
+        n = c.shape[1]
+        m = z.shape[0] // self.terms  # the states held as unknowns: the first m
+        first = 0 if whole or m == n else m  # the rows balanced
         n_samples = self.n_samples
         phases = np.arange(n_samples) / n_samples
         basis = jnp.asarray(fourier_basis(self.harmonics, phases), z.dtype)
@@ -189,15 +208,33 @@ class HarmonicBalance(AbstractOrbitMethod):
             return vector_field(t, u, None)
 
         rates = jax.vmap(field)(ts, us)
-        g = jnp.reshape(_derivative(c) - (matrix @ rates) / omega, -1)
+        g = _derivative(c[:, first:]) - (matrix @ rates[:, first:]) / omega
+        scale = omega if first else 1.0  # the velocities' rows in displacement units
+        g = jnp.reshape(g / scale, -1)
         if not jacobian:
             return g, None
-        local = jax.vmap(jax.jacfwd(field, argnums=1))(ts, us)  # (sample, n, n)
-        forcing = jnp.einsum("ks,sij,sl->kilj", matrix, local, basis) / omega
-        eye = jnp.eye(n, dtype=z.dtype)
-        derivative = jnp.einsum("kl,ij->kilj", jnp.asarray(_derivative_matrix(self.harmonics)), eye)
-        size = self.terms * n
-        return g, jnp.reshape(derivative.astype(z.dtype) - forcing, (size, size))
+        local = jax.vmap(jax.jacfwd(field, argnums=1))(ts, us)[:, first:]  # (sample, row, n)
+        d = jnp.asarray(_derivative_matrix(self.harmonics), z.dtype)
+        if first:  # the velocities' coefficients are omega D c_q
+            forcing = jnp.einsum("ks,sij,sl->kilj", matrix, local[:, :, :m], basis)
+            forcing += omega * jnp.einsum("ks,sij,sl->kilj", matrix, local[:, :, m:], basis @ d)
+            forcing = forcing / omega**2
+            d = d @ d
+        else:
+            forcing = jnp.einsum("ks,sij,sl->kilj", matrix, local, basis) / omega
+            m = n
+        derivative = jnp.einsum("kl,ij->kilj", d, jnp.eye(m, dtype=z.dtype))
+        size = self.terms * m
+        return g, jnp.reshape(derivative - forcing, (size, size))
+
+    def hill_matrix(self, family, parameter, t0, n_periods, z, jacobian):
+        """The Jacobian of every state's balance in every state's coefficients at the
+        orbit of unknowns `z` (the residual's own Jacobian `jacobian` when the unknowns
+        are every state's)."""
+        if not self._reduced(family, z.shape[0] // self.terms):
+            return jacobian
+        c = jnp.reshape(self.series(family, parameter, n_periods, z), -1)
+        return self._balance(family, parameter, t0, n_periods, c, jacobian=True, whole=True)[1]
 
     @property
     def bifurcation_tolerance(self) -> float:
@@ -209,18 +246,19 @@ class HarmonicBalance(AbstractOrbitMethod):
     def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
         return self.stability.multipliers(source, n, self.harmonics)
 
-    def series_at(self, z: Array, n: int, phases: np.ndarray) -> Float[Array, "phase state"]:
+    def states_at(self, family, parameter, n_periods, z, phases) -> Float[Array, "phase state"]:
         """The series' states at the `phases` (fractions of the base period from `t0`)."""
         basis = jnp.asarray(fourier_basis(self.harmonics, phases), z.dtype)
-        return basis @ self.coefficients(z, n)
+        return basis @ self.series(family, parameter, n_periods, z)
 
-    def section_state(self, z, n):
-        c = self.coefficients(z, n)
+    def section_state(self, family, parameter, t0, n_periods, z, n):
+        del t0, n
+        c = self.series(family, parameter, n_periods, z)
         return c[0] + jnp.sum(c[1::2], 0)
 
     def orbit(self, family, parameter, t0, n_periods, z, samples):
-        del family, parameter, t0, n_periods
-        return self.series_at(z, z.shape[0] // self.terms, np.arange(samples) / samples)
+        del t0
+        return self.states_at(family, parameter, n_periods, z, np.arange(samples) / samples)
 
     def doubled(self) -> "HarmonicBalance":
         """Twice the harmonics (and samples) over twice the period: the same resolution."""
@@ -244,7 +282,7 @@ class HarmonicBalance(AbstractOrbitMethod):
         unknowns near the orbit (`encode`, or a branch's `unknowns`), `t0`, `n_periods`
         (static) and `newton_steps` (static).
 
-        **Returns:** the unknowns `(size(n),)`."""
+        **Returns:** the unknowns, shaped as `z`."""
 
         def residual(y):
             return self.residual(family, parameter, t0, n_periods, y)
@@ -440,7 +478,7 @@ def harmonic_balance(
     def result(trial, numerics, point, change, history):
         z = jnp.asarray(point.x[:-1] * options.state_scale)
         return HarmonicOrbit(
-            coefficients=trial.coefficients(z, n),
+            coefficients=trial.series(family, parameter, n_periods, z),
             state=_si_state(family, numerics, parameter, z),
             multipliers=jnp.asarray(point.multipliers),
             residual=point.residual,
@@ -458,8 +496,9 @@ def harmonic_balance(
         trial = HarmonicBalance(harmonics=harmonics)
         x = None
         if previous is not None:  # the coarser series, padded with zero harmonics
-            z = np.zeros(trial.size(n))
-            z[: previous[0].size(n)] = previous[2].x[:-1]
+            coarse = previous[2].x[:-1]
+            z = np.zeros(coarse.size // previous[0].terms * trial.terms)
+            z[: coarse.size] = coarse
             x = np.append(z, 0.0)
         numerics, point = solve(trial, x)
         if previous is None:

@@ -28,9 +28,9 @@ from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER, period_m
 
 class AbstractOrbitMethod(eqx.Module):
     """A representation of the periodic orbits of a forced system (see the module's
-    docstring). A method's unknowns `z` are a vector of `size(n)` entries for a system of
-    `n` states; the orbit's base period is `n_periods` forcing periods, its section time
-    `t0`. All in the vector field's units."""
+    docstring). A method's unknowns `z` are a vector, their number set by the method and
+    the system's `n` states; the orbit's base period is `n_periods` forcing periods, its
+    section time `t0`. All in the vector field's units."""
 
     name: eqx.AbstractClassVar[str]
     """The method's name in datasets and messages."""
@@ -49,10 +49,6 @@ class AbstractOrbitMethod(eqx.Module):
     def check(self, family, n_periods: int) -> None:
         """Refuse a family that this representation cannot hold (`ValueError`); any here."""
         del family, n_periods
-
-    @abc.abstractmethod
-    def size(self, n: int) -> int:
-        """The number of unknowns of an orbit of a system of `n` states."""
 
     @abc.abstractmethod
     def encode(self, family, parameter: Scalar, t0: Scalar, n_periods: int, u: Array) -> Array:
@@ -88,7 +84,7 @@ class AbstractOrbitMethod(eqx.Module):
         at an orbit (a host array)."""
 
     @abc.abstractmethod
-    def section_state(self, z: Array, n: int) -> Array:
+    def section_state(self, family, parameter, t0, n_periods: int, z: Array, n: int) -> Array:
         """The orbit's state at the section time `t0`, shape `(n,)`."""
 
     @abc.abstractmethod
@@ -130,9 +126,6 @@ class Shooting(AbstractOrbitMethod):
     name = "shooting"
     follows_period_doubling_curves = True
 
-    def size(self, n: int) -> int:
-        return n
-
     def encode(self, family, parameter, t0, n_periods, u):
         del family, parameter, t0, n_periods
         return u
@@ -153,7 +146,8 @@ class Shooting(AbstractOrbitMethod):
     def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
         return sorted_eigenvalues(source + np.eye(n))
 
-    def section_state(self, z, n):
+    def section_state(self, family, parameter, t0, n_periods, z, n):
+        del family, parameter, t0, n_periods
         return z[:n]
 
     def orbit(self, family, parameter, t0, n_periods, z, samples):

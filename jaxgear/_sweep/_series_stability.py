@@ -117,10 +117,10 @@ class HillStability(AbstractSeriesStability):
             )
 
     def source(self, method, family, parameter, t0, n_periods, z, jacobian):
-        del family, parameter, t0, n_periods
-        n = z.shape[0] // method.terms
+        matrix = method.hill_matrix(family, parameter, t0, n_periods, z, jacobian)
+        n = matrix.shape[0] // method.terms
         size = (2 * (self.harmonics or method.harmonics) + 1) * n
-        return jacobian[:size, :size]
+        return matrix[:size, :size]
 
     def multipliers(self, source, n, harmonics):
         return hill_multipliers(source, n, self.harmonics or harmonics)
@@ -161,10 +161,10 @@ class MonodromyStability(AbstractSeriesStability):
         period = n_periods * period
         steps = self.steps or method.n_samples
         h = period / steps
-        n = z.shape[0] // method.terms
         gauss = 0.5 + np.asarray([-1.0, 1.0]) * np.sqrt(3.0) / 6.0
         phases = ((np.arange(steps)[:, None] + gauss[None]) / steps).reshape(-1)
-        us = method.series_at(z, n, phases)
+        us = method.states_at(family, parameter, n_periods, z, phases)
+        n = us.shape[1]
         ts = t0 + period * jnp.asarray(phases, z.dtype)
         local = jax.vmap(jax.jacfwd(lambda t, u: vector_field(t, u, None), argnums=1))(ts, us)
         local = local.reshape(steps, 2, n, n)
