@@ -13,7 +13,8 @@ rtol 1e-10, the reference) and by harmonic balance (`HarmonicBalance(harmonics,
 stability)`, the monodromy along the series by default). Each is run twice and timed
 twice (wall clock on this machine's cores: the first run compiles). Then it compares them:
 
-- the folds and period doublings each locates, paired by speed (rpm apart);
+- the folds and period doublings each locates, paired by speed (rpm apart; a bifurcation
+  with none of its kind within `--pair-within` rpm stays unpaired);
 - at `--compare` speeds across the range, every orbit of each branch there (`orbits_at`):
   the largest difference of the section states relative to the largest state, and
   whether the stability labels (Floquet multipliers by shooting, by the `--stability`
@@ -26,7 +27,7 @@ and prints the relative error of the section state and of the RMS DTE over the o
 
 The last line is machine-readable:
 RESULT harmonics=H shooting_points=N shooting_s=... balance_points=N balance_s=...
-speedup=... fold_difference_rpm=... state_difference=... labels_agree=K/M
+speedup=... folds_paired=K/M fold_difference_rpm=... state_difference=... labels_agree=K/M
 """
 
 import argparse
@@ -48,13 +49,20 @@ def timed_twice(label, run):
     return result, times[1]
 
 
-def paired(a, b):
-    """Each bifurcation of `a` with the nearest of the same kind in `b`: (label, pa, pb)."""
-    rows = []
+def paired(a, b, within):
+    """Each bifurcation of `a` with the nearest of the same kind in `b` not yet paired,
+    when one lies within `within` of it: (label, pa, pb)."""
+    rows, taken = [], set()
     for label, p, _ in a.bifurcations():
-        same = [q for lab, q, _ in b.bifurcations() if lab == label]
+        same = [
+            (abs(q - p), i, q)
+            for i, (lab, q, _) in enumerate(b.bifurcations())
+            if lab == label and i not in taken and abs(q - p) <= within
+        ]
         if same:
-            rows.append((label, p, min(same, key=lambda q: abs(q - p))))
+            _, i, q = min(same)
+            taken.add(i)
+            rows.append((label, p, q))
     return rows
 
 
@@ -133,6 +141,9 @@ def main(argv=None) -> None:
         help="the harmonic balance's multipliers: Hill's method or the monodromy along the series",
     )
     parser.add_argument("--compare", type=int, default=31, help="speeds compared")
+    parser.add_argument(
+        "--pair-within", type=float, default=20.0, help="rpm within which bifurcations pair"
+    )
     parser.add_argument("--convergence", type=float, nargs="+", default=None, metavar="SPEED")
     args = parser.parse_args(argv)
     if args.convergence:
@@ -160,7 +171,7 @@ def main(argv=None) -> None:
         b = branches[name]
         print(f"  {b.parameter.shape[0]} orbits, ended: {b.status}")
     shooting, hb = branches["shooting"], branches["harmonic balance"]
-    rows = paired(shooting, hb)
+    rows = paired(shooting, hb, args.pair_within)
     print("bifurcations (shooting -> harmonic balance, rpm):")
     for label, p, q in rows:
         print(f"  {label:16s} {p:10.3f} {q:10.3f}  {q - p:+.3f}")
@@ -188,12 +199,15 @@ def main(argv=None) -> None:
         f"difference {worst:.2e}; stability labels agree at {agree} of {total}"
     )
     fold = max((abs(q - p) for label, p, q in rows if label == "fold"), default=float("nan"))
+    folds = sum(label == "fold" for label, _, _ in shooting.bifurcations())
+    found = sum(label == "fold" for label, _, _ in rows)
     print(
         f"RESULT harmonics={args.harmonics} shooting_points={shooting.parameter.shape[0]} "
         f"shooting_s={seconds['shooting']:.2f} balance_points={hb.parameter.shape[0]} "
         f"balance_s={seconds['harmonic balance']:.2f} "
         f"speedup={seconds['shooting'] / seconds['harmonic balance']:.2f} "
-        f"fold_difference_rpm={fold:.3f} state_difference={worst:.2e} "
+        f"folds_paired={found}/{folds} fold_difference_rpm={fold:.3f} "
+        f"state_difference={worst:.2e} "
         f"labels_agree={agree}/{total}"
     )
 

@@ -7,7 +7,7 @@ real Fourier series in the phase `s = (t - t0) / T`,
 
     u(t) = c_0 + sum_{k=1}^{H} (c_k^c cos(2 pi k s) + c_k^s sin(2 pi k s)),
 
-its `(2H + 1) n` coefficients the unknowns. The residual is the Galerkin balance of
+its `(2H + 1) n` coefficients the unknowns (but see below). The residual is the Galerkin balance of
 `du/dt - f`, divided by `omega = 2 pi / T` so that it has the units of the state:
 
     R(c) = (D c - F(c)) / omega,
@@ -18,9 +18,16 @@ the Fourier coefficients of `f(t, u(t))`. `F` is evaluated by AFT: the series is
 damping included) evaluated there, and its samples projected back on the harmonics. With
 `N = 4 (2H + 1)` samples by default, a product of up to seven Fourier series of `H`
 harmonics (a polynomial nonlinearity of degree 7) is balanced without aliasing; the dead
-zone is not a polynomial, and the convergence test in `H` (`converged_harmonics`) is what
-bounds the error that remains. Newton's method solves `R = 0`, its Jacobian by
-`jax.jacfwd`.
+zone is not a polynomial, and the convergence test in `H` (`harmonic_balance`) is what
+bounds the error that remains. Newton's method solves `R = 0`, its Jacobian assembled from
+the vector field's at the samples.
+
+**The displacements alone.** When the family declares that its first `m` states are
+displacements whose rates are the last `m` (`family.displacements()`; every gear model),
+the displacements' rows of the balance, `D c_q - c_v / omega = 0`, hold exactly with
+`c_v = omega D c_q`. The unknowns are then the displacements' `(2H + 1) m` coefficients,
+and the residual the velocities' rows over `omega`: the same orbits, with half the
+unknowns.
 
 **Stability.** The Floquet multipliers come from a `stability` option
 (`jaxgear._sweep._series_stability`): Hill's method, the eigenvalues of the balance's own
