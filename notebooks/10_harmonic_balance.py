@@ -18,8 +18,10 @@
 # truncated Fourier series whose harmonics balance the equations of motion (harmonic
 # balance, the contact force evaluated in the time domain by AFT). jaxgear's continuation
 # takes either as `method=`; the stability of a harmonic-balance orbit comes from Hill's
-# method. This notebook shows both on the forced Duffing oscillator, against the one-term
-# closed form, and then on the `zhang2025_v0` pair against shooting.
+# method (the default) or from the monodromy along the series
+# (`HarmonicBalance(stability=jg.MonodromyStability())`, faster). This notebook shows both
+# representations on the forced Duffing oscillator, against the one-term closed form, and
+# then on the `zhang2025_v0` pair against shooting.
 #
 # **Horizons.** Full: the pair over 8,000-9,200 rpm. With `JAXGEAR_QUICK=1` (the test
 # suite) over 8,000-8,300 rpm.

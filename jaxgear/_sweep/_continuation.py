@@ -35,8 +35,8 @@ arclength step from the first of them, each trial a corrected point of the branc
 
 All of this is written for any representation of the orbit (`method=`, an
 `AbstractOrbitMethod`): shooting, described above, or harmonic balance, whose unknowns are
-the orbit's Fourier coefficients, its residual their balance and `M`'s eigenvalues the
-Hill multipliers (`jaxgear._sweep._harmonic_balance`).
+the orbit's Fourier coefficients, its residual their balance and its multipliers Hill's
+or the monodromy's along the series (`jaxgear._sweep._harmonic_balance`).
 """
 
 import functools
@@ -384,7 +384,7 @@ class _Corrected(typing.NamedTuple):
     steps: Array
     converged: Array
     tangent: Array
-    stability: Array
+    source: Array
 
 
 @eqx.filter_jit
@@ -393,7 +393,7 @@ def _correct(family, numerics: _Numerics, predicted: Array, border: Array, orien
     `border . (x - predicted) = 0`, then the analysis that needs the converged point's
     Jacobian: the tangent (the null vector of the Jacobian, from the same LU
     factorisation as the last Newton step, oriented along `orient`) and the method's
-    stability matrix. Returns a `_Corrected`."""
+    `multiplier_source`. Returns a `_Corrected`."""
     m = predicted.shape[0] - 1
     last = jnp.zeros(m + 1, predicted.dtype).at[m].set(1.0)
 
@@ -421,7 +421,7 @@ def _correct(family, numerics: _Numerics, predicted: Array, border: Array, orien
     x, jacobian, null, residual, k, converged, _ = jax.lax.while_loop(cond, body, init)
     tangent = null / jnp.linalg.norm(null)
     tangent = jnp.where(jnp.dot(tangent, orient) < 0, -tangent, tangent)
-    stability = numerics.method.multiplier_source(
+    source = numerics.method.multiplier_source(
         family,
         numerics.parameter(x[m]),
         numerics.t0,
@@ -429,7 +429,7 @@ def _correct(family, numerics: _Numerics, predicted: Array, border: Array, orien
         x[:m] * numerics.sigma,
         jacobian[:, :m],
     )
-    return _Corrected(x, jacobian, residual * numerics.sigma, k, converged, tangent, stability)
+    return _Corrected(x, jacobian, residual * numerics.sigma, k, converged, tangent, source)
 
 
 def _tests(mu: np.ndarray, tangent: np.ndarray) -> np.ndarray:
@@ -475,7 +475,7 @@ def _analyse(numerics, corrected: _Corrected) -> _Point | None:
     tangent = np.asarray(corrected.tangent)
     if not bool(corrected.converged) or not np.all(np.isfinite(tangent)):
         return None
-    mu = numerics.method.multipliers(np.asarray(corrected.stability), numerics.n_states)
+    mu = numerics.method.multipliers(np.asarray(corrected.source), numerics.n_states)
     return _Point(
         np.asarray(corrected.x),
         tangent,
@@ -574,7 +574,8 @@ def continue_orbits(
     - `n_periods`: `n` of a period-`n` orbit (static); `t0`: the section time.
     - `method`: how the orbit is represented and solved for: `Shooting()` (the state at
       the section and the period map, with its solver) or `HarmonicBalance(harmonics)`
-      (a Fourier series balanced by AFT, stability by Hill's method).
+      (a Fourier series balanced by AFT, its stability by Hill's method or the
+      monodromy along the series).
     - `parameter_name`: for the dataset.
 
     **Returns:** a `Branch`.
@@ -789,7 +790,7 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
     `A = dG/dz + shift I` (`M - I` or `M + I` for shooting; zero exactly where `A` is
     singular), its Jacobian `(m + 1, m + 2)` (the derivative of `g` by `-psi^T d(A w)`, a
     second derivative of the residual in forward mode), `dG/dz` and the method's
-    stability matrix."""
+    `multiplier_source`."""
     m = x.shape[0] - 2
 
     def residual(x):
@@ -810,7 +811,7 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
     second_derivative = jax.jacfwd(lambda y: jax.jvp(residual, (y,), (w,))[1])(x)
     dg = -psi[:m] @ second_derivative
     full = jnp.concatenate([jacobian, dg[None]], 0)
-    stability = numerics.method.multiplier_source(
+    source = numerics.method.multiplier_source(
         second(family, start2 + scale2 * x[m + 1]),
         numerics.parameter(x[m]),
         numerics.t0,
@@ -818,7 +819,7 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
         x[:m] * numerics.sigma,
         jacobian[:, :m],
     )
-    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m], stability
+    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m], source
 
 
 def continue_fold(
@@ -956,7 +957,7 @@ def _continue_curve(
         """Newton on (the augmented system, tangent . (x - predicted) = 0)."""
         y = predicted
         for k in range(options.max_newton_steps):
-            residual, jacobian, _, stability = (
+            residual, jacobian, _, source = (
                 np.asarray(a) for a in _curve_system(*args, jnp.asarray(y), b, c, shift)
             )
             if not np.all(np.isfinite(jacobian)):
@@ -964,7 +965,7 @@ def _continue_curve(
             size = np.max(np.abs(residual[:n]))
             if k and size <= options.atol + options.rtol * np.max(np.abs(y[:n])):
                 if abs(residual[n]) < 1e-8:
-                    return y, jacobian, stability
+                    return y, jacobian, source
             matrix = np.concatenate([jacobian, tangent[None]], 0)
             rhs = np.concatenate([residual, [np.dot(tangent, y - predicted)]])
             y = y - np.linalg.solve(matrix, rhs)
@@ -980,12 +981,12 @@ def _continue_curve(
     if found is None:
         raise RuntimeError(f"Newton did not converge on the {kind} at {p1:g}")
 
-    def multipliers(stability):
-        return numerics.method.multipliers(stability, numerics.n_states)
+    def multipliers(source):
+        return numerics.method.multipliers(source, numerics.n_states)
 
-    x, jacobian, stability = found
+    x, jacobian, source = found
     tangent = tangent_at(jacobian, e2)
-    points = [(x, multipliers(stability))]
+    points = [(x, multipliers(source))]
     h, status = options.step, "max_points"
     cos_turn = math.cos(options.max_turn)
     while len(points) < options.max_points:
@@ -1003,9 +1004,9 @@ def _continue_curve(
             on_bound = solve(x + fraction * (found[0] - x), e2)
             found = on_bound if on_bound is not None else found
             status = "reached stop" if bound == 1 else "returned to start"
-        x, jacobian, stability = found
+        x, jacobian, source = found
         tangent = new
-        points.append((x, multipliers(stability)))
+        points.append((x, multipliers(source)))
         if status != "max_points":
             break
         h = min(h * options.growth, options.max_step)
