@@ -188,3 +188,17 @@ def fixed_horizon(**simulate_keywords) -> jg.Horizon:
     `samples_per_period`: a fixed transient, so that a sweep and `simulate` given the same
     keywords integrate the same periods."""
     return jg.Horizon.pop_from(dict(simulate_keywords))
+
+
+def assert_first_rates_are_velocities(model, seed: int = 1) -> None:
+    """What `ModelFamily.displacements` declares of a gear model, and harmonic balance
+    relies on: the first half of its system's rates equal the second half of the state,
+    exactly, at five times over a mesh period from a random state."""
+    family = jg.ModelFamily(model, "speed")
+    field, period = family(jnp.asarray(family.own_value()))
+    n = 2 * family.displacements()
+    assert n == model.n_states
+    u = jnp.asarray(np.random.default_rng(seed).normal(size=n)) * 1e-3
+    for t in np.linspace(0.0, 1.0, 5) * float(period):
+        rates = field(jnp.asarray(t), u, None)
+        assert np.array_equal(np.asarray(rates[: n // 2]), np.asarray(u[n // 2 :]))

@@ -14,6 +14,7 @@ from _duffing_reference import (
     harmonic_balance_folds,
     two_well_family,
 )
+from helpers import assert_first_rates_are_velocities
 
 import jaxgear as jg
 from jaxgear._sweep._continuation import ContinuationOptions, continue_orbits
@@ -218,17 +219,9 @@ def test_the_displacements_alone_give_the_whole_series_orbits(duffing_pair):
 
 @pytest.mark.parametrize("preset", ["zhang2025_v0", "ev_reducer_2stage"])
 def test_a_gear_models_first_rates_are_its_velocities(preset):
-    """What `ModelFamily.displacements` declares, and harmonic balance relies on: the
-    first half of the system's rates equal the second half of the state, exactly."""
     from jaxgear._cli._options import load_model
 
-    family = jg.ModelFamily(load_model(preset, None, [], None), "speed")
-    field, period = family(jnp.asarray(family.own_value()))
-    n = 2 * family.displacements()
-    u = jnp.asarray(np.random.default_rng(1).normal(size=n)) * 1e-3
-    for t in np.linspace(0.0, 1.0, 5) * float(period):
-        rates = field(jnp.asarray(t), u, None)
-        assert np.array_equal(np.asarray(rates[: n // 2]), np.asarray(u[n // 2 :]))
+    assert_first_rates_are_velocities(load_model(preset, None, [], None))
 
 
 @pytest.mark.parametrize(
@@ -259,7 +252,8 @@ def test_bad_stability_settings_are_refused_naming_the_field(make, message):
 
 def test_batched_expm_is_scipys_expm():
     """One scaling for the whole batch, then a Taylor polynomial: against SciPy's Pade
-    `expm` of each member, for norms from 1e-3 to 40 in one batch."""
+    `expm` of each member, for Gaussian matrices scaled by 1e-3 to 8 in one batch
+    (1-norms up to about 30)."""
     from scipy.linalg import expm
 
     from jaxgear._sweep._series_stability import batched_expm

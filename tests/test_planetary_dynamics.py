@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.integrate
-from helpers import fixed_horizon, stage_member
+from helpers import assert_first_rates_are_velocities, fixed_horizon, stage_member
 
 import jaxgear as jg
 from jaxgear._solve._periodic import periodic_response
@@ -56,15 +56,7 @@ def _model(z_s, z_p, z_r, planets, **options):
 
 
 def test_the_stages_first_rates_are_its_velocities():
-    """What `ModelFamily.displacements` declares, and harmonic balance relies on: the
-    first half of the stage system's rates equal the second half of the state, exactly."""
-    family = jg.ModelFamily(_model(31, 23, 77, 3), "speed")
-    field, period = family(jnp.asarray(family.own_value()))
-    n = 2 * family.displacements()
-    u = jnp.asarray(np.random.default_rng(2).normal(size=n)) * 1e-3
-    for t in np.linspace(0.0, 1.0, 5) * float(period):
-        rates = field(jnp.asarray(t), u, None)
-        assert np.array_equal(np.asarray(rates[: n // 2]), np.asarray(u[n // 2 :]))
+    assert_first_rates_are_velocities(_model(31, 23, 77, 3), seed=2)
 
 
 def _numpy_field(model):
