@@ -6,6 +6,7 @@ harmonic balance against the same branch by shooting.
     python benchmarks/bench_harmonic_balance.py --start 3000 --stop 16000
     python benchmarks/bench_harmonic_balance.py --harmonics 16 --stability hill
     python benchmarks/bench_harmonic_balance.py --convergence 8000 9500 10000
+    python benchmarks/bench_harmonic_balance.py --convergence 9500 --smoothing 1e-7 3e-8 1e-8
 
 Both follow the branch from the same settled state at the first speed with the same
 `ContinuationOptions` (`jaxgear continue`'s defaults): by shooting (`Shooting()`, Dopri8 at
@@ -23,7 +24,9 @@ twice (wall clock on this machine's cores: the first run compiles). Then it comp
 `--convergence SPEED ...` instead solves the orbit at each speed (from the state after 600
 mesh periods) by shooting at rtol 1e-12 and by harmonic balance with 4 to 128 harmonics,
 and prints the relative error of the section state and of the RMS DTE over the orbit
-(512 samples) at each count: the convergence study of the docs.
+(512 samples) at each count: the convergence study of the docs. With `--smoothing WIDTH
+...` the study is repeated for each smoothing width of the contact's corners (m; the
+preset's is 1e-7).
 
 The last line is machine-readable:
 RESULT harmonics=H shooting_points=N shooting_s=... balance_points=N balance_s=...
@@ -66,11 +69,18 @@ def paired(a, b, within):
     return rows
 
 
-def convergence(model, speeds) -> None:
-    """The harmonic-balance orbit's error against tight shooting, count by count."""
+def convergence(model, speeds, widths=None) -> None:
+    """The harmonic-balance orbit's error against tight shooting, count by count; with
+    `widths`, for each smoothing width of the contact in turn (m)."""
     import diffrax
     import jax.numpy as jnp
 
+    for width in widths or ():
+        smoothing = model.parameter("smoothing_width")
+        print(f"smoothing width {width * 1e6:g} um")
+        convergence(smoothing.set(model, jnp.asarray(width)), speeds)
+    if widths:
+        return
     family = jg.ModelFamily(model, "speed")
     tight = jg.Shooting(stepsize_controller=diffrax.PIDController(rtol=1e-12, atol=1e-14))
     newton = jg.ContinuationOptions(max_points=1, samples=512, rtol=1e-12, atol=1e-14)
@@ -145,9 +155,17 @@ def main(argv=None) -> None:
         "--pair-within", type=float, default=20.0, help="rpm within which bifurcations pair"
     )
     parser.add_argument("--convergence", type=float, nargs="+", default=None, metavar="SPEED")
+    parser.add_argument(
+        "--smoothing",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="WIDTH",
+        help="with --convergence: the study at each smoothing width of the contact (m)",
+    )
     args = parser.parse_args(argv)
     if args.convergence:
-        convergence(preset_pair("zhang2025_v0")[1], args.convergence)
+        convergence(preset_pair("zhang2025_v0")[1], args.convergence, args.smoothing)
         return
     if args.quick:
         args.start, args.stop = 8000.0, 8800.0

@@ -17,7 +17,7 @@ from _duffing_reference import (
 from helpers import assert_first_rates_are_velocities
 
 import jaxgear as jg
-from jaxgear._sweep._continuation import ContinuationOptions, continue_orbits
+from jaxgear._sweep._continuation import ContinuationOptions, continue_orbits, parameter_value
 
 
 def first_harmonic(branch, harmonics):
@@ -399,16 +399,22 @@ def test_gradient_of_the_peak_amplitude_against_central_differences():
     np.testing.assert_allclose(gradient, differences, rtol=1e-5)
 
 
-def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0):
+@pytest.fixture(scope="module")
+def v0_hysteresis(preset_v0):
+    """`zhang2025_v0` over 8,700-9,000 rpm by 16-harmonic balance: its two folds (8,769.3
+    and 8,782.6 rpm), the hysteresis between them, and the RMS DTE's peak at 8,961 rpm."""
+    return jg.continue_response(
+        preset_v0, "speed", 8700.0, 9000.0, method=jg.HarmonicBalance(harmonics=16)
+    )
+
+
+def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0, v0_hysteresis):
     """Inside the hysteresis loop of `zhang2025_v0` (folds 8,769.3 and 8,782.6 rpm) the
     harmonic-balance branch has three orbits at 8,777.5 rpm, two of them stable. Given as
     `extra` states of a search (with 16 from the default box), each stable one is the
     refined orbit of a distinct attractor found, and the unstable one is not an
     attractor. (Harmonic balance sees no basins: the fractions come from the box.)"""
-    branch = jg.continue_response(
-        preset_v0, "speed", 8700.0, 8790.0, method=jg.HarmonicBalance(harmonics=16)
-    )
-    at = jg.orbits_at(jg.ModelFamily(preset_v0, "speed"), branch, [8777.5])
+    at = jg.orbits_at(jg.ModelFamily(preset_v0, "speed"), v0_hysteresis, [8777.5])
     states, stable = np.asarray(at.state), np.asarray(at.stable)
     assert states.shape[0] == 3 and stable.sum() == 2
     settling = jg.Settling(
@@ -429,3 +435,121 @@ def test_harmonic_balance_orbits_seed_the_attractor_search(preset_v0):
     first, second = (h[0] for h, ok in zip(hits, stable, strict=True) if ok)
     assert first is not second and first.stable and second.stable
     assert not [h for h, ok in zip(hits, stable, strict=True) if not ok][0]
+
+
+@pytest.mark.claim(
+    "the fold speeds of a frequency-response curve and their gradients in design inputs",
+    reference="the one-term harmonic balance of the Duffing oscillator (a closed form) and "
+    "central differences of its folds",
+    tolerance="folds 1e-10; gradients 1e-6 relative (measured 1e-8)",
+)
+def test_the_fold_point_and_its_gradient_are_the_closed_forms():
+    """`fold_of` solves the extended system at each fold of the one-term curve: the drive
+    where the closed form's `w(A)` turns, and its derivative in `alpha`, `zeta` and the
+    force by the implicit-function theorem, against central differences of the closed
+    form's folds (no harmonic balance in the reference)."""
+    method = jg.HarmonicBalance(harmonics=1)
+    base = duffing_family(0.1)
+    branch = continue_orbits(base, 0.8, 1.2, jnp.zeros(2), options=CURVE, method=method)
+    theta = np.asarray([0.1, base.vector_field.zeta, base.vector_field.force])
+    where = lambda f: (f.vector_field.alpha, f.vector_field.zeta, f.vector_field.force)  # noqa: E731
+
+    def fold(values, index):
+        return jg.fold_of(eqx.tree_at(where, base, tuple(values)), branch, index)
+
+    closed = harmonic_balance_folds(*theta)
+    found = [fold(jnp.asarray(theta), k) for k in (0, 1)]
+    assert all(float(f.residual) < 1e-14 for f in found)
+    np.testing.assert_allclose(sorted(float(f.parameter) for f in found), closed, atol=1e-10)
+    # Against the branch's own location (false position on its tangent) to its tolerance.
+    np.testing.assert_allclose(
+        [float(f.parameter) for f in found], np.asarray(branch.bifurcation_parameter), atol=1e-7
+    )
+    upper = int(np.argmax([float(f.parameter) for f in found]))
+    gradient = jax.grad(lambda values: fold(values, upper).parameter)(jnp.asarray(theta))
+    differences = []
+    for i in range(3):
+        step = np.zeros(3)
+        step[i] = 1e-4 * theta[i]
+        differences.append(
+            (
+                harmonic_balance_folds(*(theta + step))[1]
+                - harmonic_balance_folds(*(theta - step))[1]
+            )
+            / (2 * step[i])
+        )
+    np.testing.assert_allclose(np.asarray(gradient), differences, rtol=1e-6)
+    with pytest.raises(ValueError, match="index: bifurcation 2 of the branch is not a fold"):
+        jg.fold_of(base, branch, 2)
+
+
+@pytest.mark.slow(
+    repeats="test_harmonic_balance.py::test_the_fold_point_and_its_gradient_are_the_closed_forms"
+)
+def test_gear_pair_fold_speed_and_peak_gradients(preset_v0, v0_hysteresis):
+    """On `zhang2025_v0`, in the mesh damping ratio and the transmission error's amplitude:
+    the gradient of the lower fold's speed (`fold_of`, the implicit-function theorem on the
+    extended system), and of the peak RMS DTE along the curve (the envelope
+    theorem: the partial derivative at the peak's speed, through `HarmonicBalance.solve`),
+    each against central differences of the figure itself, the peak refined by a bounded
+    search in speed: the Duffing tests' two gradient claims (the fold's and the peak's) on
+    the gear pair, at 1e-5 relative (measured 3e-8 and 5e-9 for the fold speed, 1.3e-7
+    and 4e-8 for the peak)."""
+    from scipy.optimize import minimize_scalar
+
+    branch, method = v0_hysteresis, v0_hysteresis.method
+    names = ("mesh_damping_ratio", "error_amplitude")
+    theta = jnp.asarray([parameter_value(preset_v0, n) for n in names])
+
+    def family_at(values):
+        family = jg.ModelFamily(preset_v0, "speed")
+        for name, value in zip(names, values, strict=True):
+            family = jg.ModelParameter(name)(family, value)
+        return family
+
+    kinds = [label for label, _, _ in branch.bifurcations()]
+    assert kinds == ["fold", "fold"]
+    lower = int(np.argmin(np.asarray(branch.bifurcation_parameter)))
+
+    def fold_speed(values):
+        return jg.fold_of(family_at(values), branch, lower).parameter
+
+    speed = float(fold_speed(theta))
+    assert abs(speed - float(branch.bifurcation_parameter[lower])) < 1e-3  # the locator's tolerance
+    gradient = np.asarray(jax.grad(fold_speed)(theta))
+
+    k = int(np.argmax(np.std(np.asarray(branch.outputs["dte"]), axis=1)))  # the RMS DTE
+    s0, z0 = float(branch.parameter[k]), branch.unknowns[k]
+    assert 8940.0 < s0 < 8990.0 and bool(branch.stable[k])
+    bracket = tuple(float(branch.parameter[i]) for i in (k - 1, k, k + 1))
+    phases = np.arange(method.n_samples) / method.n_samples
+
+    @jax.jit
+    def rms_dte(values, speed):
+        family = family_at(values)
+        z = method.solve(family, speed, z0)
+        _, period = family(speed)
+        states = method.states_at(family, speed, 1, z, phases)
+        delta = jax.vmap(lambda t, u: family.outputs(speed, t, u)["dte"])(phases * period, states)
+        return jnp.std(delta)
+
+    def peak(values):
+        found = minimize_scalar(
+            lambda s: -float(rms_dte(values, jnp.asarray(s))),
+            bracket=bracket,
+            tol=1e-10,
+        )
+        return -found.fun, found.x
+
+    _, at = peak(theta)
+    peak_gradient = np.asarray(jax.grad(rms_dte)(theta, jnp.asarray(at)))
+    fold_differences, peak_differences = [], []
+    for i in range(2):
+        h = 1e-4 * float(theta[i])
+        step = jnp.zeros(2).at[i].set(h)
+        fold_differences.append(
+            (float(fold_speed(theta + step)) - float(fold_speed(theta - step))) / (2 * h)
+        )
+        peak_differences.append((peak(theta + step)[0] - peak(theta - step)[0]) / (2 * h))
+    np.testing.assert_allclose(gradient, fold_differences, rtol=1e-5)
+    np.testing.assert_allclose(peak_gradient, peak_differences, rtol=1e-5)

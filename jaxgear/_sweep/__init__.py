@@ -30,6 +30,11 @@ if TYPE_CHECKING:
         fault_conditions as fault_conditions,
         fault_dataset as fault_dataset,
     )
+    from ._fold_point import (
+        FoldPoint as FoldPoint,
+        fold_of as fold_of,
+        fold_point as fold_point,
+    )
     from ._harmonic_balance import (
         HarmonicBalance as HarmonicBalance,
         HarmonicOrbit as HarmonicOrbit,

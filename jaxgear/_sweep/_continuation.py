@@ -55,6 +55,7 @@ from .._custom_types import Scalar
 from .._dynamics._family import AbstractForcedFamily, ModelFamily
 from .._dynamics._model import AbstractGearModel
 from .._solve._periodic import STABILITY_LABELS, stability_code
+from ._fold_point import minimally_augmented
 from ._orbit_method import AbstractOrbitMethod, Shooting
 from ._point import _check_values, parse_parameter
 from ._sweeps import _version, model_attributes
@@ -797,20 +798,7 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
         at = second(family, start2 + scale2 * x[m + 1])
         return _residual(at, numerics, x[: m + 1])
 
-    def both(x):
-        value = residual(x)
-        return value, value
-
-    jacobian, value = jax.jacfwd(both, has_aux=True)(x)
-    a = jacobian[:, :m] + shift * jnp.eye(m, dtype=x.dtype)
-    matrix = jnp.block([[a, b[:, None]], [c[None], jnp.zeros((1, 1), x.dtype)]])
-    e = jnp.zeros(m + 1, x.dtype).at[m].set(1.0)
-    wg = jnp.linalg.solve(matrix, e)
-    psi = jnp.linalg.solve(matrix.T, e)
-    w = jax.lax.stop_gradient(jnp.concatenate([wg[:m], jnp.zeros(2, x.dtype)]))
-    second_derivative = jax.jacfwd(lambda y: jax.jvp(residual, (y,), (w,))[1])(x)
-    dg = -psi[:m] @ second_derivative
-    full = jnp.concatenate([jacobian, dg[None]], 0)
+    value, g, full, jacobian = minimally_augmented(residual, x, m, b, c, shift)
     source = numerics.method.multiplier_source(
         second(family, start2 + scale2 * x[m + 1]),
         numerics.parameter(x[m]),
@@ -819,7 +807,7 @@ def _curve_system(family, second, numerics: _Numerics, start2, scale2, x, b, c, 
         x[:m] * numerics.sigma,
         jacobian[:, :m],
     )
-    return jnp.concatenate([value, wg[m:]]), full, jacobian[:, :m], source
+    return jnp.concatenate([value, g[None]]), full, jacobian[:, :m], source
 
 
 def continue_fold(
