@@ -7,6 +7,7 @@ harmonic balance against the same branch by shooting.
     python benchmarks/bench_harmonic_balance.py --harmonics 16 --stability hill
     python benchmarks/bench_harmonic_balance.py --convergence 8000 9500 10000
     python benchmarks/bench_harmonic_balance.py --convergence 9500 --smoothing 1e-7 3e-8 1e-8
+    python benchmarks/bench_harmonic_balance.py --family mesh_damping_ratio 0.04 0.05 0.06 0.07
 
 Both follow the branch from the same settled state at the first speed with the same
 `ContinuationOptions` (`jaxgear continue`'s defaults): by shooting (`Shooting()`, Dopri8 at
@@ -27,6 +28,11 @@ and prints the relative error of the section state and of the RMS DTE over the o
 (512 samples) at each count: the convergence study of the docs. With `--smoothing WIDTH
 ...` the study is repeated for each smoothing width of the contact's corners (m; the
 preset's is 1e-7).
+
+`--family PARAMETER VALUE ...` instead follows the branch over the range for each value of
+the sweep parameter, stepped side by side (`continue_response_family`) and one after another
+(`continue_response`), and prints both times and the largest difference of the speeds
+(`RESULT curves=... points=... family_s=... alone_s=... speedup=...`).
 
 The last line is machine-readable:
 RESULT harmonics=H shooting_points=N shooting_s=... balance_points=N balance_s=...
@@ -132,6 +138,66 @@ def convergence(model, speeds, widths=None) -> None:
             )
 
 
+def family_of_curves(model, parameter, values, args) -> None:
+    """A family of curves in speed, one per value of `parameter`, stepped side by side
+    (`continue_response_family`) against the same curves followed one after another
+    (`continue_response`), each timed twice; and how far apart the two are."""
+    import jax.numpy as jnp
+
+    options = jg.ContinuationOptions(step=0.02, max_step=0.3, max_points=1000)
+    stability = {"hill": jg.HillStability(), "monodromy": jg.MonodromyStability()}
+    method = jg.HarmonicBalance(harmonics=args.harmonics, stability=stability[args.stability])
+    setter = jg.ModelParameter(parameter)
+    models = [setter(model.forced_family("speed"), jnp.asarray(v)).base for v in values]
+    guesses = [
+        jg.simulate(
+            m.forced_family("speed").at(args.start),
+            transient_periods=300,
+            kept_periods=1,
+            samples_per_period=1,
+        ).poincare_ys[0]
+        for m in models
+    ]
+    family, family_s = timed_twice(
+        "side by side    ",
+        lambda: jg.continue_response_family(
+            model,
+            "speed",
+            args.start,
+            args.stop,
+            parameter,
+            values,
+            np.stack(guesses),
+            options=options,
+            method=method,
+        ),
+    )
+    alone, alone_s = timed_twice(
+        "one after another",
+        lambda: [
+            jg.continue_response(
+                m, "speed", args.start, args.stop, g, options=options, method=method
+            )
+            for m, g in zip(models, guesses, strict=True)
+        ],
+    )
+    difference, points = 0.0, 0
+    for value, a, b, folds in zip(values, family.branches, alone, family.folds(), strict=True):
+        points += a.parameter.shape[0]
+        same = a.parameter.shape == b.parameter.shape
+        if same:
+            difference = max(difference, float(np.max(np.abs(a.parameter - b.parameter))))
+        print(
+            f"  {parameter} = {value:g}: {a.parameter.shape[0]} orbits ({a.status}), "
+            f"same points alone: {same}; folds at {np.round(np.sort(folds), 1).tolist()} rpm"
+        )
+    print(
+        f"RESULT curves={len(values)} points={points} family_s={family_s:.2f} "
+        f"alone_s={alone_s:.2f} speedup={alone_s / family_s:.2f} "
+        f"speed_difference_rpm={difference:.1e}"
+    )
+
+
 def eqx_replace(options, **fields):
     import equinox as eqx
 
@@ -163,7 +229,18 @@ def main(argv=None) -> None:
         metavar="WIDTH",
         help="with --convergence: the study at each smoothing width of the contact (m)",
     )
+    parser.add_argument(
+        "--family",
+        nargs="+",
+        default=None,
+        metavar=("PARAMETER", "VALUE"),
+        help="a family of curves, one per value of a sweep parameter, side by side",
+    )
     args = parser.parse_args(argv)
+    if args.family:
+        values = [float(v) for v in args.family[1:]]
+        family_of_curves(preset_pair("zhang2025_v0")[1], args.family[0], values, args)
+        return
     if args.convergence:
         convergence(preset_pair("zhang2025_v0")[1], args.convergence, args.smoothing)
         return

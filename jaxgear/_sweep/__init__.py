@@ -25,6 +25,11 @@ if TYPE_CHECKING:
         orbits_at as orbits_at,
         switch_period_doubling as switch_period_doubling,
     )
+    from ._curve_family import (
+        CurveFamily as CurveFamily,
+        continue_family as continue_family,
+        continue_response_family as continue_response_family,
+    )
     from ._dataset import (
         FAULTS as FAULTS,
         fault_conditions as fault_conditions,

@@ -476,15 +476,17 @@ def _analyse(numerics, corrected: _Corrected) -> _Point | None:
     tangent = np.asarray(corrected.tangent)
     if not bool(corrected.converged) or not np.all(np.isfinite(tangent)):
         return None
-    mu = numerics.method.multipliers(np.asarray(corrected.source), numerics.n_states)
-    return _Point(
-        np.asarray(corrected.x),
-        tangent,
-        mu,
-        _tests(mu, tangent),
-        float(corrected.residual),
-        int(corrected.steps),
+    return _host_point(
+        numerics, corrected.x, tangent, corrected.source, corrected.residual, corrected.steps
     )
+
+
+def _host_point(numerics, x, tangent, source, residual, steps) -> _Point:
+    """A converged point on the host: its multipliers (the method's, from `source`) and
+    test functions."""
+    tangent = np.asarray(tangent)
+    mu = numerics.method.multipliers(np.asarray(source), numerics.n_states)
+    return _Point(np.asarray(x), tangent, mu, _tests(mu, tangent), float(residual), int(steps))
 
 
 @eqx.filter_jit
@@ -620,11 +622,7 @@ def continue_orbits(
 def _follow(family, numerics, first: _Point, options, end: float):
     """Step along the branch from `first` until it leaves `s in [0, end]`: the points,
     their arclength, the located bifurcations and why it ended."""
-    n = first.x.shape[0] - 1
-    e_s = np.zeros(n + 1)
-    e_s[n] = 1.0
-    points, found = [first], []
-    arclength = [0.0]
+    points = [first]
     h = options.step
     status = "max_points"
     cos_turn = math.cos(options.max_turn)
@@ -637,31 +635,59 @@ def _follow(family, numerics, first: _Point, options, end: float):
                 break
             h = max(0.5 * h, options.min_step)
             continue
-        ended = None
-        if not 0 <= b.x[n] <= end:
-            bound = end if b.x[n] > end else 0.0
-            fraction = (bound - a.x[n]) / (b.x[n] - a.x[n])
-            on_bound = _point(family, numerics, a.x + fraction * (b.x - a.x), e_s, a.tangent)
-            if on_bound is not None:
-                b = on_bound
-            ended = "reached stop" if bound == end else "returned to start"
-        for kind in range(3):
-            if np.sign(a.tests[kind]) != np.sign(b.tests[kind]):
-                located = _locate(family, numerics, a, b, kind, options)
-                tolerance = numerics.method.bifurcation_tolerance
-                if located is not None and _confirmed(kind, located.multipliers, tolerance):
-                    found.append((kind, len(points) - 1, located))
-        arclength.append(arclength[-1] + float(np.linalg.norm(b.x - a.x)))
+        b, ended = _onto_bound(family, numerics, a, b, end)
         points.append(b)
         if ended is not None:
             status = ended
             break
-        updates = b.steps - 1
-        if updates < options.target_newton_steps:
-            h = min(h * options.growth, options.max_step)
-        elif updates > options.target_newton_steps:
-            h = max(h / options.growth, options.min_step)
+        h = _next_step(h, b.steps, options)
+    arclength, found = _located(family, numerics, points, options)
     return points, arclength, found, status
+
+
+def _next_step(h: float, steps: int, options) -> float:
+    """The arclength step after a point that Newton reached in `steps` Jacobian
+    evaluations: longer when it needed fewer updates than `target_newton_steps`, shorter
+    when it needed more."""
+    updates = steps - 1
+    if updates < options.target_newton_steps:
+        return min(h * options.growth, options.max_step)
+    if updates > options.target_newton_steps:
+        return max(h / options.growth, options.min_step)
+    return h
+
+
+def _onto_bound(family, numerics, a: _Point, b: _Point, end: float):
+    """`(b, None)` when `b` lies in `s in [0, end]`; otherwise the point on the bound it
+    crossed (corrected there from the chord `a`-`b`; `b` itself if that fails) and why the
+    branch ends."""
+    n = b.x.shape[0] - 1
+    if 0 <= b.x[n] <= end:
+        return b, None
+    bound = end if b.x[n] > end else 0.0
+    fraction = (bound - a.x[n]) / (b.x[n] - a.x[n])
+    e_s = np.zeros(n + 1)
+    e_s[n] = 1.0
+    on_bound = _point(family, numerics, a.x + fraction * (b.x - a.x), e_s, a.tangent)
+    return (b if on_bound is None else on_bound), (
+        "reached stop" if bound == end else "returned to start"
+    )
+
+
+def _located(family, numerics, points: list[_Point], options):
+    """The arclength at each point, and the bifurcations between neighbours: where a test
+    function changes sign, its root located and confirmed by the multipliers there, as
+    `(kind, index of the point before, point)`."""
+    arclength, found = [0.0], []
+    tolerance = numerics.method.bifurcation_tolerance
+    for i, (a, b) in enumerate(zip(points[:-1], points[1:], strict=True)):
+        for kind in range(3):
+            if np.sign(a.tests[kind]) != np.sign(b.tests[kind]):
+                located = _locate(family, numerics, a, b, kind, options)
+                if located is not None and _confirmed(kind, located.multipliers, tolerance):
+                    found.append((kind, i, located))
+        arclength.append(arclength[-1] + float(np.linalg.norm(b.x - a.x)))
+    return arclength, found
 
 
 def switch_period_doubling(
@@ -1279,24 +1305,8 @@ def continue_response(
     **Raises:** `ValueError` for an unknown parameter, values the model refuses at
     `start` or `stop`, or the exact dead zone.
     """
-    from .._solve._simulate import simulate
-
-    if not model.smooth_contact:
-        raise ValueError(
-            "continuation needs the smooth dead zone (dead_zone='smooth'): the exact one "
-            "has no derivative at contact, so no monodromy matrix"
-        )
-    family = model.forced_family(parameter)
-    _check_values(model, family.parameter, np.asarray([start, stop], float))
-    method.check(family, n_periods)
-    at_start = family.at(start)
-    if guess is None:
-        response = simulate(
-            at_start, transient_periods=transient_periods, kept_periods=1, samples_per_period=1
-        )
-        guess = response.poincare_ys[0]
-    system = at_start.nondimensional()
-    u = system.to_nondimensional(jnp.asarray(guess))
+    family = response_family(model, parameter, start, stop, method, n_periods)
+    u = settled_guess(family, start, guess, transient_periods)
     return continue_orbits(
         family,
         start,
@@ -1307,3 +1317,32 @@ def continue_response(
         method=method,
         parameter_name=family.parameter.name,
     )
+
+
+def response_family(model, parameter: str, start, stop, method, n_periods) -> ModelFamily:
+    """The model's family in `parameter`, once the model, the range's bounds and the
+    method are checked (`ValueError` naming what is refused)."""
+    if not model.smooth_contact:
+        raise ValueError(
+            "continuation needs the smooth dead zone (dead_zone='smooth'): the exact one "
+            "has no derivative at contact, so no monodromy matrix"
+        )
+    family = model.forced_family(parameter)
+    _check_values(model, family.parameter, np.asarray([start, stop], float))
+    method.check(family, n_periods)
+    return family
+
+
+def settled_guess(family: ModelFamily, start, guess, transient_periods: int) -> Array:
+    """The state to start a branch of `family` at `start` from, in the vector field's
+    units: the SI `guess`, or by default the state after `transient_periods` mesh periods
+    of `simulate` from the static equilibrium there."""
+    from .._solve._simulate import simulate
+
+    at_start = family.at(start)
+    if guess is None:
+        response = simulate(
+            at_start, transient_periods=transient_periods, kept_periods=1, samples_per_period=1
+        )
+        guess = response.poincare_ys[0]
+    return at_start.nondimensional().to_nondimensional(jnp.asarray(guess))
