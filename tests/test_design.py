@@ -20,11 +20,13 @@ from jaxgear._design._objectives import (
 from jaxgear._design._optimise import (
     DesignSpace,
     design_objective,
+    design_terms,
     max_axial_force,
     optimize,
     value_and_gradient,
 )
 from jaxgear._design._robust import FromRest, SingleOrbit
+from jaxgear._sweep._harmonic_balance import HarmonicBalance
 
 
 NAMES = ("helix_angle", "backlash", "mesh_damping_ratio")
@@ -187,6 +189,91 @@ def test_short_horizon_gradient_matches_central_differences(space):
     assert set(memory) == {"temp", "argument", "output", "generated_code"}
     assert memory["argument"] == memory["output"] == z.nbytes
     assert memory["temp"] >= (4 * 16 + 1) * 10 * 8
+
+
+BALANCE = HarmonicBalance(harmonics=32)
+"""32 harmonics for a design in the helix angle: the angle moves the stiffness's high
+harmonics, and the band's derivative in it is 0.8 % off with 16 (6e-3 with 8, 2e-7 with
+32, against shooting's)."""
+
+
+@pytest.mark.claim(
+    "the design band by harmonic balance (`orbits=HarmonicBalance(24)`): its figures, spectral "
+    "radii and their gradients in the backlash and the mesh damping ratio",
+    reference="the band by shooting (the period map and its own implicit-function "
+    "derivatives); central differences of the balance's band",
+    tolerance="figures and radii rtol 1e-6 (measured 1e-9); gradients 1e-5 of each row's "
+    "largest, against shooting's (measured 1.3e-7) and the differences",
+)
+def test_band_by_harmonic_balance_is_the_band_by_shooting(preset_v0):
+    """24 harmonics: the figures sample 16 times a mesh period, which folds the 16th
+    harmonic onto the mean, and with 16 the damping ratio's derivative is 7e-5 off."""
+    names = ("backlash", "mesh_damping_ratio")
+    space = DesignSpace(preset_v0, names, jnp.asarray(LOWER[1:]), jnp.asarray(UPPER[1:]))
+    speeds = jnp.asarray(SMOOTH_SPEEDS)
+    z = space.to_unit(jnp.asarray(START[1:]))
+
+    def figures(orbits):
+        """`u -> (jacobian, (figures, band))`, one compiled program."""
+        terms = design_terms(space, speeds, orbits=orbits, **OPTIONS)
+
+        def f(u):
+            (values, radius, _), band = terms(u, None)
+            out = jnp.concatenate([values, radius])
+            return out, (out, band)
+
+        return jax.jit(jax.jacfwd(f, has_aux=True))
+
+    shot, balanced = figures(None), figures(HarmonicBalance(24))
+    (shot_jacobian, (a, band_a)), (j, (b, band_b)) = shot(z), balanced(z)
+    assert bool(jnp.all(band_b.regular))
+    np.testing.assert_array_equal(band_b.stability_code, band_a.stability_code)
+    np.testing.assert_allclose(b, a, rtol=1e-6)
+    size = np.abs(j).max(1)[:, None]
+    np.testing.assert_allclose(j / size, np.asarray(shot_jacobian) / size, rtol=0, atol=1e-5)
+    h = 1e-4
+    fd = np.stack(
+        [
+            (balanced(z.at[i].add(h))[1][0] - balanced(z.at[i].add(-h))[1][0]) / (2 * h)
+            for i in range(2)
+        ],
+        1,
+    )
+    np.testing.assert_allclose(j / size, fd / size, rtol=0, atol=1e-5)
+    with pytest.raises(ValueError, match="orbits apply to method='periodic' only"):
+        band_response(preset_v0, speeds, method="transient", orbits=BALANCE)
+
+
+@pytest.fixture(scope="module")
+def optimized_by_balance(space):
+    """`optimized` with each attractor's orbit solved by harmonic balance (`BALANCE`)."""
+    start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
+    return optimize(
+        space,
+        jnp.asarray(SMOOTH_SPEEDS),
+        start,
+        robust=FromRest(),
+        steps=4,
+        optimiser=optax.adam(0.25),
+        margin_weight=0.0,
+        orbits=BALANCE,
+        **OPTIONS,
+    )
+
+
+@pytest.mark.slow(repeats="test_design.py::test_band_by_harmonic_balance_is_the_band_by_shooting")
+def test_optimize_by_harmonic_balance_steps_as_shooting(space, optimized, optimized_by_balance):
+    """The `optimized` run with harmonic balance for its orbits takes the same steps (the
+    designs within 1e-6 of each range at every step), and `simulate` from rest confirms the
+    objective at its optimum."""
+    a, b = optimized.history, optimized_by_balance.history
+    span = np.asarray(space.upper - space.lower)
+    np.testing.assert_allclose(np.asarray(b.values) / span, np.asarray(a.values) / span, atol=1e-6)
+    np.testing.assert_allclose(b.objective, a.objective, rtol=1e-6)
+    after = _simulated_band_objective(
+        space, space.to_unit(jnp.asarray(optimized_by_balance.optimum))
+    )
+    assert float(optimized_by_balance.objective_optimum) == pytest.approx(after, rel=1e-6)
 
 
 @pytest.mark.claim(

@@ -40,8 +40,11 @@ from .._solve._periodic import (
     describe_multipliers,
     period_map,
     periodic_response,
+    stability_code,
 )
 from .._solve._simulate import simulate
+from .._sweep._orbit_method import AbstractOrbitMethod
+from .._sweep._orbit_response import orbit_response
 
 
 MEASURES = (
@@ -215,6 +218,7 @@ def band_response(
     stepsize_controller: diffrax.AbstractStepSizeController | None = None,
     adjoint: diffrax.AbstractAdjoint = diffrax.RecursiveCheckpointAdjoint(),
     radius_derivatives: bool = True,
+    orbits: AbstractOrbitMethod | None = None,
 ) -> BandResponse:
     """The vibration of `model` at each of `speeds` (by `vmap`), differentiable in the
     model's array fields (forward mode for `method="periodic"`, reverse mode for
@@ -241,6 +245,12 @@ def band_response(
       `spectral_radius`). Without them it is the same number, and a Jacobian of the band
       skips the two second-order tangent solves a speed that they cost (`optimize` leaves
       them out when neither a margin penalty nor a constraint uses them).
+    - `orbits`: how the periodic method represents and solves the orbit: `None` (the
+      default), shooting by `periodic_response`; an `AbstractOrbitMethod` such as
+      `HarmonicBalance(16)`, its equations solved by `orbit_response` (Newton under the
+      implicit-function theorem; for harmonic balance the multipliers are the monodromy's
+      along the series, and the spectral radius is their largest modulus, differentiable
+      through the eigenvalues). `stepsize_controller` does not apply to it.
 
     **Returns:** a `BandResponse`.
 
@@ -258,34 +268,53 @@ def band_response(
         value = getattr(measures, measure) if fn is None else fn(m, ts, ys)
         return measures, value
 
-    if method == "periodic":
-        options = (
-            {} if stepsize_controller is None else {"stepsize_controller": stepsize_controller}
+    if orbits is not None and method != "periodic":
+        raise ValueError("orbits apply to method='periodic' only")
+    options = {} if stepsize_controller is None else {"stepsize_controller": stepsize_controller}
+
+    def by_shooting(speed, guess):
+        m = at_speed(model, speed)
+        r = periodic_response(
+            m,
+            guess,
+            transient_periods=transient_periods,
+            n_periods=n_periods,
+            samples=samples_per_period * n_periods,
+            **options,
+        )
+        measures, value = evaluate(r.model, r.ts, r.ys)
+        regular = r.orbit.successful & r.orbit.stable
+        return (
+            measures,
+            value,
+            r.state,
+            regular,
+            r.orbit.stability_code,
+            r.orbit.multipliers,
+            r.orbit.successful,
+            spectral_radius(r, differentiable=radius_derivatives, **options),
         )
 
-        def one(speed, guess):
-            m = at_speed(model, speed)
-            r = periodic_response(
-                m,
-                guess,
-                transient_periods=transient_periods,
-                n_periods=n_periods,
-                samples=samples_per_period * n_periods,
-                **options,
-            )
-            measures, value = evaluate(r.model, r.ts, r.ys)
-            regular = r.orbit.successful & r.orbit.stable
-            return (
-                measures,
-                value,
-                r.state,
-                regular,
-                r.orbit.stability_code,
-                r.orbit.multipliers,
-                r.orbit.successful,
-                spectral_radius(r, differentiable=radius_derivatives, **options),
-            )
+    def by_orbit_method(speed, guess):
+        m = at_speed(model, speed)
+        r = orbit_response(
+            m,
+            orbits,
+            guess,
+            transient_periods=transient_periods,
+            n_periods=n_periods,
+            samples=samples_per_period * n_periods,
+        )
+        measures, value = evaluate(m, r.ts, r.ys)
+        code = stability_code(r.multipliers)
+        radius = jnp.abs(r.multipliers[0])
+        if not radius_derivatives:
+            radius = jax.lax.stop_gradient(radius)
+        regular = r.successful & (code == 0)
+        return measures, value, r.state, regular, code, r.multipliers, r.successful, radius
 
+    if method == "periodic":
+        one = by_shooting if orbits is None else by_orbit_method
         if guesses is None:
             out = jax.vmap(lambda s: one(s, None))(speeds)
         else:
@@ -294,7 +323,6 @@ def band_response(
 
     if guesses is not None:
         raise ValueError("guesses apply to method='periodic' only")
-    options = {} if stepsize_controller is None else {"stepsize_controller": stepsize_controller}
 
     def transient(speed):
         m = at_speed(model, speed)

@@ -44,7 +44,7 @@ from jaxtyping import Array, Float
 
 from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
 from ._orbit_method import AbstractOrbitMethod, sampled_period
-from ._series_stability import AbstractSeriesStability, HillStability
+from ._series_stability import AbstractSeriesStability, HillStability, MonodromyStability
 
 
 SAMPLES_PER_TERM = 4
@@ -253,6 +253,13 @@ class HarmonicBalance(AbstractOrbitMethod):
     def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
         return self.stability.multipliers(source, n, self.harmonics)
 
+    def traced_multipliers(self, family, parameter, t0, n_periods, z, n):
+        """By the monodromy along the series (`MonodromyStability`) whatever `stability`
+        says: Hill's eigenvalues are sorted on the host."""
+        del n
+        mu = MonodromyStability().source(self, family, parameter, t0, n_periods, z, None)
+        return mu[jnp.argsort(-jnp.abs(mu), stable=True)]
+
     def states_at(self, family, parameter, n_periods, z, phases) -> Float[Array, "phase state"]:
         """The series' states at the `phases` (fractions of the base period from `t0`)."""
         basis = jnp.asarray(fourier_basis(self.harmonics, phases), z.dtype)
@@ -278,33 +285,9 @@ class HarmonicBalance(AbstractOrbitMethod):
             max_steps=self.max_steps,
         )
 
-    def solve(self, family, parameter, z, *, t0=0.0, n_periods: int = 1, newton_steps: int = 12):
-        """The orbit's unknowns at `parameter` by Newton from `z`, differentiable (`jax.grad`,
-        `jax.jvp`) in the family's arrays and in `parameter` by the implicit-function
-        theorem, `dc/dtheta = -(dR/dc)^-1 dR/dtheta` (`jax.lax.custom_root`): no
-        derivative goes through the iterations. A fixed number of full Newton steps,
-        under `jit`; check `residual` of the result where convergence matters.
-
-        **Arguments:** `family` (an `AbstractForcedFamily`), `parameter` (its unit), `z`
-        unknowns near the orbit (`encode`, or a branch's `unknowns`), `t0`, `n_periods`
-        (static) and `newton_steps` (static).
-
-        **Returns:** the unknowns, shaped as `z`."""
-
-        def residual(y):
-            return self.residual(family, parameter, t0, n_periods, y)
-
-        def newton(_, y0):  # the residual and its assembled Jacobian in one pass
-            def step(_, y):
-                g, dz = self._balance(family, parameter, t0, n_periods, y, jacobian=True)
-                return y - jnp.linalg.solve(dz, g)
-
-            return jax.lax.fori_loop(0, newton_steps, step, y0)
-
-        def tangent_solve(g, y):
-            return jnp.linalg.solve(jax.jacfwd(g)(y), y)
-
-        return jax.lax.custom_root(residual, z, newton, tangent_solve)
+    def residual_and_jacobian(self, family, parameter, t0, n_periods, z):
+        """The residual and its Jacobian assembled in one pass (`linearise`'s)."""
+        return self._balance(family, parameter, t0, n_periods, z, jacobian=True)
 
     def dataset_attributes(self) -> dict:
         return {

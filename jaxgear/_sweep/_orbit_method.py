@@ -23,7 +23,12 @@ import numpy as np
 from jaxtyping import Array, Complex, Float
 
 from .._custom_types import Scalar
-from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER, period_map
+from .._solve._periodic import (
+    ORBIT_SOLVER,
+    ORBIT_STEPSIZE_CONTROLLER,
+    floquet_multipliers,
+    period_map,
+)
 
 
 class AbstractOrbitMethod(eqx.Module):
@@ -71,6 +76,64 @@ class AbstractOrbitMethod(eqx.Module):
         (dz, dp), g = jax.jacfwd(residual, argnums=(0, 1), has_aux=True)(z, parameter)
         return g, dz, dp
 
+    def residual_and_jacobian(self, family, parameter, t0, n_periods, z) -> tuple[Array, Array]:
+        """`(G, dG/dz)` at fixed parameter (here by `jax.jacfwd`), Newton's system in
+        `solve`."""
+
+        def residual(z):
+            g = self.residual(family, parameter, t0, n_periods, z)
+            return g, g
+
+        jacobian, g = jax.jacfwd(residual, has_aux=True)(z)
+        return g, jacobian
+
+    def solve(
+        self,
+        family,
+        parameter,
+        z,
+        *,
+        t0=0.0,
+        n_periods: int = 1,
+        newton_steps: int = 12,
+        rtol: float = 1e-10,
+    ) -> Array:
+        """The orbit's unknowns at `parameter` by Newton from `z` (at most `newton_steps`,
+        static; until `max |G| <= rtol max |z|`), under `jit` and `vmap`, differentiable
+        (`jax.grad`, `jax.jvp`) in the family's arrays and in `parameter` by the
+        implicit-function theorem, `dz/dtheta = -(dG/dz)^-1 dG/dtheta`
+        (`jax.lax.custom_root`): no derivative goes through the iterations. Check the
+        residual of the result where convergence matters.
+
+        **Arguments:** `family` (an `AbstractForcedFamily`), `parameter` (its unit), `z`
+        unknowns near the orbit (`encode`, or a branch's `unknowns`), `t0`, `n_periods`
+        (static), `newton_steps` (static) and `rtol`.
+
+        **Returns:** the unknowns, shaped as `z`."""
+
+        def residual(y):
+            return self.residual(family, parameter, t0, n_periods, y)
+
+        def newton(_, y):
+            p = jax.lax.stop_gradient(parameter)
+
+            def body(carry):
+                y, k, _ = carry
+                g, jacobian = self.residual_and_jacobian(family, p, t0, n_periods, y)
+                done = jnp.max(jnp.abs(g)) <= rtol * jnp.max(jnp.abs(y))
+                return jnp.where(done, y, y - jnp.linalg.solve(jacobian, g)), k + 1, done
+
+            def cond(carry):
+                _, k, done = carry
+                return (~done) & (k < newton_steps)
+
+            return jax.lax.while_loop(cond, body, (y, 0, False))[0]
+
+        def tangent_solve(g, y):
+            return jnp.linalg.solve(jax.jacfwd(g)(y), y)
+
+        return jax.lax.custom_root(residual, jax.lax.stop_gradient(z), newton, tangent_solve)
+
     def multiplier_source(self, family, parameter, t0, n_periods, z, jacobian) -> Array:
         """The array that `multipliers` reads, built inside the compiled corrector at the
         converged unknowns `z` from the residual's square Jacobian `jacobian` (`dG/dz`):
@@ -82,6 +145,12 @@ class AbstractOrbitMethod(eqx.Module):
     def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
         """The `n` Floquet multipliers, largest modulus first, from the `multiplier_source`
         at an orbit (a host array)."""
+
+    @abc.abstractmethod
+    def traced_multipliers(self, family, parameter, t0, n_periods: int, z: Array, n: int) -> Array:
+        """The `n` Floquet multipliers at the orbit `z`, largest modulus first, as a traced
+        array (under `jit` and `vmap`, and differentiable where they are simple): what a
+        compiled evaluation of the orbit, such as the design's band, reads."""
 
     @abc.abstractmethod
     def section_state(self, family, parameter, t0, n_periods: int, z: Array, n: int) -> Array:
@@ -145,6 +214,11 @@ class Shooting(AbstractOrbitMethod):
 
     def multipliers(self, source: np.ndarray, n: int) -> np.ndarray:
         return sorted_eigenvalues(source + np.eye(n))
+
+    def traced_multipliers(self, family, parameter, t0, n_periods, z, n):
+        """The eigenvalues of the monodromy matrix `I + dG/du`."""
+        jacobian = jax.jacfwd(lambda u: self.residual(family, parameter, t0, n_periods, u))(z)
+        return floquet_multipliers(jnp.eye(n, dtype=z.dtype) + jacobian)
 
     def section_state(self, family, parameter, t0, n_periods, z, n):
         del family, parameter, t0, n_periods
