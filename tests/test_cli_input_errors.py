@@ -84,6 +84,9 @@ def test_simulate_refuses_fewer_kept_periods_than_the_classifier_needs(tmp_path)
         (["--bounds", "backlash=-1e-5:1e-5"], "backlash = -1e-05: backlash must be >= 0 (m)"),
         (["--bounds", "helix_angle=10deg:50deg"], "helix_angle must lie in [0, 45) deg"),
         (["--robust", "sideways"], "--robust sideways: must be one of worst, basin, rest, orbit"),
+        (["--orbits", "fourier"], "--orbits 'fourier': expected one of shooting, harmonic-balance"),
+        (["--harmonics", "8"], "--harmonics: only with --orbits harmonic-balance"),
+        (["--orbits", "harmonic-balance", "--harmonics", "0"], "--harmonics: "),
     ],
 )
 def test_optimize_refuses_bad_band_and_bounds(args, message, tmp_path):

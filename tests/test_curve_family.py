@@ -7,8 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from _duffing_reference import duffing_family, harmonic_balance_folds
+from helpers import assert_refused
+from typer.testing import CliRunner
 
 import jaxgear as jg
+from jaxgear._cli._app import app
 from jaxgear._sweep._continuation import ContinuationOptions, continue_orbits
 
 
@@ -67,6 +70,44 @@ def test_each_curve_of_the_family_is_the_curve_followed_alone(one_term_family):
         expected = harmonic_balance_folds(0.1, force=force)
         assert len(folds) == len(expected) == (0 if force < 0.01 else 2)
         np.testing.assert_allclose(np.sort(folds), expected, atol=1e-8)
+
+
+def test_the_family_as_one_dataset(one_term_family):
+    _, _, curves = one_term_family
+    ds = curves.to_dataset()
+    assert ds.sizes["curve"] == len(FORCES) and list(ds["force"].values) == list(FORCES)
+    assert ds.attrs["parameter2"] == "force" and list(ds["status"].values) == ["reached stop"] * 3
+    for k, branch in enumerate(curves.branches):
+        count = int(ds["points"].values[k])
+        assert count == branch.parameter.shape[0]
+        np.testing.assert_array_equal(ds["parameter"].values[k, :count], branch.parameter)
+        assert np.isnan(ds["parameter"].values[k, count:]).all()  # the padding
+    found = ds["bifurcation_parameter"].values
+    assert np.isnan(found[0]).all() and np.isfinite(found[1:]).all()  # no fold below the cusp
+
+
+def test_continue_command_writes_a_family(tmp_path):
+    out, plot = tmp_path / "f.nc", tmp_path / "f.png"
+    args = ["continue", "speed", "8700", "8710", "--preset", "zhang2025_v0", "--max-points", "4"]
+    args += ["--samples", "8", "--family", "mesh_damping_ratio", "0.05,0.06"]
+    result = CliRunner().invoke(app, [*args, "--out", str(out), "--plot", str(plot)])
+    assert result.exit_code == 0, result.output
+    assert "mesh_damping_ratio = 0.06: 4 orbits" in result.stdout
+    ds = jg.load_sweep(out)
+    assert list(ds["mesh_damping_ratio"].values) == [0.05, 0.06]
+    assert ds.sizes["curve"] == 2 and ds.sizes["point"] == 4 and plot.stat().st_size > 0
+    # The two curves differ: the heavier damping lowers the response.
+    assert not np.allclose(ds["state_at_section"].values[0], ds["state_at_section"].values[1])
+    for extra, message in (
+        (["--fold", "backlash", "1e-5", "2e-5"], "--family: not with --fold or --flip"),
+        (["--family", "mesh_damping_ratio", "0.05,x"], "--family mesh_damping_ratio: expected"),
+        (["--family", "mesh_damping_ratio", "0.05,-1"], "--family mesh_damping_ratio = -1"),
+    ):
+        base = [a for a in args if a not in ("--family", "mesh_damping_ratio", "0.05,0.06")]
+        family = [] if "--family" in extra else ["--family", "mesh_damping_ratio", "0.05,0.06"]
+        result = CliRunner().invoke(app, [*base, *family, *extra, "--out", str(tmp_path / "g.nc")])
+        assert_refused(result, message)
+    assert not (tmp_path / "g.nc").exists()
 
 
 def test_the_family_checks_its_input(one_term_family, preset_v0):

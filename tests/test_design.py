@@ -99,6 +99,10 @@ def optimized(space):
     (`FromRest`: a search of one member, the static equilibrium, at every step). One run
     for the two claims below: compiling its evaluator (the band terms and their Jacobian
     by `jax.jacfwd` through the shooting solve) is most of their cost."""
+    return _optimize_from_15_degrees(space)
+
+
+def _optimize_from_15_degrees(space, **options):
     start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
     return optimize(
         space,
@@ -109,6 +113,7 @@ def optimized(space):
         optimiser=optax.adam(0.25),
         margin_weight=0.0,
         **OPTIONS,
+        **options,
     )
 
 
@@ -247,18 +252,7 @@ def test_band_by_harmonic_balance_is_the_band_by_shooting(preset_v0):
 @pytest.fixture(scope="module")
 def optimized_by_balance(space):
     """`optimized` with each attractor's orbit solved by harmonic balance (`BALANCE`)."""
-    start = jnp.asarray((np.radians(15.0), 10e-6, 0.05))
-    return optimize(
-        space,
-        jnp.asarray(SMOOTH_SPEEDS),
-        start,
-        robust=FromRest(),
-        steps=4,
-        optimiser=optax.adam(0.25),
-        margin_weight=0.0,
-        orbits=BALANCE,
-        **OPTIONS,
-    )
+    return _optimize_from_15_degrees(space, orbits=BALANCE)
 
 
 @pytest.mark.slow(repeats="test_design.py::test_band_by_harmonic_balance_is_the_band_by_shooting")

@@ -4,6 +4,7 @@ stability and bifurcation points. A leaf of the package.
 
 `jaxgear continue PARAM START STOP --preset NAME --out FILE.nc [--plot FILE.png]
 [--method shooting|harmonic-balance --harmonics H --stability hill|monodromy]
+[--family PARAM2 V1,V2,...]
 [--fold PARAM2 START2 STOP2]
 [--flip PARAM2 START2 STOP2]`
 """
@@ -86,6 +87,14 @@ def continue_branch(
             show_default=False,
         ),
     ] = None,
+    family: Annotated[
+        tuple[str, str] | None,
+        typer.Option(
+            help="A family of branches, one for each value of a second parameter, followed "
+            "side by side: PARAM2 V1,V2,... (one dataset over curve; one figure).",
+            show_default=False,
+        ),
+    ] = None,
     flip: Annotated[
         tuple[str, str, str] | None,
         typer.Option(
@@ -118,6 +127,12 @@ def continue_branch(
     if step > max_step:
         raise ValueError(f"--step {step!r}: larger than --max-step {max_step!r}")
     orbit_method = _orbit_method(method, harmonics, aft_samples, stability)
+    if family is not None and (fold is not None or flip is not None):
+        raise ValueError("--family: not with --fold or --flip (follow them on one branch)")
+    if family is not None:
+        values2 = [_value(f"--family {family[0]}", v) for v in family[1].split(",") if v.strip()]
+        if not values2:
+            raise ValueError(f"--family {family[0]}: give the values as V1,V2,...")
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -155,6 +170,22 @@ def continue_branch(
         state_scale=state_scale,
         samples=samples,
     )
+    if family is not None:
+        _write_family(
+            model,
+            parameter,
+            a,
+            b,
+            family[0],
+            values2,
+            out,
+            plot,
+            transient_periods=transient_periods,
+            options=options,
+            n_periods=n_periods,
+            method=orbit_method,
+        )
+        return
     t0 = time.perf_counter()
     branch = continue_response(
         model,
@@ -207,17 +238,71 @@ def continue_branch(
             typer.echo(f"wrote {path}")
 
 
+def _write_family(model, parameter, a, b, name2, values2, out, plot, **continuation):
+    """`--family`: the branches of `continue_response_family`, a line each, written as one
+    dataset (`CurveFamily.to_dataset`) and one figure of all of them."""
+    from .._solve._periodic import describe_multipliers
+    from .._sweep._curve_family import continue_response_family
+    from .._sweep._point import _check_values, parse_parameter
+    from .._sweep._sweeps import save_sweep
+
+    try:
+        _check_values(model, parse_parameter(model, name2), values2)
+    except ValueError as error:
+        raise ValueError(f"--family {error}") from None
+    t0 = time.perf_counter()
+    curves = continue_response_family(model, parameter, a, b, name2, values2, **continuation)
+    typer.echo(f"{len(values2)} branches in {time.perf_counter() - t0:.1f} s")
+    for value, branch in zip(values2, curves.branches, strict=True):
+        unit = branch.parameter_unit
+        typer.echo(
+            f"{name2} = {value:g}: {branch.parameter.shape[0]} orbits "
+            f"({int(branch.stable.sum())} stable); ended: {branch.status}"
+        )
+        for label, p, mu in branch.bifurcations():
+            typer.echo(
+                f"  {label:16s} {parameter} = {p:.8g} {unit}  mu: {describe_multipliers(mu, 3)}"
+            )
+    if out is None:
+        out = Path(f"continuation_{parameter}_family.nc".replace("[", "_").replace("]", ""))
+    write_replacing(out, lambda path: save_sweep(curves.to_dataset(), path))
+    typer.echo(f"wrote {out}")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from .._plot._continuation import plot_branch
+
+        fig = plot_branch([branch.to_dataset() for branch in curves.branches])
+        fig.axes[0].set_title(
+            f"{name2} = " + ", ".join(f"{v:g}" for v in values2) + " (C0, C1, ...)"
+        )
+        fig.savefig(plot, dpi=140)
+        plt.close(fig)
+        typer.echo(f"wrote {plot}")
+
+
 METHODS = ("shooting", "harmonic-balance")
 STABILITIES = ("hill", "monodromy")
 
 
-def _orbit_method(name: str, harmonics: int | None, samples: int | None, stability: str | None):
-    """The `AbstractOrbitMethod` that `--method`, `--harmonics`, `--aft-samples` and
-    `--stability` name.
+def _orbit_method(
+    name: str,
+    harmonics: int | None,
+    samples: int | None,
+    stability: str | None,
+    *,
+    flag: str = "--method",
+    default_harmonics: int = 16,
+):
+    """The `AbstractOrbitMethod` that `flag` (`--method`), `--harmonics`, `--aft-samples`
+    and `--stability` name; `default_harmonics` without `--harmonics`.
 
     **Raises:** `ValueError` naming the option at fault."""
     if name not in METHODS:
-        raise ValueError(f"--method {name!r}: expected one of {', '.join(METHODS)}")
+        raise ValueError(f"{flag} {name!r}: expected one of {', '.join(METHODS)}")
     if name == "shooting":
         for option, value in (
             ("--harmonics", harmonics),
@@ -225,7 +310,7 @@ def _orbit_method(name: str, harmonics: int | None, samples: int | None, stabili
             ("--stability", stability),
         ):
             if value is not None:
-                raise ValueError(f"{option}: only with --method harmonic-balance")
+                raise ValueError(f"{option}: only with {flag} harmonic-balance")
         from .._sweep._orbit_method import Shooting
 
         return Shooting()
@@ -237,7 +322,9 @@ def _orbit_method(name: str, harmonics: int | None, samples: int | None, stabili
     option = MonodromyStability() if stability == "monodromy" else HillStability()
     try:
         return HarmonicBalance(
-            harmonics=16 if harmonics is None else harmonics, samples=samples, stability=option
+            harmonics=default_harmonics if harmonics is None else harmonics,
+            samples=samples,
+            stability=option,
         )
     except ValueError as error:  # the field's message, named by its option
         field, _, why = str(error).partition(": ")

@@ -225,6 +225,21 @@ def optimize(
             "followed from the start, no search)."
         ),
     ] = "worst",
+    orbits: Annotated[
+        str,
+        typer.Option(
+            help="How each periodic orbit is solved for: shooting (the period map) or "
+            "harmonic-balance (a Fourier series; --harmonics)."
+        ),
+    ] = "shooting",
+    harmonics: Annotated[
+        int | None,
+        typer.Option(
+            help="Harmonics of the series (--orbits harmonic-balance; default 24: the "
+            "helix angle's derivative needs more than 16).",
+            show_default=False,
+        ),
+    ] = None,
     screen: Annotated[
         int,
         typer.Option(min=0, help="Designs of the global Sobol screening (0: start only)."),
@@ -290,11 +305,14 @@ def optimize(
     from .._design._robust import ROBUST_CHOICES
     from .._design._screening import DEFAULT_HORIZON
     from .._sweep._point import _check_values, parse_parameter
+    from ._continue import _orbit_method
 
     if not 0 < margin < 1:
         raise ValueError(f"--margin {margin}: must lie in (0, 1)")
     if robust not in ROBUST_CHOICES:
         raise ValueError(f"--robust {robust}: must be one of {', '.join(ROBUST_CHOICES)}")
+    method = _orbit_method(orbits, harmonics, None, None, flag="--orbits", default_harmonics=24)
+    band_orbits = None if orbits == "shooting" else method  # shooting: periodic_response
     check_writable(out, "--out")
     check_writable(plot, "--plot", figure=True)
     names = [n.strip() for n in vary.split(",") if n.strip()]
@@ -357,6 +375,7 @@ def optimize(
             callback=progress,
             progress=not as_json,
             horizon=horizon,
+            orbits=band_orbits,
             **numerics,
         )
     except IrregularMotionError as error:
@@ -366,6 +385,8 @@ def optimize(
     record["speeds"] = band
     record["measure"] = measure
     record["robust"] = robust
+    record["orbits"] = orbits
+    record["harmonics"] = None if band_orbits is None else band_orbits.harmonics
     record["bounds"] = {n: [lo, hi] for n, lo, hi in zip(names, lower, upper, strict=True)}
     record["simulate_overrides"] = _held_overrides(model, record["optimum"])
     if out is not None:

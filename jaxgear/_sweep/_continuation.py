@@ -593,18 +593,12 @@ def continue_orbits(
     guess = jnp.asarray(guess)
     if guess.ndim != 1:
         raise ValueError(f"guess must be a state vector, shape (n,), got {guess.shape}")
-    if not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
-        raise ValueError(f"start and stop must be finite and differ, got {start}, {stop}")
-    dtype = guess.dtype
-    scale = options.parameter_scale or abs(stop - start)
-    scale = math.copysign(scale, stop - start)
-    end = (stop - start) / scale
-    numerics = _Numerics.of(
+    numerics, end = _range_numerics(
         options,
-        dtype,
+        guess.dtype,
+        start,
+        stop,
         t0=t0,
-        start=start,
-        scale=scale,
         n_periods=n_periods,
         method=method,
         n_states=guess.shape[0],
@@ -617,6 +611,25 @@ def continue_orbits(
         )
     points, arclength, found, status = _follow(family, numerics, first, options, end)
     return _assemble(family, numerics, points, arclength, found, options, parameter_name, status)
+
+
+def _range_numerics(options, dtype, start, stop, *, t0, n_periods, method, n_states):
+    """The `_Numerics` of a branch from `start` toward `stop` (`ValueError` unless both
+    are finite and differ), and the scaled parameter's end, `s = end` at `stop`."""
+    if not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
+        raise ValueError(f"start and stop must be finite and differ, got {start}, {stop}")
+    scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
+    numerics = _Numerics.of(
+        options,
+        dtype,
+        t0=t0,
+        start=start,
+        scale=scale,
+        n_periods=n_periods,
+        method=method,
+        n_states=n_states,
+    )
+    return numerics, (stop - start) / scale
 
 
 def _follow(family, numerics, first: _Point, options, end: float):

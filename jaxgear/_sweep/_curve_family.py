@@ -33,8 +33,8 @@ from ._continuation import (
     _encode,
     _host_point,
     _located,
-    _Numerics,
     _onto_bound,
+    _range_numerics,
     response_family,
     settled_guess,
 )
@@ -56,6 +56,29 @@ class CurveFamily(eqx.Module):
     values: Float[Array, " curve"]
     branches: tuple[Branch, ...]
     parameter2_name: str = eqx.field(static=True)
+
+    def to_dataset(self):
+        """The family as one `xarray.Dataset`: each branch's `Branch.to_dataset` along a
+        new dimension `curve` (shorter branches padded with NaN over `point` and
+        `bifurcation`), the second parameter's values as the coordinate named after it,
+        and each branch's `status` and number of `points`. Attributes that the branches
+        share are kept (the model's, less the second parameter)."""
+        import xarray as xr
+
+        ds = xr.concat(
+            [b.to_dataset() for b in self.branches],
+            dim="curve",
+            join="outer",
+            combine_attrs="drop_conflicts",
+        )
+        ds = ds.assign_coords({self.parameter2_name: ("curve", np.asarray(self.values))})
+        ds["status"] = ("curve", np.asarray([b.status for b in self.branches]))
+        ds["points"] = ("curve", np.asarray([b.parameter.shape[0] for b in self.branches]))
+        ds.attrs.pop("status", None)
+        ds.attrs.update(
+            title="jaxgear family of continuation curves", parameter2=self.parameter2_name
+        )
+        return ds
 
     def folds(self) -> list[np.ndarray]:
         """The parameters of the folds located on each branch, in branch order."""
@@ -196,16 +219,13 @@ def continue_family(
         raise ValueError(
             f"guess must have shape (n,) or ({values.size}, n), one per value, got {guess.shape}"
         )
-    if not (math.isfinite(start) and math.isfinite(stop)) or start == stop:
-        raise ValueError(f"start and stop must be finite and differ, got {start}, {stop}")
     dtype = guess.dtype
-    scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
-    numerics = _Numerics.of(
+    numerics, end = _range_numerics(
         options,
         dtype,
+        start,
+        stop,
         t0=t0,
-        start=start,
-        scale=scale,
         n_periods=n_periods,
         method=method,
         n_states=guess.shape[1],
@@ -221,7 +241,6 @@ def continue_family(
             f"no periodic orbit found at {parameter_name} = {start:g}, {parameter2_name} = "
             f"{bad:g} from the guess (Newton did not converge): start from a settled state"
         )
-    end = (stop - start) / scale
     count, stuck, *fields = (
         np.asarray(a)
         for a in _follow_lanes(family, second, values_array, numerics, first, options, end)

@@ -72,9 +72,9 @@ def orbit_response(
             throw=False,
         )
         guess = response.poincare_ys[0]
-    at_rest, p = still.forced_family("speed"), jnp.asarray(still.speed)
-    u = at_rest.from_si(p, jax.lax.stop_gradient(jnp.asarray(guess)))
-    z0 = method.encode(at_rest, p, 0.0, n_periods, u)
+    held, p = still.forced_family("speed"), jnp.asarray(still.speed)
+    u = held.from_si(p, jax.lax.stop_gradient(jnp.asarray(guess)))
+    z0 = method.encode(held, p, 0.0, n_periods, u)
     z = method.solve(family, speed, z0, n_periods=n_periods, newton_steps=newton_steps, rtol=rtol)
     g = method.residual(family, speed, 0.0, n_periods, z)
     residual = jax.lax.stop_gradient(jnp.max(jnp.abs(g)) / jnp.max(jnp.abs(z)))
