@@ -527,7 +527,7 @@ def test_gear_pair_fold_speed_and_peak_gradients(preset_v0, v0_hysteresis):
     @jax.jit
     def rms_dte(values, speed):
         family = family_at(values)
-        z = method.solve(family, speed, z0)
+        z = method.solve(family, speed, z0, rtol=1e-14)  # the differences need 1e-15
         _, period = family(speed)
         states = method.states_at(family, speed, 1, z, phases)
         delta = jax.vmap(lambda t, u: family.outputs(speed, t, u)["dte"])(phases * period, states)
