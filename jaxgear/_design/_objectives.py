@@ -247,7 +247,7 @@ def band_response(
       them out when neither a margin penalty nor a constraint uses them).
     - `orbits`: how the periodic method represents and solves the orbit: `None` (the
       default), shooting by `periodic_response`; an `AbstractOrbitMethod` such as
-      `HarmonicBalance(16)`, its equations solved by `orbit_response` (Newton under the
+      `HarmonicBalance(24)`, its equations solved by `orbit_response` (Newton under the
       implicit-function theorem; for harmonic balance the multipliers are the monodromy's
       along the series, and the spectral radius is their largest modulus, differentiable
       through the eigenvalues). `stepsize_controller` does not apply to it.
