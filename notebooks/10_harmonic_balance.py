@@ -134,3 +134,57 @@ for (name, branch), style in zip(pair.items(), ("k-", "C1--"), strict=True):
 ax.set_xlabel("speed, rpm")
 ax.set_ylabel("RMS DTE over the orbit, um")
 ax.legend()
+
+# %% [markdown]
+# ## A family of curves, and a fold as a function of the design
+#
+# `continue_response_family` follows the curve once for each value of a second parameter,
+# all stepped side by side in one compiled loop; each curve is the one `continue_response`
+# gives alone. Here three mesh damping ratios with 8 harmonics (the monodromy along the
+# series for the stability): the hysteresis loop near 8,770 rpm closes as the damping
+# grows. `fold_of` then refines the first fold of the lightest damping and `jax.grad`
+# gives its speed's derivative in the damping ratio (the implicit-function theorem).
+
+# %%
+ratios = [0.05, 0.055, 0.06]
+method = jg.HarmonicBalance(8, stability=jg.MonodromyStability())
+curves = jg.continue_response_family(
+    model,
+    "speed",
+    8700.0,
+    8800.0 if QUICK else 8900.0,
+    "mesh_damping_ratio",
+    ratios,
+    method=method,
+    options=jg.ContinuationOptions(max_step=0.3),
+)
+fig, ax = plt.subplots(figsize=(7, 4))
+for k, (ratio, branch, folds) in enumerate(
+    zip(ratios, curves.branches, curves.folds(), strict=True)
+):
+    dte = np.asarray(branch.outputs["dte"])
+    rms = np.sqrt(np.mean((dte - dte.mean(1, keepdims=True)) ** 2, 1)) * 1e6
+    ax.plot(np.asarray(branch.parameter), rms, f"C{k}-", label=f"damping ratio {ratio:g}")
+    print(f"damping ratio {ratio:g}: folds at", np.round(np.sort(folds), 2), "rpm")
+ax.set_xlabel("speed, rpm")
+ax.set_ylabel("RMS DTE over the orbit, um")
+ax.legend()
+
+# %%
+family = jg.ModelFamily(model, "speed")
+light = curves.branches[0]
+setter = jg.ModelParameter("mesh_damping_ratio")
+
+
+def fold_speed(ratio):
+    return jg.fold_of(setter(family, ratio), light, 0).parameter
+
+
+print(
+    "fold at",
+    float(fold_speed(jnp.asarray(0.05))),
+    "rpm;",
+    "d(speed)/d(damping ratio) =",
+    float(jax.grad(fold_speed)(jnp.asarray(0.05))),
+    "rpm",
+)

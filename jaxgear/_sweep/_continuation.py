@@ -156,7 +156,8 @@ class Branch(eqx.Module):
       `bifurcation_index`, the point after which each lies.
     - `unknowns`: `(point, unknown)`, each orbit as its method holds it, in the vector
       field's units (the state at the section for `Shooting`, the Fourier coefficients for
-      `HarmonicBalance`); `method`, that `AbstractOrbitMethod`.
+      `HarmonicBalance`); `bifurcation_unknowns`, the same of each located bifurcation;
+      `method`, that `AbstractOrbitMethod`.
     - `parameter_name`, `parameter_unit`, `state_names`, `n_periods`, `status` (why the
       branch ended: `"reached stop"`, `"returned to start"`, `"max_points"`,
       `"step below min_step"`).
@@ -179,6 +180,7 @@ class Branch(eqx.Module):
     bifurcation_multipliers: Complex[Array, "bifurcation state"]
     bifurcation_index: Int[Array, " bifurcation"]
     unknowns: Float[Array, "point unknown"]
+    bifurcation_unknowns: Float[Array, "bifurcation unknown"]
     model: Any
     method: AbstractOrbitMethod
     parameter_name: str = eqx.field(static=True)
@@ -1088,6 +1090,7 @@ def _assemble(family, numerics, points, arclength, found, options, parameter_nam
         bifurcation_multipliers=jnp.asarray(b_mu),
         bifurcation_index=jnp.asarray(index),
         unknowns=jnp.asarray(unknowns),
+        bifurcation_unknowns=jnp.asarray(b_x[:, :m] * options.state_scale),
         model=family.model(),
         method=numerics.method,
         parameter_name=parameter_name,

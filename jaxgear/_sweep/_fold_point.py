@@ -21,7 +21,6 @@ Jacobian).
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import numpy as np
 from jaxtyping import Array, Float
 
 from .._dynamics._family import AbstractForcedFamily
@@ -82,7 +81,7 @@ def fold_point(
     theorem (`jax.lax.custom_root`).
 
     **Arguments:** `family`; `method`, the orbit's representation; `parameter` and `z`,
-    an orbit near the fold (a branch's point beside it: `fold_of` takes it from a
+    an orbit near the fold (the fold a branch located: `fold_of` takes it from a
     branch); `t0`; `n_periods` (static); `newton_steps`, full Newton steps (static;
     check `residual` where convergence matters).
 
@@ -122,21 +121,20 @@ def fold_point(
 
 
 def fold_of(family: AbstractForcedFamily, branch, index: int, **options) -> FoldPoint:
-    """`fold_point` of bifurcation `index` of `branch` (a fold), from the branch's point
-    before it, with the branch's method and base period; `family` the branch's family,
-    or one whose arrays differ from it (the fold's derivative in them is the point).
-    `options`: `t0`, `newton_steps`.
+    """`fold_point` of bifurcation `index` of `branch` (a fold), from the fold the branch
+    located (its parameter and unknowns), with the branch's method and base period;
+    `family` the branch's family, or one whose arrays differ from it (the fold's
+    derivative in them is the point). `options`: `t0`, `newton_steps`.
 
     **Raises:** `ValueError` if bifurcation `index` is not a fold."""
     found = branch.bifurcations()
     if not 0 <= index < len(found) or found[index][0] != "fold":
         raise ValueError(f"index: bifurcation {index} of the branch is not a fold")
-    i = int(np.asarray(branch.bifurcation_index)[index])
     return fold_point(
         family,
         branch.method,
-        branch.parameter[i],
-        branch.unknowns[i],
+        branch.bifurcation_parameter[index],
+        branch.bifurcation_unknowns[index],
         n_periods=branch.n_periods,
         **options,
     )
