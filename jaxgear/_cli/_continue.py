@@ -205,12 +205,7 @@ def continue_branch(
         f"{parameter} {float(branch.parameter.min()):.6g} to "
         f"{float(branch.parameter.max()):.6g} {unit}; ended: {branch.status}"
     )
-    from .._solve._periodic import describe_multipliers
-
-    for label, value, mu in branch.bifurcations():
-        typer.echo(
-            f"  {label:16s} {parameter} = {value:.8g} {unit}  mu: {describe_multipliers(mu, 3)}"
-        )
+    _echo_bifurcations(branch, parameter)
     ds = branch.to_dataset()
     for kind, ends2 in ends2_of.items():
         ds = _with_curves(ds, model, branch, second, base2, ends2, parameter, kind)
@@ -238,10 +233,21 @@ def continue_branch(
             typer.echo(f"wrote {path}")
 
 
+def _echo_bifurcations(branch, parameter: str) -> None:
+    """A line for each located bifurcation of `branch`: its kind, parameter and largest
+    multipliers."""
+    from .._solve._periodic import describe_multipliers
+
+    for label, value, mu in branch.bifurcations():
+        typer.echo(
+            f"  {label:16s} {parameter} = {value:.8g} {branch.parameter_unit}  "
+            f"mu: {describe_multipliers(mu, 3)}"
+        )
+
+
 def _write_family(model, parameter, a, b, name2, values2, out, plot, **continuation):
     """`--family`: the branches of `continue_response_family`, a line each, written as one
     dataset (`CurveFamily.to_dataset`) and one figure of all of them."""
-    from .._solve._periodic import describe_multipliers
     from .._sweep._curve_family import continue_response_family
     from .._sweep._point import _check_values, parse_parameter
     from .._sweep._sweeps import save_sweep
@@ -254,15 +260,11 @@ def _write_family(model, parameter, a, b, name2, values2, out, plot, **continuat
     curves = continue_response_family(model, parameter, a, b, name2, values2, **continuation)
     typer.echo(f"{len(values2)} branches in {time.perf_counter() - t0:.1f} s")
     for value, branch in zip(values2, curves.branches, strict=True):
-        unit = branch.parameter_unit
         typer.echo(
             f"{name2} = {value:g}: {branch.parameter.shape[0]} orbits "
             f"({int(branch.stable.sum())} stable); ended: {branch.status}"
         )
-        for label, p, mu in branch.bifurcations():
-            typer.echo(
-                f"  {label:16s} {parameter} = {p:.8g} {unit}  mu: {describe_multipliers(mu, 3)}"
-            )
+        _echo_bifurcations(branch, parameter)
     if out is None:
         out = Path(f"continuation_{parameter}_family.nc".replace("[", "_").replace("]", ""))
     write_replacing(out, lambda path: save_sweep(curves.to_dataset(), path))

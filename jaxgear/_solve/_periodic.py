@@ -117,7 +117,11 @@ def stability_code(multipliers: Complex[Array, "*batch state"], tolerance: float
 def floquet_multipliers(monodromy: Float[Array, "state state"]) -> Complex[Array, " state"]:
     """Eigenvalues of the monodromy matrix, largest modulus first (complex, shape `(n,)`).
     `jnp.linalg.eigvals` runs on the CPU."""
-    mu = jnp.linalg.eigvals(monodromy)
+    return by_modulus(jnp.linalg.eigvals(monodromy))
+
+
+def by_modulus(mu: Complex[Array, " state"]) -> Complex[Array, " state"]:
+    """Multipliers ordered by modulus, largest first (ties kept in their order), traced."""
     return mu[jnp.argsort(-jnp.abs(mu), stable=True)]
 
 

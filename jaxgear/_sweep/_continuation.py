@@ -750,14 +750,12 @@ def switch_period_doubling(
             jnp.asarray(branch.bifurcation_state[index])[None],
         )[0]
     )
-    scale = math.copysign(options.parameter_scale or abs(stop - start), stop - start)
-
-    doubled = _Numerics.of(
+    doubled, end = _range_numerics(
         options,
         dtype,
+        start,
+        stop,
         t0=t0,
-        start=start,
-        scale=scale,
         n_periods=2 * branch.n_periods,
         method=branch.method.doubled(),
         n_states=u.shape[0],
@@ -779,7 +777,7 @@ def switch_period_doubling(
         raise RuntimeError(f"no period-doubled orbit found next to the flip at {start:g}")
     if first.tangent[m] < 0:  # head toward stop
         first = first._replace(tangent=-first.tangent)
-    points, arclength, found, status = _follow(family, doubled, first, options, 1.0)
+    points, arclength, found, status = _follow(family, doubled, first, options, end)
     name = branch.parameter_name
     return _assemble(family, doubled, points, arclength, found, options, name, status)
 

@@ -88,6 +88,28 @@ class CurveFamily(eqx.Module):
         ]
 
 
+def _checked_values(values) -> np.ndarray:
+    """The second parameter's values as a vector (`ValueError` unless a non-empty finite
+    vector)."""
+    values = np.asarray(values, float)
+    if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)):
+        raise ValueError(f"values must be a non-empty vector of finite numbers, got {values}")
+    return values
+
+
+def _one_per_value(guess, count: int) -> np.ndarray:
+    """`guess` `(n,)` or `(count, n)` as `(count, n)`, one state per value (`ValueError`
+    for another shape)."""
+    guess = np.asarray(guess)
+    if guess.ndim == 1:
+        guess = np.broadcast_to(guess, (count, guess.shape[0]))
+    if guess.ndim != 2 or guess.shape[0] != count:
+        raise ValueError(
+            f"guess must have shape (n,) or ({count}, n), one per value, got {guess.shape}"
+        )
+    return guess
+
+
 def _lane_step(h, steps, options):
     """`_continuation._next_step` in array form, for a lane after an accepted point."""
     updates = steps - 1
@@ -206,19 +228,11 @@ def continue_family(
     `guess` of another shape, and what `continue_orbits` refuses; `RuntimeError` naming
     the value whose first orbit Newton does not find.
     """
-    values = np.asarray(values, float)
-    if values.ndim != 1 or values.size == 0 or not np.all(np.isfinite(values)):
-        raise ValueError(f"values must be a non-empty vector of finite numbers, got {values}")
+    values = _checked_values(values)
     if n_periods < 1:
         raise ValueError(f"n_periods must be >= 1, got {n_periods}")
     method.check(family, n_periods)
-    guess = np.asarray(guess)
-    if guess.ndim == 1:
-        guess = np.broadcast_to(guess, (values.size, guess.shape[0]))
-    if guess.ndim != 2 or guess.shape[0] != values.size:
-        raise ValueError(
-            f"guess must have shape (n,) or ({values.size}, n), one per value, got {guess.shape}"
-        )
+    guess = _one_per_value(guess, values.size)
     dtype = guess.dtype
     numerics, end = _range_numerics(
         options,
@@ -292,18 +306,10 @@ def continue_response_family(
     if second == parameter:
         raise ValueError(f"second must differ from parameter, both are {parameter!r}")
     family = response_family(model, parameter, start, stop, method, n_periods)
-    values = np.asarray(values, float)
-    if values.ndim != 1 or values.size == 0:
-        raise ValueError(f"values must be a non-empty vector, got shape {values.shape}")
+    values = _checked_values(values)
     _check_values(model, parse_parameter(model, second), values)
     if guess is not None:
-        guess = np.asarray(guess)
-        guess = np.broadcast_to(guess, (values.size, guess.shape[-1])) if guess.ndim == 1 else guess
-        if guess.shape[0] != values.size or guess.ndim != 2:
-            raise ValueError(
-                f"guess must have shape (n,) or ({values.size}, n), one per value, "
-                f"got {guess.shape}"
-            )
+        guess = _one_per_value(guess, values.size)
     setter = ModelParameter(second)
     us = [
         settled_guess(

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Float
 
 from .._dynamics._family import AbstractForcedFamily
-from ._orbit_method import AbstractOrbitMethod
+from ._orbit_method import AbstractOrbitMethod, dense_tangent_solve
 
 
 def minimally_augmented(residual, x: Array, m: int, b: Array, c: Array, shift: float):
@@ -112,10 +112,7 @@ def fold_point(
 
         return jax.lax.fori_loop(0, newton_steps, step, x)
 
-    def tangent_solve(g, y):
-        return jnp.linalg.solve(jax.jacfwd(g)(y), y)
-
-    x = jax.lax.custom_root(extended, x0, newton, tangent_solve)
+    x = jax.lax.custom_root(extended, x0, newton, dense_tangent_solve)
     size = jax.lax.stop_gradient(jnp.max(jnp.abs(residual(x[: m + 1]))))
     return FoldPoint(start + scale * x[m], x[:m] * sigma, x[m + 1 :], size)
 

@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
-from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER
+from .._solve._periodic import ORBIT_SOLVER, ORBIT_STEPSIZE_CONTROLLER, by_modulus
 from ._orbit_method import AbstractOrbitMethod, sampled_period
 from ._series_stability import AbstractSeriesStability, HillStability, MonodromyStability
 
@@ -181,7 +181,7 @@ class HarmonicBalance(AbstractOrbitMethod):
         the AFT samples, `dR/dc = D - P J(t_s) E / omega` (`n` tangents a sample rather
         than one evaluation of the whole residual per unknown), the derivative in the
         parameter by one forward-mode pass."""
-        g, dz = self._balance(family, parameter, t0, n_periods, z, jacobian=True)
+        g, dz = self.residual_and_jacobian(family, parameter, t0, n_periods, z)
         _, dp = jax.jvp(
             lambda p: self.residual(family, p, t0, n_periods, z),
             (parameter,),
@@ -257,8 +257,9 @@ class HarmonicBalance(AbstractOrbitMethod):
         """By the monodromy along the series (`MonodromyStability`) whatever `stability`
         says: Hill's eigenvalues are sorted on the host."""
         del n
-        mu = MonodromyStability().source(self, family, parameter, t0, n_periods, z, None)
-        return mu[jnp.argsort(-jnp.abs(mu), stable=True)]
+        return by_modulus(
+            MonodromyStability().source(self, family, parameter, t0, n_periods, z, None)
+        )
 
     def states_at(self, family, parameter, n_periods, z, phases) -> Float[Array, "phase state"]:
         """The series' states at the `phases` (fractions of the base period from `t0`)."""

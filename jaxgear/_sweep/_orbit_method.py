@@ -129,10 +129,7 @@ class AbstractOrbitMethod(eqx.Module):
 
             return jax.lax.while_loop(cond, body, (y, 0, False))[0]
 
-        def tangent_solve(g, y):
-            return jnp.linalg.solve(jax.jacfwd(g)(y), y)
-
-        return jax.lax.custom_root(residual, jax.lax.stop_gradient(z), newton, tangent_solve)
+        return jax.lax.custom_root(residual, jax.lax.stop_gradient(z), newton, dense_tangent_solve)
 
     def multiplier_source(self, family, parameter, t0, n_periods, z, jacobian) -> Array:
         """The array that `multipliers` reads, built inside the compiled corrector at the
@@ -236,6 +233,12 @@ class Shooting(AbstractOrbitMethod):
             self.stepsize_controller,
             self.max_steps,
         )
+
+
+def dense_tangent_solve(g, y):
+    """`jax.lax.custom_root`'s tangent solve: `g` linear, its matrix formed by `jax.jacfwd`
+    and solved densely."""
+    return jnp.linalg.solve(jax.jacfwd(g)(y), y)
 
 
 def sampled_period(vector_field, u, t0, period, samples: int, solver, controller, max_steps):
